@@ -1,4 +1,5 @@
-"""`hexwire edge` (the daemon) and `hexwire button` (the start button from a shell)."""
+"""`hexwire edge` (the daemon), `hexwire button` (the start button from a shell) and `hexwire stop`
+(the latched Stop from a shell)."""
 
 from __future__ import annotations
 
@@ -45,7 +46,14 @@ def register(sub) -> None:
     _common(b)
     b.add_argument("--timeout", type=float, default=3.0, metavar="S", help="how long to wait for the edge (default 3 s)")
     b.set_defaults(run=run_button)
-
+    s = sub.add_parser("stop", help="engage (or release) the latched Stop",
+                       description="Engages the Stop latch in any mode: the edge stops the robot at once, switches to "
+                       "manual and ignores every walk command until released. Waits for the edge to confirm.")
+    _common(s)
+    s.add_argument("--release", action="store_true", help="release the latch instead (the robot stays still, "
+                   "in manual mode, until a command)")
+    s.add_argument("--timeout", type=float, default=3.0, metavar="S", help="how long to wait for the edge (default 3 s)")
+    s.set_defaults(run=run_stop)
 
 
 
@@ -100,4 +108,20 @@ def run_button(args) -> int:
     except (ValueError, TimeoutError) as exc:
         return fail(args.command, str(exc))
     print(f"{'auto' if auto else 'manual'}: {answer['reason']}")
+    return 0
+
+
+def run_stop(args) -> int:
+    from hexwire.zsession import open_session
+
+    from . import stop
+
+    robot = args.robot or schemas.load("keys.json")["default_robot"]
+    try:
+        schemas.key("mode", robot)
+        with open_session(args.zenoh_config) as session:
+            mode = stop.set_stop(session, robot, not args.release, args.timeout)
+    except (ValueError, TimeoutError) as exc:
+        return fail(args.command, str(exc))
+    print(f"{'stopped' if mode['stopped'] else 'released'}: {mode['reason']}")
     return 0

@@ -1,7 +1,8 @@
 """The edge's decision core: pure, deterministic, time as an input.
 
 It holds the mode (auto: walk commands from the brain only; manual: from the console only), the
-deadman, the polling schedule of both units and the commands still to send. Inputs are zenoh
+Stop latch (engaged from any source: stop frame first, manual mode, every walk ignored until
+released), the deadman, the polling schedule of both units and the commands still to send. Inputs are zenoh
 messages (validated against schemas/), liveliness changes, button presses and the results of SPI
 transactions; outputs are zenoh messages to publish and log lines. It never touches a bus or a
 socket: the runner asks it for the next job of each unit and hands back the result."""
@@ -13,6 +14,7 @@ from dataclasses import dataclass
 
 from hexwire import schemas
 from hexwire.frame import by_name
+from hexwire.refusals import Refusals
 from hexwire.schemas import MessageError
 
 from . import messages
@@ -20,7 +22,8 @@ from .config import UNITS, EdgeConfig
 from .transactions import Job, LinkStats, Result
 
 COMMANDS = ("cmd_walk", "cmd_neutral", "cmd_servo_speed")
-INPUTS = COMMANDS + ("mode_set",)
+INPUTS = COMMANDS + ("mode_set", "cmd_stop")
+MOVING_COMMANDS = ("cmd_walk", "cmd_neutral")  # what the Stop latch holds back
 COMMANDER = {True: "brain", False: "console"}
 MOTOR_POLLS = ("busy_rotating", "servo_status", "debug_string")
 SENSOR_POLLS = ("corridor_data", "sensor_data")
@@ -70,6 +73,8 @@ class EdgeCore:
         self.cfg = cfg
         self.auto = False
         self.mode_reason = "start: manual until asked"
+        self.stopped = False                   # the Stop latch
+        self.halted = False                    # the deadman or a lost commander stopped the robot
         self.walk = ZERO
         self.walk_source: str | None = None
         self.last_walk_ns: int | None = None   # last valid walk command
@@ -84,6 +89,7 @@ class EdgeCore:
         self.alive: dict[str, set[str]] = {}
         self.errors: Counter = Counter()
         self.dropped = 0
+        self.refusals = Refusals()
         self._logged: set = set()
         self._seq: Counter = Counter()
         self._due: dict[str, int] = {k: 0 for k in MOTOR_POLLS + SENSOR_POLLS}
@@ -117,7 +123,7 @@ class EdgeCore:
         return [Log(level, text)]
 
     def _mode_out(self, now_ns: int) -> list:
-        return self._publish("mode", {"auto": self.auto, "reason": self.mode_reason}, now_ns)
+        return self._publish("mode", {"auto": self.auto, "stopped": self.stopped, "reason": self.mode_reason}, now_ns)
 
     def _stop(self) -> None:
         self.walk = ZERO
@@ -135,6 +141,9 @@ class EdgeCore:
         if isinstance(item, Liveliness):
             return self.on_liveliness(item.key, item.alive, now_ns)
         if isinstance(item, ButtonPress):
+            if self.stopped:
+                self.errors["button.stopped"] += 1
+                return [Log("warning", "ignored the start button: the Stop is engaged; release it first")]
             return self._set_mode(not self.auto, "button", now_ns)
         raise TypeError(f"not an edge input: {item!r}")
 
@@ -145,8 +154,16 @@ class EdgeCore:
             msg = messages.parse(name, payload)
         except MessageError as exc:
             self.dropped += 1
-            self.errors[f"{name}.refused"] += 1
-            return self._log_once(("refused", name, exc.field), "warning", f"refused: {exc}")
+            self.errors[f"{name}.refused.{exc.code}"] += 1
+            line = self.refusals.refuse(name, exc.code, str(exc), now_ns)
+            return [Log("warning", line)] if line else []
+        if name == "cmd_stop":
+            return self._on_stop(msg["engaged"], msg["source"], now_ns)
+        if self.stopped and (name in MOVING_COMMANDS or (name == "mode_set" and msg["auto"])):
+            self.dropped += 1
+            self.errors[f"{name}.stopped"] += 1
+            return self._log_once(("stopped", name, msg["source"]), "warning",
+                                  f"ignored {name} from {msg['source']}: the Stop is engaged; release it first")
         if name == "mode_set":
             return self._set_mode(msg["auto"], msg["source"], now_ns)
         commander = COMMANDER[self.auto]
@@ -162,12 +179,34 @@ class EdgeCore:
             self.last_walk_ns = now_ns
             if messages.walk_frame(*self.walk, self.auto) != self._sent_walk:
                 self.walk_dirty = True
+            if self.halted and self.moving:
+                self.halted = False
+                self.mode_reason = f"walking again on commands from the {msg['source']}"
+                return self._mode_out(now_ns)
         elif name == "cmd_servo_speed":
             self.speed_pending = msg["speed"]
         else:
             self.neutral_pending = True
             self._stop()
         return []
+
+    def _on_stop(self, engaged: bool, source: str, now_ns: int) -> list:
+        """Engage: the stop frame goes out before any other job (again if engaged already), the
+        mode becomes manual, walks are ignored. Release: the robot stays still, in manual mode."""
+        if engaged:
+            self.stop_first = messages.walk_frame(*ZERO, self.auto)
+            self.neutral_pending = False
+            self._stop()
+            again = " (already engaged)" if self.stopped else ""
+            self.stopped, self.auto, self.walk_source, self.halted = True, False, None, False
+            self.mode_reason = f"Stop engaged by the {source}{again}: robot stopped, manual mode, walk commands ignored until released"
+            return self._mode_out(now_ns) + [Log("warning", self.mode_reason)]
+        if not self.stopped:
+            self.mode_reason = f"the {source} released the Stop, which was not engaged"
+            return self._mode_out(now_ns)
+        self.stopped = False
+        self.mode_reason = f"Stop released by the {source}: manual mode, standing still until a command"
+        return self._mode_out(now_ns) + [Log("info", self.mode_reason)]
 
     def _set_mode(self, auto: bool, source: str, now_ns: int) -> list:
         asked = "auto" if auto else "manual"
@@ -178,6 +217,7 @@ class EdgeCore:
         self._stop()
         self.auto = auto
         self.walk_source = None
+        self.halted = False
         self.mode_reason = f"{source} asked for {asked}; robot stopped first"
         return self._mode_out(now_ns) + [Log("info", f"mode {asked} ({source}); robot stopped first")]
 
@@ -194,6 +234,7 @@ class EdgeCore:
         if ids or role != self.walk_source or not self.moving:
             return []
         self._stop()
+        self.halted = True
         self.errors["liveliness_stop"] += 1
         self.mode_reason = f"stopped: the {role} node '{node}' went away (liveliness token gone)"
         return self._mode_out(now_ns) + [Log("warning", self.mode_reason)]
@@ -208,6 +249,7 @@ class EdgeCore:
         if self.moving and self.last_walk_ns is not None and now_ns - self.last_walk_ns >= self.cfg.deadman_ms * 1_000_000:
             src = self.walk_source
             self._stop()
+            self.halted = True
             self.errors["deadman_stop"] += 1
             self.mode_reason = f"deadman: no walk command from the {src} for {self.cfg.deadman_ms} ms; robot stopped"
             outs += self._mode_out(now_ns) + [Log("warning", self.mode_reason)]

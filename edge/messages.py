@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from hexwire.frame import encode_message
-from hexwire.schemas import decode_json
+from hexwire.payload import decode
 
 from .transactions import RawFrame
 
@@ -11,7 +11,7 @@ from .transactions import RawFrame
 def parse(schema_name: str, payload: bytes | str | dict) -> dict:
     """An incoming message (zenoh payload bytes, or a dict in process) checked against its schema;
     raises hexwire.schemas.MessageError naming the offending field."""
-    return decode_json(schema_name, payload)
+    return decode(schema_name, payload)
 
 
 def walk_frame(x: float, y: float, rotation: float, auto: bool) -> bytes:

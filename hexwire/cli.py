@@ -17,6 +17,7 @@ COMMANDS = {
     "sim": "hexwire.sim.cli",
     "edge": "hexwire.edge.cli",
     "button": "hexwire.edge.cli",
+    "stop": "hexwire.edge.cli",
     "brain": "hexwire.brain.cli",
     "scenario": "hexwire.brain.cli",
     "record": "hexwire.console.record",

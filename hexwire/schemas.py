@@ -73,10 +73,11 @@ def schema_name_of(entry: dict) -> str | None:
 class MessageError(ValueError):
     """A zenoh message that breaks its schema; `field` names the offending field."""
 
-    def __init__(self, schema_name: str, field: str, reason: str):
+    def __init__(self, schema_name: str, field: str, reason: str, code: str = "schema"):
         self.schema_name = schema_name
         self.field = field
         self.reason = reason
+        self.code = code  # "schema", or why the payload was refused before (hexwire.payload.REASONS)
         super().__init__(f"{schema_name}: field '{field}': {reason}")
 
 
@@ -137,21 +138,6 @@ def validate(schema_name: str, message: Any) -> dict:
         name = extra[0] if extra else "?"
         raise MessageError(schema_name, f"{path}.{name}" if path else name, "is not a field of this message")
     raise MessageError(schema_name, path or "(message)", err.message)
-
-
-def _reject_constant(const: str):
-    raise ValueError(f"{const} is not a JSON number")
-
-
-def decode_json(schema_name: str, payload: bytes | str | dict) -> dict:
-    """Parse a JSON payload (or take a dict, in process) and validate it; a payload that is not
-    JSON, NaN and Infinity literals included, is refused as well."""
-    if isinstance(payload, (bytes, bytearray, str)):
-        try:
-            payload = json.loads(payload, parse_constant=_reject_constant)
-        except (ValueError, UnicodeDecodeError) as exc:
-            raise MessageError(schema_name, "(payload)", f"not JSON: {exc}") from None
-    return validate(schema_name, payload)
 
 
 def canonical_json(message: Any) -> bytes:

@@ -26,7 +26,7 @@ class Script:
         self.state = initial_state(p)
         self.t = 0
         self.out = []
-        self.feed([("mode", {"stamp_ns": 0, "seq": 0, "auto": True, "reason": "test"})])
+        self.feed([("mode", {"stamp_ns": 0, "seq": 0, "auto": True, "stopped": False, "reason": "test"})])
 
     def feed(self, inputs):
         self.state, out = step(self.state, inputs)
@@ -198,14 +198,14 @@ def test_same_inputs_same_bytes():
     b, sb = run()
     assert a == b and sa == sb
     s0 = initial_state()
-    assert step(s0, [("mode", {"stamp_ns": 0, "seq": 0, "auto": True, "reason": ""})]) == \
-        step(s0, [("mode", {"stamp_ns": 0, "seq": 0, "auto": True, "reason": ""})])
+    assert step(s0, [("mode", {"stamp_ns": 0, "seq": 0, "auto": True, "stopped": False, "reason": ""})]) == \
+        step(s0, [("mode", {"stamp_ns": 0, "seq": 0, "auto": True, "stopped": False, "reason": ""})])
 
 
 def test_switching_to_manual_stops_and_says_why():
     sc = Script()
     sc.run(15, lidar=1.9)
-    out = sc.feed([("mode", {"stamp_ns": sc.t, "seq": 1, "auto": False, "reason": "console"})])
+    out = sc.feed([("mode", {"stamp_ns": sc.t, "seq": 1, "auto": False, "stopped": False, "reason": "console"})])
     assert sc.decisions(out) == ["stop"] and sc.state.phase == "idle"
     assert sc.walks(sc.frame(lidar=1.9)) == []
 

@@ -81,7 +81,7 @@ def test_node_end_to_end(pair):
     assert reply.ok is None and "'heading_pid.kd'" in reply.err.payload.to_string()
     assert json.loads(get(peer).ok.payload.to_bytes())["heading_pid"]["kd"] == 0.4
 
-    peer.put("hex/hex7/mode", json.dumps({"stamp_ns": 0, "seq": 0, "auto": True, "reason": "test"}))
+    peer.put("hex/hex7/mode", json.dumps({"stamp_ns": 0, "seq": 0, "auto": True, "stopped": False, "reason": "test"}))
     peer.put("hex/hex7/sensor/ranges", b"{not json")          # dropped with a warning, node lives on
     assert wait_for(lambda: node.state.auto)
     for k in range(1, 20):

@@ -133,7 +133,7 @@ def page(tmp_path_factory):
         served = ServedConsole(maze=str(MAZES / "l-turn.maze"))
         wait_for(lambda: "console" in served.console.hub.alive_view(), what="the console's liveliness token")
         time.sleep(0.3)
-        robot.put("mode", {"stamp_ns": 1, "seq": 0, "auto": False, "reason": "start: manual until asked"})
+        robot.put("mode", {"stamp_ns": 1, "seq": 0, "auto": False, "stopped": False, "reason": "start: manual until asked"})
         robot.put("sensor_ranges", ranges(0, ir_fl=0.42))
         wait_for(lambda: "sensor_ranges" in served.console.hub.latest, what="the console got the ranges")
         browser = Browser(tmp_path_factory.mktemp("chromium-profile"))
@@ -209,7 +209,7 @@ def test_the_auto_button_asks_for_auto_mode(page):
     browser.click("#btn-auto")
     asked = robot.next("mode_set")
     assert (asked["auto"], asked["source"]) == (True, "console")
-    robot.put("mode", {"stamp_ns": 2, "seq": 1, "auto": True, "reason": "console asked for auto; robot stopped first"})
+    robot.put("mode", {"stamp_ns": 2, "seq": 1, "auto": True, "stopped": False, "reason": "console asked for auto; robot stopped first"})
     wait_for(lambda: text(browser, "mode-chip") == "AUTO", timeout=5, what="the page showing auto")
     robot.drain("cmd_walk")
     browser.key("keyDown", "w")  # the brain drives in auto: the page sends nothing
@@ -217,7 +217,7 @@ def test_the_auto_button_asks_for_auto_mode(page):
     browser.key("keyUp", "w")
     assert [w for w in robot.drain("cmd_walk") if w["x"] != 0] == []
     assert "Auto mode" in text(browser, "drive-hint")
-    robot.put("mode", {"stamp_ns": 3, "seq": 2, "auto": False, "reason": "back to manual"})
+    robot.put("mode", {"stamp_ns": 3, "seq": 2, "auto": False, "stopped": False, "reason": "back to manual"})
     wait_for(lambda: text(browser, "mode-chip") == "MANUAL", timeout=5, what="the page showing manual")
 
 

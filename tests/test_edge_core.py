@@ -164,7 +164,8 @@ def test_bad_input_is_refused_logged_once_counted_and_never_sent(payload, field)
     e = Edge()
     e.run(0.3, at=[(0.05, Message("cmd_walk", payload)), (0.1, Message("cmd_walk", payload))])
     assert set(e.motor.walks()) == {STOP_MANUAL}
-    assert e.runner.core.errors["cmd_walk.refused"] == 2 and e.runner.core.dropped == 2
+    refused = {k: n for k, n in e.runner.core.errors.items() if k.startswith("cmd_walk.refused.")}
+    assert sum(refused.values()) == 2 and len(refused) == 1 and e.runner.core.dropped == 2
     refusals = [t for t in e.logs() if t.startswith("refused")]
     assert len(refusals) == 1 and f"field '{field}'" in refusals[0]
 
@@ -256,3 +257,62 @@ def test_a_walk_that_rounds_to_zero_is_not_motion_for_the_deadman():
     e = Edge()
     e.run(1.0, at=[(0.05, walk(0.004, -0.003, 0.002))])
     assert set(e.motor.walks()) == {STOP_MANUAL} and e.runner.core.errors["deadman_stop"] == 0
+
+
+def stop(engaged=True, source="console", seq=0):
+    return Message("cmd_stop", {"stamp_ns": 0, "seq": seq, "engaged": engaged, "source": source})
+
+
+STOP_AUTO = bytes.fromhex("7F 7F 7F 01")
+
+
+def test_stop_in_auto_goes_out_first_switches_to_manual_and_holds_every_walk():
+    e = Edge()
+    e.run(0.3, at=[(0.0, mode_set(True)), (0.05, walk(0.8, source="brain"))])
+    assert e.motor.walks()[-1] == bytes.fromhex("E5 7F 7F 01")
+    seen = len(e.motor.walks())
+    # the Stop and a brain command arrive together; the brain and the console keep commanding
+    e.run(1.0, at=[(0.0, stop()), (0.0, walk(0.8, source="brain", seq=1))]
+          + [(0.1 * i, walk(0.8, source=src, seq=2 + i)) for i in range(1, 9) for src in ("brain", "console")])
+    after = e.motor.walks()[seen:]
+    assert after[0] == STOP_AUTO and set(after) <= {STOP_AUTO, STOP_MANUAL}, after
+    mode = e.published("mode")[-1]
+    assert mode["auto"] is False and mode["stopped"] is True and "Stop engaged by the console" in mode["reason"]
+    assert e.runner.core.errors["cmd_walk.stopped"] == 17
+    assert sum("the Stop is engaged" in t for t in e.logs()) == 2  # once per source
+
+
+def test_stop_latch_refuses_auto_neutral_and_the_button_until_released():
+    e = Edge()
+    e.run(0.2, at=[(0.0, stop(source="cli")), (0.05, mode_set(True)), (0.1, ButtonPress()),
+                   (0.12, Message("cmd_neutral", {"stamp_ns": 0, "seq": 0, "source": "console"}))])
+    assert e.runner.core.auto is False and e.runner.core.stopped is True
+    assert "neutral" not in [name for name, _ in e.motor.received]
+    e.run(0.5, at=[(0.0, stop(False, source="cli"))])
+    mode = e.published("mode")[-1]
+    assert mode["stopped"] is False and mode["auto"] is False and "standing still" in mode["reason"]
+    assert set(e.motor.walks()) == {STOP_MANUAL}  # released: still standing
+    e.run(0.2, at=[(0.0, walk(0.5))])
+    assert e.motor.walks()[-1] == bytes.fromhex("BF 7F 7F 00")  # a manual command walks again
+
+
+def test_walking_again_after_the_deadman_clears_its_reason():
+    e = Edge()
+    e.run(1.2, at=[(0.1, walk(0.6))])
+    assert e.published("mode")[-1]["reason"].startswith("deadman")
+    e.run(0.1, at=[(0.0, walk(0.6, seq=1))])
+    assert e.published("mode")[-1]["reason"] == "walking again on commands from the console"
+
+
+@pytest.mark.parametrize("payload,reason", [
+    (b"[" * 1000, "too_deep"), (b'{"stamp_ns":1,"seq":0,"x":NaN}', "non_finite"), (b"1e400", "non_finite"),
+    (b"9" * 5000, "number_too_long"), (b"x" * 100_000, "too_large"), (b"", "not_json"), (b"\xff", "not_utf8"),
+    (b'{"stamp_ns":0,"stamp_ns":0}', "duplicate_field"), (b"[]", "schema"),
+])
+def test_hostile_payloads_are_refused_by_reason_and_logged_at_most_once_per_few_seconds(payload, reason):
+    e = Edge()
+    e.run(2.0, at=[(0.01 * i, Message(name, payload)) for i in range(100) for name in ("cmd_walk", "cmd_stop")])
+    for name in ("cmd_walk", "cmd_stop"):
+        assert e.runner.core.errors[f"{name}.refused.{reason}"] == 100
+    assert len([t for t in e.logs() if t.startswith("refused")]) == 2
+    assert e.stats()["errors"]["cmd_walk.refused." + reason] == 100

@@ -6,7 +6,7 @@ import math
 import jsonschema
 import pytest
 
-from hexwire import schemas
+from hexwire import payload, schemas
 from hexwire.schemas import MessageError, validate
 
 KEYS = schemas.load("keys.json")["keys"]
@@ -69,8 +69,9 @@ def test_missing_field_is_named():
 
 
 def test_payload_that_is_not_json_is_refused():
-    with pytest.raises(MessageError, match="not JSON"):
-        schemas.decode_json("cmd_walk", b"{x: 1")
+    with pytest.raises(MessageError, match="not_json") as info:
+        payload.decode("cmd_walk", b"{x: 1")
+    assert info.value.code == "not_json"
 
 
 def test_canonical_json_is_one_byte_form():

@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from hexwire import schemas
+from hexwire import payload, schemas
 from sim_helpers import MAZES, SocketClient, need_host_libs
 
 SUMMARY_KEYS = {"maze", "seed", "exited", "sim_time_s", "collisions", "min_wall_clearance_m",
@@ -63,7 +63,7 @@ def test_runs_until_sigint_then_writes_the_summary_and_publishes_truth(tmp_path,
         sub.undeclare()
         session.close()
         assert len(got) >= 5
-        msgs = [schemas.decode_json("sim_truth", p) for p in got]
+        msgs = [payload.decode("sim_truth", p) for p in got]
         assert [m["seq"] for m in msgs] == sorted(m["seq"] for m in msgs)
         assert msgs[-1]["stamp_ns"] > msgs[0]["stamp_ns"]
         assert msgs[-1]["x"] == pytest.approx(0.4, abs=0.05) and not msgs[-1]["exited"]

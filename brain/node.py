@@ -1,10 +1,13 @@
 """The thin zenoh shell around the pure core: subscriptions and queries feed a queue (zenoh's
 callbacks run on its own threads and only enqueue); one loop thread steps the core and publishes
-what it returns. Same node on the Pi and on a laptop: only the zenoh session's endpoints differ."""
+what it returns. Same node on the Pi and on a laptop: only the zenoh session's endpoints differ.
+
+Every payload goes through hexwire.payload before the core sees it; a refused one is counted by
+key and reason (published once a second on brain/stats), logged at most every few seconds, and
+never reaches the core. A parameter query that is refused is answered with the reason."""
 
 from __future__ import annotations
 
-import json
 import logging
 import queue
 import threading
@@ -12,13 +15,16 @@ import time
 
 import zenoh
 
-from hexwire import schemas
+from hexwire import payload, schemas
+from hexwire.refusals import Refusals
 
 from . import core
 
 log = logging.getLogger("hexwire.brain")
 SUBSCRIBED = ("sensor_ranges", "motor_status", "mode")
-PUBLISHED = ("cmd_walk", "brain_decision", "brain_regulation")
+PUBLISHED = ("cmd_walk", "brain_decision", "brain_regulation", "brain_stats")
+STATS_EVERY_S = 1.0
+INBOX_LIMIT = 10_000  # inputs waiting for the loop; beyond it a flood is dropped and counted
 
 
 class BrainNode:
@@ -38,11 +44,19 @@ class BrainNode:
                             for n in PUBLISHED}
         self._token = self.session.liveliness().declare_token(alive)
         self._stop = threading.Event()
+        self.refusals = Refusals()
+        self.inputs: dict[str, int] = {}
+        self._stats_seq = 0
+        self._stats_at = time.monotonic()
 
     def _enqueue(self, name: str):
         def callback(sample: zenoh.Sample) -> None:
-            if sample.kind == zenoh.SampleKind.PUT:
-                self.inbox.put((name, sample.payload.to_bytes()))
+            if sample.kind != zenoh.SampleKind.PUT:
+                return
+            if self.inbox.qsize() >= INBOX_LIMIT:
+                self._refuse(name, "flood", f"more than {INBOX_LIMIT} inputs waiting")
+                return
+            self.inbox.put((name, sample.payload.to_bytes()))
         return callback
 
     def _params_json(self) -> bytes:
@@ -53,9 +67,10 @@ class BrainNode:
             query.reply(self.keys["params_brain"], self._params_json(), encoding=zenoh.Encoding.APPLICATION_JSON)
             return
         try:
-            change = json.loads(query.payload.to_bytes())
-        except ValueError as exc:
-            query.reply_err(f"params_brain: field '(payload)': not JSON: {exc}")
+            change = payload.parse(query.payload.to_bytes())
+        except payload.PayloadError as exc:
+            self._refuse("params_brain", exc.reason, str(exc))
+            query.reply_err(f"params_brain: field '(payload)': {exc}")
             return
         outs = self._step([("params_brain", change)])
         refused = [m["reason"] for n, m in outs if n == "params_refused"]
@@ -70,7 +85,7 @@ class BrainNode:
             if name in self._publishers:
                 self._publishers[name].put(schemas.canonical_json(msg))
             elif name == "params_refused":
-                log.warning("parameter change refused: %s", msg["reason"])
+                self._refuse("params_brain", "schema", msg["reason"])
             elif name == "params_in_force":
                 log.info("parameters changed: %s", schemas.canonical_json(msg["params"]).decode())
         return outs
@@ -80,19 +95,37 @@ class BrainNode:
             with item:   # the query is finalised on exit, so the asker's get returns at once
                 self._handle_query(item)
             return
-        name, payload = item
+        name, data = item
         try:
-            msg = json.loads(payload)
-            if name != "params_brain":
-                schemas.validate(name, msg)
-        except (ValueError, schemas.MessageError) as exc:
-            log.warning("dropped a %s message: %s", name, exc)
+            msg = payload.parse(data) if name == "params_brain" else payload.decode(name, data)
+        except payload.PayloadError as exc:
+            self._refuse(name, exc.reason, str(exc))
             return
+        except schemas.MessageError as exc:
+            self._refuse(name, exc.code, str(exc))
+            return
+        self.inputs[name] = self.inputs.get(name, 0) + 1
         self._step([(name, msg)])
+
+    def _refuse(self, name: str, reason: str, detail: str) -> None:
+        line = self.refusals.refuse(name, reason, detail, time.monotonic_ns())
+        if line:
+            log.warning("%s", line)
+
+    def _publish_stats(self) -> None:
+        now = time.monotonic()
+        if now - self._stats_at < STATS_EVERY_S:
+            return
+        self._stats_at = now
+        msg = {"stamp_ns": time.time_ns(), "seq": self._stats_seq, "inputs": dict(sorted(self.inputs.items())),
+               "refused": self.refusals.as_dict()}
+        self._stats_seq += 1
+        self._publishers["brain_stats"].put(schemas.canonical_json(schemas.validate("brain_stats", msg)))
 
     def run(self, duration_s: float | None = None) -> None:
         deadline = None if duration_s is None else time.monotonic() + duration_s
         while not self._stop.is_set():
+            self._publish_stats()
             timeout = 0.2 if deadline is None else min(0.2, deadline - time.monotonic())
             if timeout <= 0:
                 break
@@ -100,7 +133,12 @@ class BrainNode:
                 item = self.inbox.get(timeout=timeout)
             except queue.Empty:
                 continue
-            self.handle(item)
+            try:
+                self.handle(item)
+            except Exception as exc:  # a bug must not take the node down: counted, logged, next input
+                name = "params_brain" if isinstance(item, zenoh.Query) else item[0]
+                self._refuse(name, "internal_error", f"{type(exc).__name__}: {exc}")
+                log.debug("input failed", exc_info=True)
             del item
 
     def stop(self) -> None:

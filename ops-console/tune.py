@@ -7,6 +7,7 @@ import copy
 import json
 import time
 
+from hexwire import payload as hexwire_payload
 from hexwire import schemas
 from hexwire.usage import fail
 
@@ -132,8 +133,12 @@ def apply(change: dict, robot: str, config: str | None, timeout_s: float = 5.0) 
         while time.monotonic() < deadline:   # a fresh session takes a moment to meet the brain
             for reply in session.get(key, payload=json.dumps(change), timeout=min(2.0, timeout_s)):
                 if reply.ok is not None:
-                    return True, reply.ok.payload.to_bytes().decode()
-                return False, reply.err.payload.to_string()
+                    try:  # what answered may not be our brain: its answer is read like any payload
+                        answer = hexwire_payload.decode("params_brain", reply.ok.payload.to_bytes())
+                    except schemas.MessageError as exc:
+                        return False, f"the answer on {key} was refused: {exc}"
+                    return True, schemas.canonical_json(answer).decode()
+                return False, reply.err.payload.to_bytes()[:1000].decode("utf-8", "replace")
             time.sleep(0.1)
         return False, f"no brain answered on {key} within {timeout_s:.0f} s"
     finally:

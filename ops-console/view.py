@@ -7,7 +7,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import queue
 import signal
@@ -16,7 +15,9 @@ import threading
 import time
 from pathlib import Path
 
+from hexwire import payload as hexwire_payload
 from hexwire import schemas
+from hexwire.refusals import Refusals
 from hexwire.usage import fail
 
 from .recording import RecordingError, load
@@ -104,7 +105,7 @@ class LiveView:
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         self.poses: list[tuple[float, float, float]] = []
         self.logged = 0
-        self.refused: dict[str, str] = {}
+        self.refusals = Refusals()
         self._start_ns = time.monotonic_ns()
         self._sub = session.declare_subscriber(
             f"hex/{robot}/**", lambda s: self.inbox.put((str(s.key_expr), s.payload.to_bytes(), time.monotonic_ns())))
@@ -115,14 +116,16 @@ class LiveView:
         found = schemas.match_key(key)
         if not found:
             return
-        name = found[0]["name"]
+        name, schema = found[0]["name"], schemas.schema_name_of(found[0])
+        if schema is None:
+            return
         try:
-            message = json.loads(payload)
-            shown = items(name, message if isinstance(message, dict) else None)
-        except ValueError as exc:
-            if key not in self.refused:
-                print(f"hexwire view: {key}: not shown: {exc}", file=sys.stderr, flush=True)
-            self.refused[key] = str(exc)
+            message = hexwire_payload.decode(schema, payload)
+            shown = items(name, message)
+        except schemas.MessageError as exc:
+            line = self.refusals.refuse(name, exc.code, str(exc), received_ns)
+            if line:
+                print(f"hexwire view: {key}: not shown: {line}", file=sys.stderr, flush=True)
             return
         stamp = message.get("stamp_ns")
         for item in shown:

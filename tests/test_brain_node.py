@@ -54,7 +54,7 @@ def pair():
 
 
 def get(peer, payload=None):
-    kw = {} if payload is None else {"payload": json.dumps(payload)}
+    kw = {} if payload is None else {"payload": payload if isinstance(payload, bytes) else json.dumps(payload)}
     for _ in range(50):
         replies = list(peer.get("hex/hex7/params/brain", timeout=2.0, **kw))
         if replies:
@@ -95,3 +95,28 @@ def test_node_end_to_end(pair):
     assert all(m["source"] == "brain" for m in got["cmd_walk"])
     assert got["brain_decision"][0]["decision"] == "go_forward"
     del subs
+
+
+HOSTILE = [b"", b"text", b"\xff\xfe", b"\x00" * 1_000_000, b"null", b"[1]", b"5", b'{"x":NaN}', b'{"x":Infinity}',
+           b"1e400", b"9" * 5000, b'{"stamp_ns":"x","seq":0}', b'{"a":1,"a":2}', b'{"s":"' + b"x" * 1_000_000 + b'"}',
+           b"[" * 1000, b"{" * 1000]
+
+
+def test_hostile_payloads_on_every_input_are_refused_counted_and_the_node_serves_on(pair):
+    node, peer = pair
+    stats = []
+    sub = peer.declare_subscriber("hex/hex7/brain/stats", lambda s: stats.append(json.loads(s.payload.to_bytes())))
+    for data in HOSTILE:
+        for key in ("sensor/ranges", "motor/status", "mode", "params/brain"):
+            peer.put(f"hex/hex7/{key}", data)
+        if data:  # a query with an empty payload is a plain get
+            assert get(peer, data).err is not None
+    total = len(HOSTILE) * 5 - 1
+    assert wait_for(lambda: sum(node.refusals.counts.values()) >= total, timeout=20)
+    counts = node.refusals.counts
+    assert counts["sensor_ranges.too_deep"] == 2 and counts["mode.non_finite"] == 3
+    assert counts["params_brain.too_large"] == 4 and counts["sensor_ranges.schema"] >= 4
+    assert json.loads(get(peer).ok.payload.to_bytes()) == params.load()  # still answering
+    assert wait_for(lambda: stats and stats[-1]["refused"].get("sensor_ranges.too_deep") == 2, timeout=5)
+    schemas.validate("brain_stats", stats[-1])
+    del sub

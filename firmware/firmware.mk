@@ -3,7 +3,7 @@
 # appending to FIRMWARE_IMAGES (AVR .elf), HOST_LIBS (shared libraries the simulator loads) and
 # HOST_TESTS (cmocka binaries; each is run with the vector file as its argument).
 CWARN       := -std=c99 -Wall -Wextra -Werror -Wshadow -Wstrict-prototypes
-COMMON_SRC  := firmware/common/hw_frame.c firmware/common/hw_utf8.c firmware/common/hw_spi_slave.c $(GEN)/hw_messages.c
+COMMON_SRC  := firmware/common/hw_frame.c firmware/common/hw_crc.c firmware/common/hw_utf8.c firmware/common/hw_spi_slave.c $(GEN)/hw_messages.c
 COMMON_HDR  := $(wildcard firmware/common/*.h firmware/hal/*.h firmware/hal/host/*.h) $(GEN)/.stamp
 INC         := -Ifirmware/common -I$(GEN) -Ifirmware/hal
 
@@ -37,7 +37,7 @@ $(AVR_OUT)/common/%.o: firmware/common/%.c $(COMMON_HDR)
 $(AVR_OUT)/common/hw_messages.o: $(GEN)/.stamp
 	@mkdir -p $(dir $@)
 	$(AVR_CC) $(AVR_CFLAGS) -c $(GEN)/hw_messages.c -o $@
-$(AVR_OUT)/libhwcommon.a: $(patsubst %,$(AVR_OUT)/common/%.o,hw_frame hw_utf8 hw_spi_slave hw_messages)
+$(AVR_OUT)/libhwcommon.a: $(patsubst %,$(AVR_OUT)/common/%.o,hw_frame hw_crc hw_utf8 hw_spi_slave hw_messages)
 	@rm -f $@ && avr-ar rcs $@ $^
 
 $(HOST_OUT)/test_frame_vectors: firmware/tests/test_frame_vectors.c firmware/tests/vectors.c $(COMMON_SRC) $(COMMON_HDR)

@@ -41,6 +41,7 @@ def schema_header(spec: dict, robot: dict) -> str:
         out.append(f"#define HW_{macro(k)} {v}u")
     for r in spec["raw_bytes"]:
         out.append(f"#define HW_RAW_{macro(r['name'])} 0x{r['value']:02X}u")
+    out += v2_defines(spec["v2"])
     out += ["", "/* message IDs, payload lengths (min..max) and forms */"]
     for m in spec["messages"]:
         n = macro(m["name"])
@@ -126,6 +127,34 @@ def schema_header(spec: dict, robot: dict) -> str:
     out += motor_defines(robot)
     out += ["", "#endif", ""]
     return "\n".join(out)
+
+
+def crc_table(width: int, poly: int) -> list:
+    """The byte-at-a-time table of an MSB-first CRC: entry i is the CRC register after shifting
+    the byte i through it from zero."""
+    top, mask, out = 1 << (width - 1), (1 << width) - 1, []
+    for i in range(256):
+        c = i << (width - 8)
+        for _ in range(8):
+            c = ((c << 1) ^ poly) & mask if c & top else (c << 1) & mask
+        out.append(c)
+    return out
+
+
+def v2_defines(v2: dict) -> list:
+    """messages.json "v2": the numbers as HW_V2_<KEY>, and the CRC table (firmware/common/hw_crc.c
+    puts it in flash)."""
+    if v2["crc_width"] != 16:
+        raise SystemExit("messages.json v2.crc_width: the C CRC (firmware/common/hw_crc.c) is 16 bits wide")
+    out = ["", "/* v2 frame form (messages.json v2) */"]
+    for k, v in v2.items():
+        if isinstance(v, int) and not isinstance(v, bool):
+            hexa = k.endswith(("_byte", "_poly", "_init", "_check"))
+            out.append(f"#define HW_V2_{macro(k)} {f'0x{v:X}' if hexa else v}u")
+    table = crc_table(v2["crc_width"], v2["crc_poly"])
+    rows = [", ".join(f"0x{c:04X}u" for c in table[i:i + 8]) for i in range(0, 256, 8)]
+    out.append("#define HW_V2_CRC_TABLE { \\\n    " + ", \\\n    ".join(rows) + " }")
+    return out
 
 
 def cvalue(v) -> str:

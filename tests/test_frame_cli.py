@@ -36,7 +36,7 @@ def test_encode_walk_example():
 
 @pytest.mark.parametrize("vec", load(), ids=str)
 def test_decode_every_vector(vec):
-    r = run("decode", vec.data.hex(" "))
+    r = run("decode", vec.data.hex(" "), *(["--v2-only"] if vec.v2_only else []))
     if vec.kind == "error":
         assert r.returncode == 1
         assert json.loads(r.stdout)["error"] == vec.what
@@ -85,6 +85,27 @@ def test_bad_encode_names_the_field(args, needle):
     r = run(*args)
     assert r.returncode == 1
     assert needle in r.stderr
+
+
+def test_encode_v2_and_decode_detects_the_form():
+    r = run("encode", "--v2", "walk", "x=1", "y=0", "rotation=0", "auto=0")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "00 E5 87 04 FF 7F 7F 00 28 44"
+    out = json.loads(run("decode", r.stdout.strip()).stdout)
+    assert out["protocol"] == "v2" and out["crc"] == "0x2844" and out["message"] == "walk"
+    assert json.loads(run("decode", "00 87 04 FF 7F 81 01").stdout)["protocol"] == "2016"
+
+
+def test_bad_crc_names_both_values():
+    r = run("decode", "00 E5 87 04 7F 7F FF 00 28 44")  # the incident's two flips, in v2 form
+    assert r.returncode == 1
+    out = json.loads(r.stdout)
+    assert out["error"] == "crc" and "0x2844" in out["detail"] and "carries" in out["detail"]
+
+
+def test_v2_only_refuses_a_2016_frame():
+    r = run("decode", "--v2-only", "00 87 04 FF 7F 81 01")
+    assert r.returncode == 1 and json.loads(r.stdout)["error"] == "form" and "0xe5" in r.stderr
 
 
 def test_bad_parity_names_the_bit():

@@ -2,8 +2,7 @@
 
 import pytest
 
-from hexwire.frame import FieldError, FrameError, decode, decode_fields, encode_frame
-from hexwire.frame.table import PROTOCOL
+from hexwire.frame import RAW_BYTES, FieldError, FrameError, decode, decode_fields, encode_frame
 
 from vectors import load
 
@@ -20,23 +19,27 @@ def test_vector_file_covers_what_it_must():
     assert {m.name for m in MESSAGES} <= {v.what for v in VECTORS if v.kind == "frame"}
     errors = {v.what for v in VECTORS if v.kind == "error"}
     assert {"header_parity", "payload_parity", "unknown_id", "length_over_limit", "truncated", "empty"} <= errors
+    v2_frames = {v.what for v in VECTORS if v.kind == "frame" and v.data.lstrip(b"\0")[:1] == b"\xe5"}
+    assert {m.name for m in MESSAGES} <= v2_frames, "every message in v2 form too"
+    assert {"crc", "form", "truncated", "wrong_length"} <= {v.what for v in VECTORS if v.kind == "error" and v.v2_only}
+    assert set(RAW_BYTES) == {v.what for v in VECTORS if v.kind == "raw"}
 
 
 @pytest.mark.parametrize("vec", VECTORS, ids=str)
 def test_vector(vec):
     if vec.kind == "raw":
-        assert vec.data == bytes([PROTOCOL[vec.what]])
+        assert vec.data == bytes([RAW_BYTES[vec.what]])
         return
     if vec.kind == "error":
         with pytest.raises((FrameError, FieldError)) as info:
-            decode_fields(decode(vec.data))
+            decode_fields(decode(vec.data, v2_only=vec.v2_only))
         got = info.value.code if isinstance(info.value, FrameError) else "bad_field"
         assert got == vec.what, f"{vec}: expected {vec.what}, got {info.value}"
         return
-    frame = decode(vec.data)
+    frame = decode(vec.data, v2_only=vec.v2_only)
     assert frame.message.name == vec.what
     fields = decode_fields(frame)
     got = tuple((k, f["value"] if isinstance(f["value"], str) else f["raw"]) for k, f in fields.items())
     assert got == vec.fields
     body = vec.data.lstrip(b"\0")
-    assert encode_frame(frame.id, frame.payload) == body
+    assert encode_frame(frame.id, frame.payload, v2=frame.v2) == body

@@ -15,7 +15,8 @@ _FIELD = re.compile(r'(\w+)=("([^"]*)"|\S+)')
 class Vector:
     line: int
     name: str
-    direction: str
+    direction: str      # mosi | miso
+    v2_only: bool       # the '/v2' tag: the receiver is locked in v2 form
     data: bytes
     kind: str
     what: str
@@ -35,8 +36,11 @@ def load(path=VECTOR_FILE) -> list[Vector]:
         if len(cols) != 5:
             raise ValueError(f"{path}:{lineno}: expected 5 columns separated by '|', got {len(cols)}")
         name, direction, hexbytes, verdict, fields = cols
+        direction, tag, v2 = direction.partition("/")
+        if direction not in ("mosi", "miso") or (tag and v2 != "v2"):
+            raise ValueError(f"{path}:{lineno}: direction {cols[1]!r}: expected mosi or miso, optionally with /v2")
         kind, what = verdict.split()
         parsed = tuple((m.group(1), m.group(3) if m.group(3) is not None else int(m.group(2)))
                        for m in _FIELD.finditer(fields))
-        out.append(Vector(lineno, name, direction, bytes.fromhex(hexbytes), kind, what, parsed))
+        out.append(Vector(lineno, name, direction, bool(tag), bytes.fromhex(hexbytes), kind, what, parsed))
     return out

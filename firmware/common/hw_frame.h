@@ -5,6 +5,13 @@
  * Type byte: bits 7..2 = 6-bit ID (IDs >= 0x20 are multi-byte: a length byte follows), bit 1 =
  * even parity over the length byte and payload, bit 0 = even parity over bits 7..1.
  *
+ * v2 form (messages.json "v2"): the start byte 0xE5, the 2016 frame as above, then the CRC-16 of
+ * hw_crc.h over the start byte and the 2016 frame, MSB first. A decoder takes both forms, or with
+ * v2_only set only v2 (a 2016 frame is HW_ERR_FORM). In a v2 frame the length is checked against
+ * the message table at the length byte, and after any error the decoder discards every byte until
+ * hw_decoder_reset() (the slave engine resets it when the bus has been quiet for its stale time),
+ * so a bad v2 frame is never resynchronised on bytes from its inside.
+ *
  * A decoder verdict comes at the byte where it is known: HW_DEC_FRAME after the last byte of a
  * good frame, an HW_ERR_* as soon as the frame is known to be bad. After an error the rest of the
  * frame, as its header declares it, is swallowed so the decoder stays in step with the master;
@@ -22,9 +29,14 @@ typedef struct {
     uint8_t got;                     /* payload bytes received */
     uint8_t skip;                    /* bytes still to swallow after an error */
     uint8_t ones;                    /* running count of ones over length byte + payload, mod 2 */
+    uint8_t v2;                      /* the frame being received is in v2 form */
+    uint8_t v2_only;                 /* setting, kept by hw_decoder_reset: refuse 2016-form frames */
+    uint16_t crc;                    /* v2: CRC register over the bytes so far */
     uint8_t payload[HW_MAX_LENGTH];
 } hw_decoder_t;
 
+/* v2_only 0: both forms (a unit after reset); 1: v2 frames only */
+void hw_decoder_init(hw_decoder_t *d, uint8_t v2_only);
 void hw_decoder_reset(hw_decoder_t *d);
 hw_verdict_t hw_decoder_feed(hw_decoder_t *d, uint8_t byte);
 /* 1 while waiting for a type byte (nothing half-received) */
@@ -33,6 +45,8 @@ uint8_t hw_decoder_idle(const hw_decoder_t *d);
 static inline uint8_t hw_decoder_id(const hw_decoder_t *d) { return (uint8_t)(d->type >> HW_ID_SHIFT); }
 static inline const uint8_t *hw_decoder_payload(const hw_decoder_t *d) { return d->payload; }
 static inline uint8_t hw_decoder_len(const hw_decoder_t *d) { return d->len; }
+/* after HW_DEC_FRAME: 1 when the frame was in v2 form */
+static inline uint8_t hw_decoder_was_v2(const hw_decoder_t *d) { return d->v2; }
 
 uint8_t hw_is_multi(uint8_t id);
 uint8_t hw_type_byte(uint8_t id, const uint8_t *payload, uint8_t len);
@@ -40,6 +54,8 @@ uint8_t hw_type_byte(uint8_t id, const uint8_t *payload, uint8_t len);
  * written, or 0 if the frame would not fit in cap, the ID is 0 or above 63, a single-byte message
  * does not have exactly one payload byte, or a multi-byte payload is over HW_MAX_LENGTH. */
 uint8_t hw_encode(uint8_t id, const uint8_t *payload, uint8_t len, uint8_t *out, uint8_t cap);
+/* The same frame in v2 form: start byte + the 2016 frame + CRC-16 (MSB first); 0 as hw_encode. */
+uint8_t hw_encode_v2(uint8_t id, const uint8_t *payload, uint8_t len, uint8_t *out, uint8_t cap);
 
 /* walk axes: byte <-> hundredths in [-100, 100], exact integer rules of messages.json */
 int8_t hw_unit_u8_hundredths(uint8_t b);

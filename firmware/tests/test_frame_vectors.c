@@ -30,7 +30,7 @@ static hw_verdict_t decode_all(const vec_t *v, hw_decoder_t *d)
 {
     size_t i;
     int seen = 0;
-    hw_decoder_reset(d);
+    hw_decoder_init(d, (uint8_t)v->v2_only);
     for (i = 0; i < v->n; i++) {
         hw_verdict_t r;
         if (!hw_decoder_idle(d) || v->bytes[i] != HW_GARBAGE_BYTE)
@@ -48,6 +48,19 @@ static hw_verdict_t decode_all(const vec_t *v, hw_decoder_t *d)
     return seen ? HW_ERR_TRUNCATED : HW_ERR_EMPTY;
 }
 
+static unsigned raw_byte(const vec_t *v)
+{
+    static const struct { const char *name; unsigned value; } raw[] = {
+        {"ack", HW_RAW_ACK}, {"fail", HW_RAW_FAIL}, {"v2_ack", HW_RAW_V2_ACK},
+        {"v2_ack_switched", HW_RAW_V2_ACK_SWITCHED}, {"v2_fail", HW_RAW_V2_FAIL}};
+    size_t i;
+    for (i = 0; i < sizeof raw / sizeof raw[0]; i++)
+        if (strcmp(raw[i].name, v->what) == 0)
+            return raw[i].value;
+    fail_msg("%s (line %d): no raw byte named %s", v->name, v->line, v->what);
+    return 0;
+}
+
 static void check_vector(void **state)
 {
     const vec_t *v = *state;
@@ -55,7 +68,7 @@ static void check_vector(void **state)
     hw_verdict_t r;
     if (strcmp(v->kind, "raw") == 0) {
         assert_int_equal(v->n, 1);
-        assert_int_equal(v->bytes[0], strcmp(v->what, "ack") == 0 ? HW_RAW_ACK : HW_RAW_FAIL);
+        assert_int_equal(v->bytes[0], raw_byte(v));
         return;
     }
     r = decode_all(v, &d);
@@ -67,7 +80,7 @@ static void check_vector(void **state)
     if (r != HW_DEC_FRAME)
         fail_msg("%s (line %d): expected frame %s, decoder said %s", v->name, v->line, v->what, hw_verdict_name(r));
     {
-        uint8_t id = hw_decoder_id(&d), count, k, out[HW_MAX_LENGTH + 2], n;
+        uint8_t id = hw_decoder_id(&d), count, k, out[HW_V2_MAX_FRAME_BYTES], n;
         const hw_field_desc_t *descs = hw_field_descs(id, &count);
         size_t skip = 0;
         assert_string_equal(hw_message_name(id), v->what);
@@ -84,7 +97,7 @@ static void check_vector(void **state)
         }
         while (skip < v->n && v->bytes[skip] == HW_GARBAGE_BYTE)
             skip++;
-        n = hw_encode(id, hw_decoder_payload(&d), hw_decoder_len(&d), out, sizeof out);
+        n = (hw_decoder_was_v2(&d) ? hw_encode_v2 : hw_encode)(id, hw_decoder_payload(&d), hw_decoder_len(&d), out, sizeof out);
         assert_int_equal(n, v->n - skip);
         assert_memory_equal(out, v->bytes + skip, n);
     }

@@ -48,7 +48,7 @@ static hw_verdict_t decode(const uint8_t *b, size_t n, uint8_t *id, const uint8_
     static hw_decoder_t d;
     hw_verdict_t v = HW_DEC_MORE;
     size_t i;
-    hw_decoder_reset(&d);
+    hw_decoder_init(&d, 0);
     for (i = 0; i < n && v == HW_DEC_MORE; i++)
         v = hw_decoder_feed(&d, b[i]);
     *id = hw_decoder_id(&d);

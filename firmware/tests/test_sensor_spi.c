@@ -92,7 +92,7 @@ static void assert_decodes(const uint8_t *frame, uint8_t len, uint8_t id)
     hw_decoder_t d;
     uint8_t i;
     hw_verdict_t v = HW_DEC_MORE;
-    hw_decoder_reset(&d);
+    hw_decoder_init(&d, 0);
     for (i = 0; i < len; i++) {
         v = hw_decoder_feed(&d, frame[i]);
         if (i + 1u < len)
@@ -231,13 +231,15 @@ static void test_bad_frames_and_lengths_get_fail(void **state)
         uint8_t answer;
         if (strcmp(v->dir, "mosi") != 0 || strcmp(v->kind, "error") != 0)
             continue;
+        if (v->v2_only && !strcmp(v->what, "form"))
+            continue; /* a good 2016 frame, refused only by a unit locked in v2 */
         if (!strcmp(v->what, "empty") || !strcmp(v->what, "trailing_bytes"))
             continue; /* no frame at all / a good request whose ACK slot the vector includes */
         answer = rig_send(v->bytes, v->n);
         if (!strcmp(v->what, "truncated") || garbage_byte_hit(v))
             assert_int_not_equal(answer, HW_RAW_ACK);
-        else if (answer != HW_RAW_FAIL)
-            fail_msg("%s (%s): answered 0x%02X, not FAIL", v->name, v->what, answer);
+        else if (answer != vec_fail_byte(v))
+            fail_msg("%s (%s): answered 0x%02X, not 0x%02X", v->name, v->what, answer, vec_fail_byte(v));
         rig_run_us(PAUSE_US);
         assert_reply_is(HW_ID_SENSOR_DATA, good);
         n++;
@@ -260,7 +262,7 @@ static void test_frames_for_other_units_get_fail(void **state)
         const vec_t *v = &vs[i];
         if (strcmp(v->dir, "mosi") || strcmp(v->kind, "frame") || !strcmp(v->what, "data_request"))
             continue;
-        assert_int_equal(rig_send(v->bytes, v->n), HW_RAW_FAIL); /* walk, speed, neutral, ... */
+        assert_int_equal(rig_send(v->bytes, v->n), vec_fail_byte(v)); /* walk, speed, neutral, ... */
         assert_int_equal(rig_read1(), 0x00);
         commands++;
     }

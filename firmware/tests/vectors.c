@@ -1,4 +1,5 @@
 #include "vectors.h"
+#include "hw_schema.h"
 
 #include <ctype.h>
 #include <stdio.h>
@@ -39,6 +40,15 @@ static int parse_line(const char *path, int lineno, char *line, vec_t *v)
     v->line = lineno;
     snprintf(v->name, sizeof v->name, "%s", trim(col[0]));
     snprintf(v->dir, sizeof v->dir, "%s", trim(col[1]));
+    p = strchr(v->dir, '/');
+    if (p) {
+        if (strcmp(p, "/v2") != 0)
+            return bad(path, lineno, "direction column: expected mosi or miso, optionally with /v2");
+        *p = '\0';
+        v->v2_only = 1;
+    }
+    if (strcmp(v->dir, "mosi") != 0 && strcmp(v->dir, "miso") != 0)
+        return bad(path, lineno, "direction column: expected mosi or miso, optionally with /v2");
     for (tok = strtok(trim(col[2]), " "); tok; tok = strtok(NULL, " ")) {
         char *end;
         unsigned long b = strtoul(tok, &end, 16);
@@ -115,4 +125,12 @@ vec_t *vec_load(const char *path, size_t *count)
     fclose(fp);
     *count = n;
     return vs;
+}
+
+unsigned vec_fail_byte(const vec_t *v)
+{
+    size_t i = 0;
+    while (i < v->n && v->bytes[i] == HW_GARBAGE_BYTE)
+        i++;
+    return (v->v2_only || (i < v->n && v->bytes[i] == HW_V2_START_BYTE)) ? HW_RAW_V2_FAIL : HW_RAW_FAIL;
 }

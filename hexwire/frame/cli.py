@@ -8,7 +8,7 @@ import sys
 
 from .codec import FrameError, decode
 from .fields import FieldError, encode_message, explain, parity_verdict
-from .table import MESSAGES, PROTOCOL, by_name
+from .table import MESSAGES, by_name
 
 
 def parse_hex(tokens: list[str]) -> bytes:
@@ -49,12 +49,12 @@ def cmd_decode(args) -> int:
         print(f"hexwire frame decode: {exc}", file=sys.stderr)
         return 2
     hexs = " ".join(f"{b:02X}" for b in data)
-    if len(data) == 1 and data[0] in (PROTOCOL["ack"], PROTOCOL["fail"]):
-        raw = next(r for r in _raw_bytes() if r["value"] == data[0])
+    raw = next((r for r in _raw_bytes() if len(data) == 1 and r["value"] == data[0]), None)
+    if raw is not None:
         print(json.dumps({"raw_byte": raw["name"], "bytes": hexs, "meaning": raw["doc"]}, indent=2))
         return 0
     try:
-        frame = decode(data)
+        frame = decode(data, v2_only=args.v2_only)
         report = explain(frame, data)
     except (FrameError, FieldError) as exc:
         code, detail = (exc.code, exc.detail) if isinstance(exc, FrameError) else ("bad_field", str(exc))
@@ -79,7 +79,8 @@ def cmd_encode(args) -> int:
         k, v = item.split("=", 1)
         values[k] = v if args.message == "debug_string" and k == "text" else _parse_value(v)
     try:
-        data = encode_message(args.message, values, garbage=by_name(args.message).direction == "master_to_slave")
+        data = encode_message(args.message, values, garbage=by_name(args.message).direction == "master_to_slave",
+                              v2=args.v2)
     except (KeyError, FieldError, ValueError) as exc:
         print(f"hexwire frame encode: {exc.args[0] if isinstance(exc, KeyError) else exc}", file=sys.stderr)
         return 1
@@ -97,13 +98,16 @@ def cmd_list(args) -> int:
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("frame", help="decode and encode SPI frames")
     fs = p.add_subparsers(dest="frame_command", required=True, metavar="ACTION")
-    d = fs.add_parser("decode", help="print a frame given as hex bytes as JSON; exit 1 if it is bad")
+    d = fs.add_parser("decode", help="print a frame given as hex bytes as JSON; exit 1 if it is bad",
+                      description="Decodes one frame, in 2016 or v2 form (told apart by the v2 start byte 0xE5).")
     d.add_argument("bytes", nargs="+", help="hex bytes, e.g. 00 87 04 FF 7F 81 01")
+    d.add_argument("--v2-only", action="store_true", help="refuse a 2016-form frame, as a unit locked in v2 form does")
     d.set_defaults(run=cmd_decode)
     e = fs.add_parser("encode", help="print the bytes of a message as hex (garbage byte first for master frames)")
     e.add_argument("message", choices=[m.name for m in MESSAGES], metavar="MESSAGE",
                    help="one of: " + ", ".join(m.name for m in MESSAGES))
     e.add_argument("fields", nargs="*", help="FIELD=VALUE, e.g. x=1 y=0 rotation=0 auto=1")
+    e.add_argument("--v2", action="store_true", help="in v2 form: start byte, the frame, CRC-16")
     e.set_defaults(run=cmd_encode)
     ls = fs.add_parser("list", help="list the message table")
     ls.set_defaults(run=cmd_list)

@@ -5,7 +5,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from .codec import Frame, encode_frame, header_parity_ok, is_multi, payload_parity_ok
+from .codec import START, Frame, encode_frame, header_parity_ok, is_multi, payload_parity_ok
+from .crc import crc16
 from .table import FieldDef, MessageDef, by_id, by_name
 
 
@@ -100,9 +101,9 @@ def encode_payload(msg: MessageDef, values: dict[str, Any]) -> bytes:
     return bytes(out)
 
 
-def encode_message(name: str, values: dict[str, Any], garbage: bool = False) -> bytes:
+def encode_message(name: str, values: dict[str, Any], garbage: bool = False, v2: bool = False) -> bytes:
     msg = by_name(name)
-    return encode_frame(msg.id, encode_payload(msg, values), garbage=garbage)
+    return encode_frame(msg.id, encode_payload(msg, values), garbage=garbage, v2=v2)
 
 
 def _field_value(msg: MessageDef, f: FieldDef, raw_bytes: bytes) -> dict[str, Any]:
@@ -151,6 +152,8 @@ def values(frame: Frame) -> dict[str, Any]:
 def parity_verdict(data: bytes) -> dict[str, str]:
     """Both parity bits of a byte string read as one frame (leading garbage skipped), for reports."""
     body = bytes(data).lstrip(b"\x00")
+    if body[:1] == bytes([START]):
+        body = body[1:]
     if not body:
         return {"header": "absent", "payload": "absent"}
     t = body[0]
@@ -165,9 +168,12 @@ def parity_verdict(data: bytes) -> dict[str, str]:
 def explain(frame: Frame, data: bytes) -> dict[str, Any]:
     """A JSON-ready description of a valid frame."""
     msg = frame.message
-    return {
+    out = {
         "message": msg.name, "id": f"0x{msg.id:02X}", "direction": msg.direction,
-        "form": "multi" if msg.multi else "single", "length": len(frame.payload),
-        "fields": decode_fields(frame), "parity": parity_verdict(data),
+        "form": "multi" if msg.multi else "single", "protocol": "v2" if frame.v2 else "2016",
+        "length": len(frame.payload), "fields": decode_fields(frame), "parity": parity_verdict(data),
         "bytes": " ".join(f"{b:02X}" for b in data),
     }
+    if frame.v2:
+        out["crc"] = f"0x{crc16(frame.to_bytes()[:-2]):04X}"
+    return out

@@ -8,6 +8,8 @@ from .. import schemas
 
 _SPEC = schemas.load("messages.json")
 PROTOCOL: dict = _SPEC["protocol"]
+V2: dict = _SPEC["v2"]
+RAW_BYTES: dict[str, int] = {r["name"]: r["value"] for r in _SPEC["raw_bytes"]}
 FIELD_BYTES: dict[str, int | None] = {name: t["bytes"] for name, t in _SPEC["field_types"].items()}
 ERROR_CODES: tuple[str, ...] = tuple(e["name"] for e in _SPEC["errors"])
 ERROR_DOCS: dict[str, str] = {e["name"]: e["doc"] for e in _SPEC["errors"]}

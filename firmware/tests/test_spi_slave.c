@@ -6,6 +6,7 @@
 #include <string.h>
 #include <cmocka.h>
 
+#include "hw_crc.h"
 #include "hw_spi_slave.h"
 
 typedef struct {
@@ -193,10 +194,96 @@ static void test_millisecond_wrap_does_not_look_stale(void **state)
     assert_int_equal(read1(), HW_RAW_ACK);
 }
 
+/* ---- v2 form ---------------------------------------------------------------------------- */
+/* v2 frames (garbage byte first) as in schemas/vectors/frames.txt */
+static const uint8_t V2_REQ_SENSOR[] = {0x00, 0xE5, 0x09, 0x24, 0xE3, 0x1E};
+static const uint8_t V2_WALK_FWD[] = {0x00, 0xE5, 0x87, 0x04, 0xFF, 0x7F, 0x7F, 0x00, 0x28, 0x44};
+static const uint8_t WALK_2016[] = {0x00, 0x87, 0x04, 0xFF, 0x7F, 0x81, 0x01};
+
+static void test_v2_request_switches_the_unit_and_gets_a_v2_reply(void **state)
+{
+    const uint8_t expect[] = {0xE5, 0x90, 0x07, 0x0C, 0x21, 0x23, 0x29, 0x28, 0x01, 0x81, 0xDE, 0x90};
+    uint8_t miso[sizeof V2_REQ_SENSOR], reply[sizeof expect], i;
+    (void)state;
+    assert_int_equal(hw_crc16((const uint8_t *)"123456789", 9), HW_V2_CRC_CHECK); /* CRC-16/M17's check */
+    assert_false(hw_spi_slave_v2(&rig.slave));
+    xfer(V2_REQ_SENSOR, miso, sizeof V2_REQ_SENSOR);
+    assert_int_equal(read1(), HW_RAW_V2_ACK_SWITCHED);
+    for (i = 0; i < sizeof reply; i++)
+        reply[i] = read1();
+    assert_memory_equal(reply, expect, sizeof expect);
+    assert_int_equal(hw_crc16(reply, sizeof reply), 0);
+    assert_int_equal(read1(), HW_SPI_IDLE_BYTE);
+    assert_true(hw_spi_slave_v2(&rig.slave));
+    xfer(V2_REQ_SENSOR, miso, sizeof V2_REQ_SENSOR); /* already in v2: the plain v2 ACK */
+    assert_int_equal(read1(), HW_RAW_V2_ACK);
+    assert_int_equal(read1(), 0xE5);
+}
+
+static void test_locked_unit_refuses_2016_frames_until_reset(void **state)
+{
+    uint8_t miso[16], i;
+    hw_spi_handlers_t h = {on_frame, on_request, &rig};
+    (void)state;
+    xfer(V2_WALK_FWD, miso, sizeof V2_WALK_FWD);
+    assert_int_equal(read1(), HW_RAW_V2_ACK_SWITCHED);
+    assert_int_equal(rig.frames, 1);
+    rig.now_ms += 1;
+    xfer(WALK_2016, miso, sizeof WALK_2016);
+    for (i = 1; i < sizeof WALK_2016; i++) /* v2_fail from the first byte of the frame on */
+        assert_int_equal(miso[i], i == 1 ? HW_SPI_IDLE_BYTE : HW_RAW_V2_FAIL);
+    assert_int_equal(read1(), HW_RAW_V2_FAIL);
+    assert_int_equal(rig.frames, 1);
+    assert_int_equal(rig.slave.by_verdict[HW_ERR_FORM], 1);
+    rig.now_ms += HW_SPI_STALE_MS + 1;
+    hw_spi_slave_init(&rig.slave, &h); /* a reset: 2016 form again */
+    xfer(WALK_2016, miso, sizeof WALK_2016);
+    assert_int_equal(read1(), HW_RAW_ACK);
+    assert_int_equal(rig.frames, 2);
+}
+
+static void test_v2_crc_error_fails_and_discards_until_the_bus_is_quiet(void **state)
+{
+    uint8_t bad[sizeof V2_WALK_FWD], miso[sizeof V2_WALK_FWD];
+    (void)state;
+    memcpy(bad, V2_WALK_FWD, sizeof bad);
+    bad[4] ^= 0x80; /* the incident's two flips: the inner 2016 frame stays valid */
+    bad[6] ^= 0x80;
+    xfer(bad, miso, sizeof bad);
+    assert_int_equal(read1(), HW_RAW_V2_FAIL);
+    assert_int_equal(rig.frames, 0);
+    assert_int_equal(rig.slave.by_verdict[HW_ERR_CRC], 1);
+    xfer(V2_WALK_FWD, miso, sizeof V2_WALK_FWD); /* no pause: still discarding */
+    assert_int_equal(read1(), HW_RAW_V2_FAIL);
+    assert_int_equal(rig.frames, 0);
+    rig.now_ms += HW_SPI_STALE_MS + 1;
+    xfer(V2_WALK_FWD, miso, sizeof V2_WALK_FWD);
+    assert_int_equal(read1(), HW_RAW_V2_ACK_SWITCHED);
+    assert_int_equal(rig.frames, 1);
+    assert_int_equal(rig.last_payload[0], 0xFF);
+}
+
+static void test_v2_refused_frame_gets_v2_fail_and_does_not_switch(void **state)
+{
+    const uint8_t obstacle[] = {0x00, 0xE5, 0x1B, 0x01, 0x8E, 0x6C}; /* this test unit refuses it */
+    uint8_t miso[sizeof obstacle];
+    (void)state;
+    xfer(obstacle, miso, sizeof obstacle);
+    assert_int_equal(read1(), HW_RAW_V2_FAIL);
+    assert_false(hw_spi_slave_v2(&rig.slave));
+    rig.now_ms += HW_SPI_STALE_MS + 1;
+    xfer(WALK_2016, miso, sizeof WALK_2016); /* still takes 2016 */
+    assert_int_equal(read1(), HW_RAW_ACK);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test_setup(test_data_request_gets_ack_then_reply, setup),
+        cmocka_unit_test_setup(test_v2_request_switches_the_unit_and_gets_a_v2_reply, setup),
+        cmocka_unit_test_setup(test_locked_unit_refuses_2016_frames_until_reset, setup),
+        cmocka_unit_test_setup(test_v2_crc_error_fails_and_discards_until_the_bus_is_quiet, setup),
+        cmocka_unit_test_setup(test_v2_refused_frame_gets_v2_fail_and_does_not_switch, setup),
         cmocka_unit_test_setup(test_2016_sequence_with_separate_calls, setup),
         cmocka_unit_test_setup(test_walk_frame_is_acked_and_delivered, setup),
         cmocka_unit_test_setup(test_parity_failure_gets_fail_and_nothing_runs, setup),

@@ -30,6 +30,8 @@ def register(sub) -> None:
                    "spi1.0.sock (default: the simulator's default)")
     _common(e)
     e.add_argument("--spi-hz", type=int, metavar="N", help="SPI clock in Hz (default 25000, as in 2016)")
+    e.add_argument("--protocol", choices=("v2", "2016"), help="frame form: v2 (CRC-16, negotiated with each unit; "
+                   "the default) or 2016 (the 2016 frames, for units without v2 firmware)")
     e.add_argument("--deadman-ms", type=int, metavar="N", help="stop when no walk command came for N ms while moving (default 500)")
     e.add_argument("--sensor-hz", type=float, metavar="HZ", help="sensor poll rate (default 0 = as fast as the bus allows)")
     e.add_argument("--node-id", help="id in the liveliness token hex/<r>/alive/edge/<id> (default: the zenoh session id)")
@@ -59,7 +61,7 @@ def run_edge(args) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s edge %(levelname)s %(message)s")
     try:
         cfg = EdgeConfig.defaults(robot=args.robot, spi_hz=args.spi_hz, deadman_ms=args.deadman_ms,
-                                  sensor_hz=args.sensor_hz)
+                                  sensor_hz=args.sensor_hz, protocol=args.protocol)
         buses = open_buses(args.bus, cfg.spi_hz, args.spi_dir)
     except (ValueError, BusError) as exc:
         return fail(args.command, str(exc))
@@ -75,8 +77,8 @@ def run_edge(args) -> int:
     except Exception as exc:  # zenoh.ZError: e.g. the listen port is taken
         return fail(args.command, f"cannot start the zenoh session: {exc}")
     signal.signal(signal.SIGTERM, lambda *_: node.stop())
-    logging.getLogger("hexwire.edge").info("edge %s for robot %s on %s bus at %d Hz", node.node_id, cfg.robot,
-                                           args.bus, cfg.spi_hz)
+    logging.getLogger("hexwire.edge").info("edge %s for robot %s on %s bus at %d Hz, %s frames", node.node_id,
+                                           cfg.robot, args.bus, cfg.spi_hz, cfg.protocol)
     until = None if args.duration is None else clock.now_ns() + int(args.duration * 1e9)
     try:
         node.run(until)

@@ -7,6 +7,7 @@ from dataclasses import dataclass, fields, replace
 from hexwire import schemas
 
 UNITS = ("sensor", "motor")
+PROTOCOLS = ("v2", "2016")
 
 
 @dataclass(frozen=True)
@@ -25,6 +26,7 @@ class EdgeConfig:
     retry_backoff_max_ms: int
     stats_period_ms: int
     slave_stale_ms: int
+    protocol: str  # "v2" (frames with a CRC, negotiated per unit) or "2016" (the 2016 frames as they were)
 
     @classmethod
     def defaults(cls, **overrides) -> "EdgeConfig":
@@ -61,6 +63,8 @@ class EdgeConfig:
                              f"{self.slave_stale_ms} ms, or a retry can meet a slave that is still out of step")
         if self.retry_backoff_max_ms < self.retry_backoff_ms:
             raise ValueError(f"retry_backoff_max_ms {self.retry_backoff_max_ms}: below retry_backoff_ms")
+        if self.protocol not in PROTOCOLS:
+            raise ValueError(f"protocol {self.protocol!r}: must be one of {', '.join(PROTOCOLS)}")
         if self.stats_period_ms <= 0:
             raise ValueError(f"stats_period_ms {self.stats_period_ms}: must be positive")
 

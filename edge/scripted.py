@@ -1,7 +1,8 @@
 """A scripted SPI bus for tests and benchmarks: a Python twin of the slave engine
 firmware/common/hw_spi_slave.c (byte for byte: ACK/FAIL after every frame, the reply streamed while
 the master clocks 0x00, the one-byte MISO lag, FAIL held while a bad frame's rest is skipped, and
-everything half-done dropped after slave_stale_ms without a byte), with fake sensor and motor units
+everything half-done dropped after slave_stale_ms without a byte; both frame forms, the switch to
+v2 form at the first v2 frame it ACKs, 2016 frames refused after it until restart()), with fake sensor and motor units
 behind it and faults to inject: refusals (FAIL), a slave whose SPI is off (no ACK), bit flips on
 MOSI or MISO (bad parity either way), and noise bytes between frames."""
 
@@ -11,11 +12,13 @@ import time
 from collections import deque
 from dataclasses import dataclass, field
 
-from hexwire.frame import Decoder, Frame, FrameError, PROTOCOL, by_id, encode_frame, encode_message
+from hexwire.frame import (RAW_BYTES, Decoder, Frame, FrameError, PROTOCOL, by_id, encode_frame, encode_message,
+                           to_v2)
 
 from .clock import Clock
 
 ACK, FAIL, IDLE = PROTOCOL["ack"], PROTOCOL["fail"], PROTOCOL["garbage_byte"]
+V2_ACK, V2_ACK_SWITCHED, V2_FAIL = RAW_BYTES["v2_ack"], RAW_BYTES["v2_ack_switched"], RAW_BYTES["v2_fail"]
 STALE_MS = PROTOCOL["slave_stale_ms"]
 DATA_REQUEST = 0x02
 
@@ -25,23 +28,32 @@ class ScriptedSlave:
 
     def __init__(self, unit):
         self.unit = unit
-        self.dec = Decoder()
-        self.reply = b""
-        self.reply_pos = 0
-        self.fail_hold = False
-        self.last_ms = 0
         self.refuse = 0          # frames still to refuse (fault injection)
+        self.restart()
+
+    def restart(self) -> None:
+        """hw_spi_slave_init: what a unit reset does (2016 form again, counters cleared)."""
+        self.dec = Decoder()
+        self.reply = b""         # the reply as sent: in v2 form when the request was
+        self.reply_pos = 0
+        self.fail_hold = 0       # the FAIL byte held while a bad frame's rest is skipped, 0 = none
+        self.last_ms = 0
         self.frames_ok = 0
         self.frames_failed = 0
+
+    @property
+    def v2(self) -> bool:
+        """In v2 form (2016 frames refused)."""
+        return self.dec.v2_only
 
     def byte(self, mosi: int, now_ms: int) -> int:
         if (now_ms - self.last_ms) & 0xFFFFFFFF > STALE_MS:
             self.dec.reset()
             self.reply = b""
-            self.fail_hold = False
+            self.fail_hold = 0
         self.last_ms = now_ms
         if self.dec.idle:
-            self.fail_hold = False
+            self.fail_hold = 0
             if self.reply and mosi == IDLE:
                 if self.reply_pos < len(self.reply):
                     self.reply_pos += 1
@@ -51,12 +63,14 @@ class ScriptedSlave:
             self.reply = b""
         v = self.dec.feed(mosi)
         if v is None:
-            return FAIL if self.fail_hold else IDLE
+            return self.fail_hold or IDLE
+        answer = self._verdict(v)
         if isinstance(v, FrameError) and not self.dec.idle:
-            self.fail_hold = True
-        return self._verdict(v)
+            self.fail_hold = answer
+        return answer
 
     def _verdict(self, v: Frame | FrameError) -> int:
+        v2 = self.dec.in_v2 or self.dec.v2_only
         ok = False
         if isinstance(v, Frame):
             if self.refuse:
@@ -67,13 +81,20 @@ class ScriptedSlave:
                 ok = bool(self.reply)
             else:
                 ok = bool(self.unit.on_frame(v.id, v.payload))
-        if not ok:
-            self.reply = b""
         if ok:
             self.frames_ok += 1
         else:
             self.frames_failed += 1
-        return ACK if ok else FAIL
+            self.reply = b""
+            return V2_FAIL if v2 else FAIL
+        if not v2:
+            return ACK
+        if self.reply:
+            self.reply = to_v2(self.reply)
+        if self.dec.v2_only:
+            return V2_ACK
+        self.dec.v2_only = True  # the first v2 frame ACKed: v2 form from now on
+        return V2_ACK_SWITCHED
 
 
 @dataclass
@@ -81,13 +102,15 @@ class Fault:
     """One fault, applied to one transfer.
     refuse: the unit refuses the frame (FAIL). spi_off: the slave sees nothing, MISO reads
     `off_byte`. flip_mosi / flip_miso: bit `bit` of byte `index` flipped on that line.
-    noise_before: the slave receives `noise` (glitches) just before the transfer."""
+    noise_before: the slave receives `noise` (glitches) just before the transfer. restart: the
+    unit resets just before the transfer (back in 2016 form)."""
 
     kind: str
     index: int = -1
     bit: int = 0
     noise: bytes = b""
     off_byte: int = 0x00
+    more: tuple = ()  # flip_mosi / flip_miso: further (index, bit) flips on the same line
 
 
 class ScriptedBus:
@@ -119,12 +142,15 @@ class ScriptedBus:
         kind = fault.kind if fault else None
         seen = bytearray(mosi)
         if kind == "flip_mosi":
-            seen[fault.index] ^= 1 << fault.bit
+            for i, bit in ((fault.index, fault.bit), *fault.more):
+                seen[i] ^= 1 << bit
         if kind == "noise_before":
             for b in fault.noise:
                 self.loaded = self.slave.byte(b, self._ms())
         if kind == "refuse":
             self.slave.refuse += 1
+        if kind == "restart":
+            self.slave.restart()
         start = time.monotonic()
         miso = bytearray()
         for b in seen:
@@ -137,7 +163,8 @@ class ScriptedBus:
         if kind == "refuse":
             self.slave.refuse = 0
         if kind == "flip_miso":
-            miso[fault.index] ^= 1 << fault.bit
+            for i, bit in ((fault.index, fault.bit), *fault.more):
+                miso[i] ^= 1 << bit
         self.transfers += 1
         self.bytes += len(mosi)
         if self.real_time:

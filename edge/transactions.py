@@ -7,6 +7,13 @@ after the frame's last one, and the reply during the bytes after that. The attem
 chip-select-held transfer when the reply's length is known from the message table, and a second
 transfer for the rest of a variable-length reply.
 
+In v2 form (EdgeConfig protocol "v2", the default; messages.json "v2") every frame goes out as
+start byte + the 2016 frame + CRC-16, the ACK slot reads v2_ack (v2_ack_switched when the frame
+switched a unit that was in 2016 form: at start, and after the unit reset) or v2_fail, and the
+reply comes back in v2 form: a reply in 2016 form or with a bad CRC is refused and counted. The
+negotiation is that first frame: a unit takes v2 frames in either form and locks into v2 when it
+ACKs one, so a reset unit is back in v2 at the edge's next frame, and the edge sees it happen.
+
 What 2016 lacked: the reply's parity and fields are checked, a failed attempt is followed by a
 pause longer than the slave's stale timeout (so a slave knocked out of step by noise has dropped
 its half-received frame before the retry), the pause grows with each failure in a row, and every
@@ -18,7 +25,7 @@ from __future__ import annotations
 from collections import Counter
 from dataclasses import dataclass, field
 
-from hexwire.frame import Decoder, Frame, FrameError, PROTOCOL, by_id, encode_frame
+from hexwire.frame import RAW_BYTES, START, Decoder, Frame, FrameError, PROTOCOL, by_id, encode_frame, to_v2
 from hexwire.frame.fields import FieldError, values
 
 from .buses import Bus, BusError
@@ -27,6 +34,7 @@ from .config import EdgeConfig
 
 ACK = PROTOCOL["ack"]
 FAIL = PROTOCOL["fail"]
+V2_ACK, V2_ACK_SWITCHED, V2_FAIL = RAW_BYTES["v2_ack"], RAW_BYTES["v2_ack_switched"], RAW_BYTES["v2_fail"]
 GARBAGE = PROTOCOL["garbage_byte"]
 DATA_REQUEST = 0x02
 
@@ -58,7 +66,8 @@ class RawFrame:
 class Result:
     job: Job
     ok: bool
-    cause: str | None = None  # fail | no_ack | no_reply | bus_error | reply_parity | reply_bad | wrong_reply
+    cause: str | None = None  # fail | fail_2016 | no_ack | no_reply | bus_error | reply_parity | reply_crc | reply_form
+    #                           | reply_bad | wrong_reply
     detail: str = ""
     reply: Frame | None = None
     values: dict | None = None
@@ -69,6 +78,9 @@ class Result:
 
 @dataclass
 class LinkStats:
+    """errors: failures by cause, and "v2_switched", the unit's switches from 2016 to v2 form (1
+    after start, one more after each reset of the unit)."""
+
     attempts: int = 0
     frames: int = 0
     parity_failures: int = 0
@@ -78,16 +90,17 @@ class LinkStats:
     errors: Counter = field(default_factory=Counter)
 
 
-def _reply_head_len(reply_id: int) -> int:
+def _reply_head_len(reply_id: int, v2: bool) -> int:
     """Reply bytes to clock in the first transfer: the whole frame when its length is fixed,
-    otherwise the type and length bytes."""
+    otherwise up to its length byte (v2: the start byte before the frame, the CRC after it)."""
     msg = by_id(reply_id)
     if msg is None:
         raise ValueError(f"reply ID {reply_id:#04x} is not in the message table")
-    if not msg.multi:
-        return 2
+    start, crc = (1, 2) if v2 else (0, 0)
     lo, hi = msg.length_range
-    return 2 + lo if lo == hi else 2
+    if not msg.multi:
+        return start + 2 + crc
+    return start + 2 + lo + crc if lo == hi else start + 2
 
 
 class Link:
@@ -99,6 +112,7 @@ class Link:
         self.stats = LinkStats()
         self.failures_in_row = 0
         self.ready_at_ns = 0
+        self.v2 = cfg.protocol == "v2"
 
     def backoff_ns(self, failures: int) -> int:
         ms = min(self.cfg.retry_backoff_ms * 2 ** max(0, failures - 1), self.cfg.retry_backoff_max_ms)
@@ -134,7 +148,7 @@ class Link:
             st.errors[res.cause] += 1
             if res.cause == "reply_parity":
                 st.parity_failures += 1
-            elif res.cause in ("fail", "no_ack", "no_reply", "bus_error"):
+            elif res.cause in ("fail", "fail_2016", "no_ack", "no_reply", "bus_error"):
                 st.fails += 1
             self.ready_at_ns = res.end_ns + self.backoff_ns(self.failures_in_row)
         res.failures_in_row = self.failures_in_row
@@ -144,21 +158,33 @@ class Link:
         return RawFrame(self.unit, direction, bytes(data), message, error, 0)
 
     def _attempt(self, job: Job, res: Result) -> None:
-        head = _reply_head_len(job.reply_id) if job.reply_id is not None else 0
-        mosi = bytes([GARBAGE]) + job.frame + bytes(1 + head)
+        frame = to_v2(job.frame) if self.v2 else job.frame
+        head = _reply_head_len(job.reply_id, self.v2) if job.reply_id is not None else 0
+        mosi = bytes([GARBAGE]) + frame + bytes(1 + head)
         sent = by_id(job.frame[0] >> PROTOCOL["id_shift"])
-        res.frames.append(self._frame("mosi", job.frame, sent.name if sent else None, None))
+        res.frames.append(self._frame("mosi", frame, sent.name if sent else None, None))
         miso = self._xfer(mosi)
-        ack = miso[1 + len(job.frame)]
-        if ack != ACK:
-            res.cause = "fail" if ack == FAIL else "no_ack"
-            res.detail = (f"{self.unit} unit answered FAIL to {job.kind}" if ack == FAIL else
-                          f"{self.unit} unit gave no ACK to {job.kind} (got {ack:#04x})")
+        if not self._acked(miso[1 + len(frame)], job, res):
             return
         if job.reply_id is None:
             res.ok = True
             return
-        self._read_reply(job, miso[2 + len(job.frame):], res)
+        self._read_reply(job, miso[2 + len(frame):], res)
+
+    def _acked(self, ack: int, job: Job, res: Result) -> bool:
+        if ack == (V2_ACK if self.v2 else ACK):
+            return True
+        if self.v2 and ack == V2_ACK_SWITCHED:
+            self.stats.errors["v2_switched"] += 1
+            return True
+        if ack == (V2_FAIL if self.v2 else FAIL):
+            res.cause, res.detail = "fail", f"{self.unit} unit answered FAIL to {job.kind}"
+        elif self.v2 and ack == FAIL:
+            res.cause, res.detail = "fail_2016", (f"{self.unit} unit answered the 2016 FAIL to {job.kind} in v2 form: "
+                                                  "its firmware has no v2 form (run the edge with --protocol 2016)")
+        else:
+            res.cause, res.detail = "no_ack", f"{self.unit} unit gave no ACK to {job.kind} (got {ack:#04x})"
+        return False
 
     def _read_reply(self, job: Job, got: bytes, res: Result) -> None:
         data = bytearray(got)
@@ -166,11 +192,12 @@ class Link:
             res.cause, res.detail = "no_reply", f"{self.unit} unit ACKed {job.kind} but sent no reply frame"
             return
         expected = by_id(job.reply_id)
-        if expected.multi and len(data) == 2 and 0 < data[1] <= PROTOCOL["max_length"]:
-            data += self._xfer(bytes(data[1]))
-        if expected.multi and len(data) >= 2:
-            data = data[:2 + data[1]]
-        dec, out = Decoder(), None
+        start, crc = (1, 2) if self.v2 else (0, 0)
+        if expected.multi and len(data) == start + 2 and 0 < data[start + 1] <= PROTOCOL["max_length"]:
+            data += self._xfer(bytes(data[start + 1] + crc))
+        if expected.multi and len(data) >= start + 2:
+            data = data[:start + 2 + data[start + 1] + crc]
+        dec, out = Decoder(v2_only=self.v2), None
         for b in data:
             out = dec.feed(b)
             if out is not None:
@@ -181,7 +208,8 @@ class Link:
             out = FrameError("truncated", f"reply ended after {len(data)} bytes")
         if isinstance(out, FrameError):
             res.frames.append(self._frame("miso", data, None, str(out)))
-            res.cause = "reply_parity" if out.code in ("header_parity", "payload_parity") else "reply_bad"
+            res.cause = {"header_parity": "reply_parity", "payload_parity": "reply_parity", "crc": "reply_crc",
+                         "form": "reply_form"}.get(out.code, "reply_bad")
             res.detail = f"{self.unit} reply to {job.kind}: {out}"
             return
         if out.id != job.reply_id:

@@ -175,7 +175,9 @@ def test_commands_go_out_when_they_change_and_repeat_as_keepalive():
     moving = [t for t, p in e.walk_log if p != STOP_MANUAL]
     gaps = [(b - a) / MS for a, b in zip(moving, moving[1:])]
     assert len(moving) == pytest.approx(1000 / e.cfg.keepalive_ms, abs=1)
-    one_transaction_each = (13 + 21) * 8 / e.cfg.spi_hz * 1000  # a sensor poll and the longest motor poll, ms
+    # a sensor poll and the longest motor poll (servo status), ms, in v2 form: garbage byte, request
+    # (start, type, ID, CRC), ACK slot, reply (start, type, length, payload, CRC)
+    one_transaction_each = ((1 + 5 + 1 + 12) + (1 + 5 + 1 + 24)) * 8 / e.cfg.spi_hz * 1000
     assert all(e.cfg.keepalive_ms <= g < e.cfg.keepalive_ms + one_transaction_each for g in gaps)
     t0 = e.clock.now_ns()
     e.run(0.05, at=[(0.0, walk(-0.3, seq=11))])  # a change goes out at once, not at the next keep-alive
@@ -197,7 +199,7 @@ def test_sensor_polls_as_fast_as_the_bus_allows_and_motor_status_at_its_rate():
     e = Edge()
     e.run(3.2)
     s = e.stats()
-    sensor_poll_s = 13 * 8 / e.cfg.spi_hz  # one sensor_data transaction at 25 kHz
+    sensor_poll_s = (1 + 5 + 1 + 12) * 8 / e.cfg.spi_hz  # one sensor_data transaction at 25 kHz, v2 form
     assert 0.85 / sensor_poll_s < s["poll_hz"]["sensor"] < 1.0 / sensor_poll_s
     assert s["bus_use"]["sensor"] > 0.9
     assert s["poll_hz"]["motor"] == pytest.approx(e.cfg.busy_hz + e.cfg.servo_status_hz + e.cfg.debug_hz, abs=1)
@@ -209,7 +211,7 @@ def test_a_configured_sensor_rate_is_kept():
     e = Edge(sensor_hz=40)
     e.run(2.1)
     assert e.stats()["poll_hz"]["sensor"] == pytest.approx(40 + e.cfg.corridor_hz, abs=1)  # sensor_data + corridor_data
-    assert e.stats()["bus_use"]["sensor"] < 0.25
+    assert e.stats()["bus_use"]["sensor"] < 0.3  # 45 polls/s of 19 bytes: 0.27 of the bus
 
 
 def test_debug_text_is_drained_at_once():
@@ -220,11 +222,13 @@ def test_debug_text_is_drained_at_once():
     assert [m["unit_seq"] for m in e.published("motor_debug")] == [1, 2, 3]
 
 
-def test_faults_end_to_end_nothing_wrong_published_nothing_retryable_lost():
+@pytest.mark.parametrize("protocol", ["v2", "2016"])
+def test_faults_end_to_end_nothing_wrong_published_nothing_retryable_lost(protocol):
     rng = random.Random(6)
-    e = Edge()
+    e = Edge(protocol=protocol)
+    reply_type = 4 if protocol == "2016" else 8  # MISO index of a reply's type byte
     kinds = [Fault("refuse"), Fault("spi_off"), Fault("spi_off", off_byte=0xFF), Fault("flip_miso", index=-1, bit=3),
-             Fault("flip_miso", index=4, bit=0), Fault("flip_mosi", index=2, bit=5), Fault("noise_before", noise=b"\x87\x04")]
+             Fault("flip_miso", index=reply_type, bit=0), Fault("flip_mosi", index=2, bit=5), Fault("noise_before", noise=b"\x87\x04")]
     injected = []
     for bus in e.buses.values():
         original = bus.xfer
@@ -247,8 +251,10 @@ def test_faults_end_to_end_nothing_wrong_published_nothing_retryable_lost():
     sent_x = [w[0] for w in e.motor.walks()]
     assert bytes([int(((round(last["x"] * 100) + 100) * 255 + 99) // 200)])[0] in sent_x  # the last command got through
     s = e.stats()
-    assert s["fails"] > 0 and s["parity_failures"] > 0 and s["retries"] > 0
-    failed = sum(v for k, v in s["errors"].items() if k.split(".")[0] in ("sensor", "motor") and k.count(".") == 1)
+    crc = sum(v for k, v in s["errors"].items() if k.endswith(".reply_crc"))
+    assert s["fails"] > 0 and s["retries"] > 0 and (crc > 0 if protocol == "v2" else s["parity_failures"] > 0)
+    failed = sum(v for k, v in s["errors"].items() if k.split(".")[0] in ("sensor", "motor") and k.count(".") == 1
+                 and not k.endswith(".v2_switched"))
     assert 0.6 * len(injected) < failed <= len(injected)  # a few faults hit bytes nobody reads
 
 

@@ -1,6 +1,7 @@
 """The SPI master transaction (edge/transactions.py) against the scripted slave, a Python twin of
 firmware/common/hw_spi_slave.c, with faults injected: FAIL replies, missing ACKs, bad reply
-parity, noise between frames. Nothing wrong may come out; nothing retryable may be lost."""
+parity and CRC, noise between frames, a unit reset. Nothing wrong may come out; nothing retryable
+may be lost. The 2016 form's tests run the edge with protocol "2016", the v2 form's with the default."""
 
 import pytest
 
@@ -9,17 +10,18 @@ from hexwire.edge.config import EdgeConfig
 from hexwire.edge.scripted import FakeMotorUnit, FakeSensorUnit, Fault, ScriptedBus, ScriptedSlave
 from hexwire.edge.transactions import Job, Link
 from hexwire.edge import messages
-from hexwire.frame import encode_frame
+from hexwire.frame import RAW_BYTES, encode_frame, to_v2
 
-CFG = EdgeConfig.defaults()
+CFG = EdgeConfig.defaults(protocol="2016")
+CFG_V2 = EdgeConfig.defaults()
 SENSOR_REPLY = bytes.fromhex("90 07 0C 21 23 29 FF 01 81")  # IR 12 33 35 41 255 cm, LIDAR 385 cm
 
 
-def rig(unit=None, hz=25_000):
+def rig(unit=None, hz=25_000, cfg=CFG):
     clock = ManualClock()
     unit = unit or FakeSensorUnit()
     bus = ScriptedBus(ScriptedSlave(unit), hz, clock)
-    return clock, bus, Link("sensor" if isinstance(unit, FakeSensorUnit) else "motor", bus, clock, CFG), unit
+    return clock, bus, Link("sensor" if isinstance(unit, FakeSensorUnit) else "motor", bus, clock, cfg), unit
 
 
 def attempt(clock, link, job):
@@ -166,3 +168,91 @@ def test_noise_burst_longer_than_a_frame_is_outlasted():
 def test_config_refuses_a_backoff_the_slave_could_still_be_stale_in():
     with pytest.raises(ValueError, match="retry_backoff_ms 20: must exceed the slave's stale timeout of 20 ms"):
         EdgeConfig.defaults(retry_backoff_ms=20)
+
+
+# ---- v2 form ------------------------------------------------------------------------------------
+SENSOR_REPLY_V2 = to_v2(SENSOR_REPLY)
+
+
+def test_default_protocol_is_v2():
+    assert CFG_V2.protocol == "v2"
+    with pytest.raises(ValueError, match="protocol '2017': must be one of v2, 2016"):
+        EdgeConfig.defaults(protocol="2017")
+
+
+def test_v2_request_negotiates_then_reads_a_crc_checked_reply():
+    clock, bus, link, _ = rig(cfg=CFG_V2)
+    assert not bus.slave.v2
+    res = attempt(clock, link, SENSOR_JOB)
+    assert res.ok and res.values["lidar"] == 3.85 and res.reply.v2
+    assert bus.slave.v2 and link.stats.errors == {"v2_switched": 1}
+    assert [(f.direction, f.data) for f in res.frames] == [("mosi", to_v2(bytes.fromhex("09 24"))),
+                                                           ("miso", SENSOR_REPLY_V2)]
+    assert bus.transfers == 1 and bus.bytes == 1 + 5 + 1 + 12  # garbage, v2 request, ACK slot, v2 reply
+    again = attempt(clock, link, SENSOR_JOB)
+    assert again.ok and link.stats.errors == {"v2_switched": 1}  # already in v2: plain v2_ack
+
+
+def test_v2_variable_length_reply_takes_its_length_and_crc_in_a_second_transfer():
+    clock, bus, link, motor = rig(FakeMotorUnit(), cfg=CFG_V2)
+    motor.debug.extend(["gait ok", ""])
+    res = attempt(clock, link, Job.request("debug_string", 0x23))
+    assert res.ok and res.values == {"seq": 1, "text": "gait ok"}
+    assert bus.transfers == 2 and bus.bytes == 1 + 5 + 1 + 3 + 1 + 7 + 2  # ..., start+type+length, seq, text, CRC
+
+
+def test_v2_command_is_delivered_and_a_unit_reset_is_seen_and_renegotiated():
+    clock, bus, link, motor = rig(FakeMotorUnit(), cfg=CFG_V2)
+    walk = messages.walk_frame(1.0, 0.0, 0.0, False)
+    assert attempt(clock, link, Job("walk", walk)).ok
+    assert attempt(clock, link, Job("keepalive", walk)).ok
+    bus.inject(Fault("restart"))
+    res = attempt(clock, link, Job("keepalive", walk))
+    assert res.ok and bus.slave.v2
+    assert link.stats.errors["v2_switched"] == 2  # start, then the reset
+    assert motor.walks() == [bytes.fromhex("FF 7F 7F 00")] * 3
+
+
+@pytest.mark.parametrize("fault,cause", [
+    (Fault("refuse"), "fail"),
+    (Fault("spi_off"), "no_ack"),
+    (Fault("flip_mosi", index=4, bit=7), "fail"),           # the slave's CRC check
+    (Fault("flip_miso", index=-1, bit=0), "reply_crc"),     # the reply's CRC byte
+    (Fault("flip_miso", index=10, bit=5), "reply_parity"),  # one payload bit: parity sees it first
+    (Fault("flip_miso", index=9, bit=5), "reply_bad"),      # the length byte: 39, over the limit
+    (Fault("flip_miso", index=7, bit=0), "reply_form"),     # the reply's start byte
+])
+def test_v2_fault_is_caught_counted_and_the_retry_gets_the_truth(fault, cause):
+    clock, bus, link, _ = rig(cfg=CFG_V2)
+    assert attempt(clock, link, SENSOR_JOB).ok
+    bus.inject(fault)
+    bad = attempt(clock, link, SENSOR_JOB)
+    assert not bad.ok and bad.cause == cause and bad.values is None
+    assert link.stats.errors[cause] == 1
+    good = attempt(clock, link, SENSOR_JOB)
+    assert good.ok and good.reply.to_bytes() == SENSOR_REPLY_V2
+
+
+def test_v2_two_flips_the_2016_parity_misses_are_refused_by_the_crc():
+    """The incident on MISO: two bits of the reply's payload, so both parity bits still hold."""
+    clock, bus, link, _ = rig(cfg=CFG_V2)
+    assert attempt(clock, link, SENSOR_JOB).ok
+    bus.inject(Fault("flip_miso", index=10, bit=7, more=((12, 7),)))
+    bad = attempt(clock, link, SENSOR_JOB)
+    assert not bad.ok and bad.cause == "reply_crc" and "CRC-16" in bad.detail
+    miso = [f for f in bad.frames if f.direction == "miso"]
+    assert miso[0].error.startswith("crc:") and miso[0].message is None
+
+
+def test_v2_edge_against_a_2016_only_unit_says_so():
+    class Old2016Slave(ScriptedSlave):
+        def byte(self, mosi, now_ms):  # a 2016 engine: START is a header parity failure
+            if self.dec.idle and mosi == 0xE5:
+                mosi = 0x85  # same 2016 fate (bad header parity, multi-byte ID), without the v2 path
+            return super().byte(mosi, now_ms)
+    clock = ManualClock()
+    bus = ScriptedBus(Old2016Slave(FakeSensorUnit()), 25_000, clock)
+    link = Link("sensor", bus, clock, CFG_V2)
+    res = attempt(clock, link, SENSOR_JOB)
+    assert not res.ok and res.cause == "fail_2016" and "--protocol 2016" in res.detail
+    assert link.stats.fails == 1

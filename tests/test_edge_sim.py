@@ -1,5 +1,6 @@
 """End to end against the simulator: `hexwire sim` (both firmwares in the loop, real time) and
-`hexwire edge --bus sim` as processes, over real zenoh sessions on a private loopback hub."""
+`hexwire edge --bus sim` as processes, over real zenoh sessions on a private loopback hub; the edge
+in v2 form (the default) and in 2016 form, so the 2016 frames stay tested end to end."""
 
 import json
 import os
@@ -11,6 +12,8 @@ from pathlib import Path
 import pytest
 
 from hexwire import schemas
+from hexwire.edge.messages import walk_frame
+from hexwire.frame import to_v2
 from hexwire.zsession import open_session
 
 from zenoh_helpers import free_port
@@ -18,7 +21,8 @@ from zenoh_helpers import free_port
 MAZE = Path(__file__).resolve().parents[2] / "shared" / "mazes" / "l-turn.maze"
 HEXWIRE = [sys.executable, "-m", "hexwire.cli"]
 LIBS = Path(__file__).resolve().parents[1] / "build" / "host"
-STOP = "7F 7F 7F 00"
+STOP = {"2016": walk_frame(0, 0, 0, False), "v2": to_v2(walk_frame(0, 0, 0, False))}
+SENSOR_POLL_BYTES = {"2016": 1 + 2 + 1 + 9, "v2": 1 + 5 + 1 + 12}  # garbage, request, ACK slot, reply
 
 
 class Watcher:
@@ -44,8 +48,8 @@ class Watcher:
         self.session.put(schemas.key(name, "hex1"), schemas.canonical_json({"stamp_ns": time.monotonic_ns(), "seq": 0, **body}))
 
 
-@pytest.fixture(scope="module")
-def robot(tmp_path_factory):
+@pytest.fixture(scope="module", params=["v2", "2016"])
+def robot(request, tmp_path_factory):
     if not (LIBS / "libsensor.so").exists() or not (LIBS / "libmotor.so").exists():
         pytest.fail("the firmware host libraries are missing: run `make host-libs` first")
     spi_dir = tmp_path_factory.mktemp("spi")
@@ -59,7 +63,9 @@ def robot(tmp_path_factory):
         assert time.monotonic() < deadline and procs[0].poll() is None, procs[0].stderr.read()
         time.sleep(0.05)
     procs.append(subprocess.Popen(HEXWIRE + ["edge", "--bus", "sim", "--spi-dir", str(spi_dir), "--no-button",
-                                             "--node-id", "sim-test"], stderr=subprocess.PIPE, text=True))
+                                             "--node-id", "sim-test", "--protocol", request.param],
+                                  stderr=subprocess.PIPE, text=True))
+    watcher.protocol = request.param
     watcher.wait_for("sensor/ranges", timeout=20)
     yield watcher
     for p in reversed(procs):
@@ -79,7 +85,7 @@ def test_sensor_ranges_arrive_at_the_bus_rate_and_match_the_maze(robot):
     t0 = time.monotonic()
     time.sleep(1.5)
     got = [m for _, m in robot.of("sensor/ranges", since=t0 + 0.25, until=t0 + 1.25)]
-    bus_limit = schemas.load("messages.json")["protocol"]["default_spi_hz"] / (13 * 8)
+    bus_limit = schemas.load("messages.json")["protocol"]["default_spi_hz"] / (SENSOR_POLL_BYTES[robot.protocol] * 8)
     assert 0.5 * bus_limit < len(got) <= bus_limit, f"{len(got)} sensor frames/s, the bus allows {bus_limit:.0f}"
     r = schemas.robot()
     tile = r["maze"]["tile_m"]
@@ -100,7 +106,8 @@ def test_console_walk_moves_brain_walk_is_dropped_and_the_deadman_stops(robot):
         robot.put("cmd_walk", {"x": 1.0, "y": 0.0, "rotation": 0.0, "source": "console"})
         last_cmd = time.monotonic()
         time.sleep(0.1)
-    t_stop, frame = robot.wait_for("spi/motor/frame", lambda m: m["message"] == "walk" and m["bytes"].endswith(STOP),
+    stop = STOP[robot.protocol].hex(" ").upper()
+    t_stop, frame = robot.wait_for("spi/motor/frame", lambda m: m["message"] == "walk" and m["bytes"] == stop,
                                    since=last_cmd)
     cfg = schemas.robot()["edge"]
     poll_period = cfg["keepalive_ms"] / 1000

@@ -161,11 +161,10 @@ uint8_t spi_link_debug_sent(uint8_t *seq)
     return sent;
 }
 
-uint16_t spi_link_frames_failed(void)
+void spi_link_frame_counts(uint16_t *ok, uint16_t *failed)
 {
-    uint16_t n;
     hal_irq_state_t s = hal_irq_save();
-    n = slave.frames_failed;
+    *ok = slave.frames_ok;
+    *failed = slave.frames_failed;
     hal_irq_restore(s);
-    return n;
 }

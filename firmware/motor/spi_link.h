@@ -27,7 +27,7 @@ void spi_link_publish(uint8_t busy, const hw_msg_servo_status_t *status, const h
 /* 1 and the sequence number when the master has been sent the published debug message since the
  * last call (the main loop then drops it from the ring) */
 uint8_t spi_link_debug_sent(uint8_t *seq);
-/* the engine's counters, for debugging */
-uint16_t spi_link_frames_failed(void);
+/* the engine's counters of frames ACKed and FAILed (saturating), for debugging and the simulator's tests */
+void spi_link_frame_counts(uint16_t *ok, uint16_t *failed);
 
 #endif

@@ -46,5 +46,7 @@ void motor_odometry(float out[3]);             /* commanded body motion since bo
 uint16_t motor_step_count(void);               /* steps completed since boot */
 uint8_t motor_last_raised_tripod(void);        /* 0 = {LF, RM, LB}, 1 = {RF, LM, RB} */
 uint8_t motor_servo_status_payload(uint8_t out[19]);  /* the 0x22 payload as it stands; returns 19 */
+/* also exported, declared in firmware/motor/spi_link.h: spi_link_take (the mailbox of the commands
+ * taken) and spi_link_frame_counts (frames the engine ACKed and FAILed) */
 
 #endif

@@ -28,7 +28,8 @@ from hexwire.edge.messages import walk_frame
 from hexwire.edge.node import EdgeNode
 from hexwire.edge.runner import EdgeRunner
 from hexwire.edge.scripted import scripted_buses
-from hexwire.edge.transactions import Job
+from hexwire.edge.transactions import Job, reply_head_len
+from hexwire.frame import to_v2
 
 CYCLE = [("sensor", Job.request("sensor_data", 0x24)), ("motor", Job.request("busy_rotating", 0x03)),
          ("motor", Job("keepalive", walk_frame(0.5, 0.0, 0.0, False)))]
@@ -111,13 +112,18 @@ def pct(values: list[float], q: float) -> float:
     return s[min(len(s) - 1, int(q * len(s)))]
 
 
+def cycle_bytes(job: Job) -> int:
+    """Bytes of one transaction in v2 form: garbage byte, frame, ACK slot, a fixed-length reply."""
+    return 1 + len(to_v2(job.frame)) + 1 + (reply_head_len(job.reply_id, True) if job.reply_id else 0)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=3.0, help="latency measurement time (default 3)")
     ap.add_argument("--cycles", type=int, default=2000, help="poll cycles timed for CPU (default 2000)")
     args = ap.parse_args()
     print("poll cycle = sensor_data request + busy_rotating request + walk keep-alive "
-          f"({sum(1 + len(j.frame) + 1 + (2 + 7 if j.reply_id == 0x24 else 2 if j.reply_id else 0) for _, j in CYCLE)} bytes)")
+          f"({sum(cycle_bytes(j) for _, j in CYCLE)} bytes in v2 form)")
     print(f"{'SPI clock':>10} {'bus time/cycle':>15} {'edge CPU/cycle':>15} {'CPU/bus':>8} {'max cycles/s':>13}")
     for hz in (25_000, 1_000_000):
         bus, cpu = cycle_figures(hz, args.cycles)

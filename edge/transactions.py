@@ -90,7 +90,7 @@ class LinkStats:
     errors: Counter = field(default_factory=Counter)
 
 
-def _reply_head_len(reply_id: int, v2: bool) -> int:
+def reply_head_len(reply_id: int, v2: bool) -> int:
     """Reply bytes to clock in the first transfer: the whole frame when its length is fixed,
     otherwise up to its length byte (v2: the start byte before the frame, the CRC after it)."""
     msg = by_id(reply_id)
@@ -159,7 +159,7 @@ class Link:
 
     def _attempt(self, job: Job, res: Result) -> None:
         frame = to_v2(job.frame) if self.v2 else job.frame
-        head = _reply_head_len(job.reply_id, self.v2) if job.reply_id is not None else 0
+        head = reply_head_len(job.reply_id, self.v2) if job.reply_id is not None else 0
         mosi = bytes([GARBAGE]) + frame + bytes(1 + head)
         sent = by_id(job.frame[0] >> PROTOCOL["id_shift"])
         res.frames.append(self._frame("mosi", frame, sent.name if sent else None, None))

@@ -10,6 +10,7 @@ import pytest
 import zenoh
 
 from hexwire import schemas
+from hexwire.frame import to_v2
 from hexwire.edge import button, zconfig
 from hexwire.edge.clock import MonotonicClock
 from hexwire.edge.config import EdgeConfig
@@ -87,7 +88,7 @@ def test_sensor_ranges_arrive_at_the_rate_the_bus_allows_and_carry_the_unit_valu
     t0 = time.monotonic()
     time.sleep(1.0)
     got = watcher.of("sensor/ranges", since=t0)
-    bus_limit = node.runner.cfg.spi_hz / (13 * 8)  # one 13-byte sensor transaction per poll
+    bus_limit = node.runner.cfg.spi_hz / (19 * 8)  # one 19-byte sensor transaction per poll (v2 form)
     assert 0.5 * bus_limit < len(got) <= bus_limit
     assert all(m["ir_fl"] == 0.33 and m["ir_br"] is None and m["lidar"] == 3.85 for _, m in got)
     seqs = [m["seq"] for _, m in got]
@@ -97,7 +98,8 @@ def test_sensor_ranges_arrive_at_the_rate_the_bus_allows_and_carry_the_unit_valu
     assert len(seqs) >= 0.99 * (seqs[-1] - seqs[0] + 1)
     frames = watcher.of("spi/sensor/frame", since=t0)
     assert {m["direction"] for _, m in frames} == {"mosi", "miso"}
-    assert any(m["bytes"] == "90 07 0C 21 23 29 FF 01 81" and m["message"] == "sensor_data" for _, m in frames)
+    reply = to_v2(bytes.fromhex("90 07 0C 21 23 29 FF 01 81")).hex(" ").upper()
+    assert any(m["bytes"] == reply and m["message"] == "sensor_data" for _, m in frames)
 
 
 def test_stats_once_a_second_and_the_edge_token(edge):

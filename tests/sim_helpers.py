@@ -3,7 +3,9 @@
 
 from __future__ import annotations
 
+import threading
 from pathlib import Path
+from typing import Callable
 
 import pytest
 
@@ -19,6 +21,25 @@ def need_host_libs() -> None:
     missing = [p for p in (host_lib_dir() / "libmotor.so", host_lib_dir() / "libsensor.so") if not p.is_file()]
     if missing:
         pytest.skip(f"{', '.join(map(str, missing))} missing: `make host-libs` builds them (make test does)")
+
+
+def serve_in_background(server) -> Callable[[], None]:
+    """Steps an SpiServer in a daemon thread (as `hexwire sim` steps it in its loop); the returned
+    function stops the thread, waits for it and closes the server."""
+    stop = threading.Event()
+
+    def loop():
+        while not stop.is_set():
+            server.step()
+
+    th = threading.Thread(target=loop, daemon=True)
+    th.start()
+
+    def finish():
+        stop.set()
+        th.join(10)
+        server.close()
+    return finish
 
 
 class Master2016:

@@ -38,13 +38,13 @@ from pathlib import Path
 
 import pytest
 
-from hexwire import schemas
 from hexwire.edge.messages import sensor_ranges
 from hexwire.frame import Decoder, Frame, decode
 from hexwire.frame.fields import values
 from hexwire.sim.maze import parse
 from hexwire.zsession import open_session
 
+from sim_helpers import serve_in_background
 from zenoh_helpers import free_port
 
 HEXWIRE = [sys.executable, "-m", "hexwire.cli"]
@@ -227,13 +227,7 @@ def run_rig(tmp: Path, protocol: str, seconds: float, rate: float, seed: int) ->
     server = SpiServer(sim, sim_dir, rate=1.0, log=lambda msg: None)
     proxy = FlipProxy(sim_dir, proxy_dir, rate, seed)
     watch = FirmwareWatch(sim, proxy)
-    stop = threading.Event()
-
-    def serve():
-        while not stop.is_set():
-            server.step()
-    server_thread = threading.Thread(target=serve, daemon=True)
-    server_thread.start()
+    finish_server = serve_in_background(server)
 
     samples = []
     session = open_session()  # the first session: the hub the edge joins
@@ -245,12 +239,10 @@ def run_rig(tmp: Path, protocol: str, seconds: float, rate: float, seed: int) ->
     finally:
         edge.terminate()
         edge_log = edge.communicate(timeout=20)[1]
-        stop.set()
-        server_thread.join(5)
+        finish_server()
         sub.undeclare()
         session.close()
         proxy.close()
-        server.close()
     return report(proxy, watch, samples, edge.returncode, edge_log)
 
 

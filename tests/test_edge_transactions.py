@@ -10,7 +10,7 @@ from hexwire.edge.config import EdgeConfig
 from hexwire.edge.scripted import FakeMotorUnit, FakeSensorUnit, Fault, ScriptedBus, ScriptedSlave
 from hexwire.edge.transactions import Job, Link
 from hexwire.edge import messages
-from hexwire.frame import RAW_BYTES, encode_frame, to_v2
+from hexwire.frame import encode_frame, to_v2
 
 CFG = EdgeConfig.defaults(protocol="2016")
 CFG_V2 = EdgeConfig.defaults()

@@ -3,14 +3,13 @@ corridor, turns it on the spot and reads sensor frames; bad requests get clear e
 
 import math
 import socket
-import threading
 import time
 
 import pytest
 
 from hexwire.sim import Simulator
 from hexwire.sim.spi_server import SpiServer
-from sim_helpers import HZ, MAZES, Master2016, SocketClient, need_host_libs
+from sim_helpers import HZ, MAZES, Master2016, SocketClient, need_host_libs, serve_in_background
 
 # simulated seconds per real second: quick, within what one core sustains, and slow enough that
 # the client's gaps between transfers stay well under the slaves' 20 ms stale time
@@ -23,18 +22,9 @@ def served(tmp_path):
     sim = Simulator(MAZES / "corridor.maze", seed=1)
     logged = []
     server = SpiServer(sim, tmp_path / "spi", rate=RATE, log=logged.append)
-    stop = threading.Event()
-
-    def loop():
-        while not stop.is_set():
-            server.step()
-
-    th = threading.Thread(target=loop, daemon=True)
-    th.start()
+    finish = serve_in_background(server)
     yield sim, server, tmp_path / "spi", logged
-    stop.set()
-    th.join(10)
-    server.close()
+    finish()
 
 
 def wait_sim(sim, until_s, timeout=60):

@@ -66,8 +66,9 @@ class RawFrame:
 class Result:
     job: Job
     ok: bool
-    cause: str | None = None  # fail | fail_2016 | no_ack | no_reply | bus_error | reply_parity | reply_crc | reply_form
-    #                           | reply_bad | wrong_reply
+    # fail | fail_2016 | fail_v2 | no_ack | no_reply | bus_error | reply_parity | reply_crc | reply_form | reply_bad
+    # | wrong_reply
+    cause: str | None = None
     detail: str = ""
     reply: Frame | None = None
     values: dict | None = None
@@ -148,7 +149,7 @@ class Link:
             st.errors[res.cause] += 1
             if res.cause == "reply_parity":
                 st.parity_failures += 1
-            elif res.cause in ("fail", "fail_2016", "no_ack", "no_reply", "bus_error"):
+            elif res.cause in ("fail", "fail_2016", "fail_v2", "no_ack", "no_reply", "bus_error"):
                 st.fails += 1
             self.ready_at_ns = res.end_ns + self.backoff_ns(self.failures_in_row)
         res.failures_in_row = self.failures_in_row
@@ -182,6 +183,9 @@ class Link:
         elif self.v2 and ack == FAIL:
             res.cause, res.detail = "fail_2016", (f"{self.unit} unit answered the 2016 FAIL to {job.kind} in v2 form: "
                                                   "its firmware has no v2 form (run the edge with --protocol 2016)")
+        elif not self.v2 and ack == V2_FAIL:
+            res.cause, res.detail = "fail_v2", (f"{self.unit} unit answered v2_fail to {job.kind} in 2016 form: it is "
+                                                "locked in v2 form until it resets (or run the edge in v2 form)")
         else:
             res.cause, res.detail = "no_ack", f"{self.unit} unit gave no ACK to {job.kind} (got {ack:#04x})"
         return False

@@ -256,3 +256,12 @@ def test_v2_edge_against_a_2016_only_unit_says_so():
     res = attempt(clock, link, SENSOR_JOB)
     assert not res.ok and res.cause == "fail_2016" and "--protocol 2016" in res.detail
     assert link.stats.fails == 1
+
+
+def test_2016_edge_against_a_unit_locked_in_v2_says_so():
+    clock, bus, link, _ = rig()  # the edge in 2016 form
+    assert attempt(clock, Link("sensor", bus, clock, CFG_V2), SENSOR_JOB).ok  # an earlier v2 edge locked it
+    res = attempt(clock, link, SENSOR_JOB)
+    assert not res.ok and res.cause == "fail_v2" and "until it resets" in res.detail
+    bus.inject(Fault("restart"))
+    assert attempt(clock, link, SENSOR_JOB).ok  # after a reset the 2016 frames work again

@@ -194,7 +194,8 @@ class EdgeCore:
         """Engage: the stop frame goes out before any other job (again if engaged already), the
         mode becomes manual, walks are ignored. Release: the robot stays still, in manual mode."""
         if engaged:
-            self.stop_first = messages.walk_frame(*ZERO, self.auto)
+            # in manual form (auto 0): the motor unit ends a strict rotation of auto mode on it too
+            self.stop_first = messages.walk_frame(*ZERO, False)
             self.neutral_pending = False
             self._stop()
             again = " (already engaged)" if self.stopped else ""

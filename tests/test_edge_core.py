@@ -269,9 +269,6 @@ def stop(engaged=True, source="console", seq=0):
     return Message("cmd_stop", {"stamp_ns": 0, "seq": seq, "engaged": engaged, "source": source})
 
 
-STOP_AUTO = bytes.fromhex("7F 7F 7F 01")
-
-
 def test_stop_in_auto_goes_out_first_switches_to_manual_and_holds_every_walk():
     e = Edge()
     e.run(0.3, at=[(0.0, mode_set(True)), (0.05, walk(0.8, source="brain"))])
@@ -281,7 +278,7 @@ def test_stop_in_auto_goes_out_first_switches_to_manual_and_holds_every_walk():
     e.run(1.0, at=[(0.0, stop()), (0.0, walk(0.8, source="brain", seq=1))]
           + [(0.1 * i, walk(0.8, source=src, seq=2 + i)) for i in range(1, 9) for src in ("brain", "console")])
     after = e.motor.walks()[seen:]
-    assert after[0] == STOP_AUTO and set(after) <= {STOP_AUTO, STOP_MANUAL}, after
+    assert after[0] == STOP_MANUAL and set(after) == {STOP_MANUAL}, after
     mode = e.published("mode")[-1]
     assert mode["auto"] is False and mode["stopped"] is True and "Stop engaged by the console" in mode["reason"]
     assert e.runner.core.errors["cmd_walk.stopped"] == 17

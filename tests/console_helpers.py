@@ -6,6 +6,7 @@ from __future__ import annotations
 import http.client
 import json
 import queue
+import socket
 import time
 from pathlib import Path
 
@@ -30,7 +31,7 @@ class Robotside:
         self.robot = robot
         self.session = open_session()  # first on the private hub port: the hub
         self.got: dict[str, queue.SimpleQueue] = {n: queue.SimpleQueue() for n in
-                                                  ("cmd_walk", "mode_set", "cmd_neutral", "cmd_servo_speed")}
+                                                  ("cmd_walk", "mode_set", "cmd_neutral", "cmd_servo_speed", "cmd_stop")}
         self._subs = [self.session.declare_subscriber(schemas.key(n, robot), self._collect(n)) for n in self.got]
 
     def _collect(self, name):
@@ -38,6 +39,9 @@ class Robotside:
 
     def put(self, name: str, msg: dict) -> None:
         self.session.put(schemas.key(name, self.robot), schemas.canonical_json(msg))
+
+    def put_raw(self, name: str, payload: bytes) -> None:
+        self.session.put(schemas.key(name, self.robot), payload)
 
     def next(self, name: str, timeout: float = 5.0) -> dict:
         try:
@@ -68,27 +72,60 @@ class ServedConsole:
         self.port = self.server.server_address[1]
         self.url = self.server.url
 
-    def post(self, body) -> tuple[int, dict]:
+    def post(self, body, headers: dict | None = None) -> tuple[int, dict]:
         conn = http.client.HTTPConnection("127.0.0.1", self.port, timeout=5)
         data = body if isinstance(body, bytes) else json.dumps(body).encode()
-        conn.request("POST", "/api/command", data, {"Content-Type": "application/json"})
+        conn.request("POST", "/api/command", data, {"Content-Type": "application/json", **(headers or {})})
         r = conn.getresponse()
         out = (r.status, json.loads(r.read()))
         conn.close()
         return out
 
-    def get(self, path: str) -> tuple[int, str, bytes]:
+    def get(self, path: str, headers: dict | None = None) -> tuple[int, str, bytes]:
         conn = http.client.HTTPConnection("127.0.0.1", self.port, timeout=5)
-        conn.request("GET", path)
+        conn.request("GET", path, headers=headers or {})
         r = conn.getresponse()
         out = (r.status, r.getheader("Content-Type"), r.read())
         conn.close()
         return out
 
+    def state(self) -> dict:
+        status, _, body = self.get("/api/state")
+        assert status == 200, (status, body)
+        return json.loads(body)
+
+    def raw(self, data: bytes, timeout: float = 5.0) -> tuple[int | None, dict, bytes]:
+        """Send exactly these bytes; the status, headers and body of the answer (None: the
+        connection closed without one)."""
+        with socket.create_connection(("127.0.0.1", self.port), timeout=timeout) as s:
+            s.sendall(data)
+            return read_response(s)
+
     def close(self) -> None:
         self.server.stop()
         self.console.close()
         self.session.close()
+
+
+def read_response(s: socket.socket) -> tuple[int | None, dict, bytes]:
+    """One HTTP response from a socket: (status, lower-case headers, body), (None, {}, b"") if
+    the server closed the connection without answering."""
+    buf = b""
+    while b"\r\n\r\n" not in buf:
+        chunk = s.recv(65536)
+        if not chunk:
+            return (None, {}, b"") if not buf else (int(buf.split()[1]), {}, b"")
+        buf += chunk
+    head, body = buf.split(b"\r\n\r\n", 1)
+    lines = head.decode("latin-1").split("\r\n")
+    headers = dict((k.strip().lower(), v.strip()) for k, v in (line.split(":", 1) for line in lines[1:]))
+    length = int(headers.get("content-length", "0"))
+    while len(body) < length:
+        chunk = s.recv(65536)
+        if not chunk:
+            break
+        body += chunk
+    return int(lines[0].split()[1]), headers, body
 
 
 class EventStream:

@@ -1,17 +1,28 @@
 """The console server against real zenoh on a private loopback hub: telemetry reaches the page's
 event stream, page commands become schema-valid messages with source "console", bad ones are
-refused with the reason and never published."""
+refused with the reason and never published; requests from other origins, other host names and
+with bodies that lie about their length are refused; hostile payloads on every subscribed key are
+counted and never stop the pump."""
 
 import json
+import socket
 import time
+from collections import Counter
+from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from hexwire import schemas
+from hexwire import payload, schemas
 from hexwire.cli import main
+from hexwire.console import console as console_mod
+from hexwire.console.recording import load
 
-from console_helpers import MAZES, EventStream, Robotside, ServedConsole, ranges
+from console_helpers import MAZES, EventStream, Robotside, ServedConsole, ranges, read_response
 from zenoh_helpers import use_private_hub, wait_for
+
+RECORDING = Path(__file__).resolve().parents[1] / "recordings" / "corridor.mcap"
 
 
 @pytest.fixture(scope="module")
@@ -116,13 +127,19 @@ def test_mode_neutral_and_servo_speed(rig):
     ({"kind": "walk", "x": True, "y": 0, "rotation": 0}, "cmd_walk: field 'x': True is not of type 'number'"),
     ({"kind": "walk", "x": 0, "y": 0, "rotation": 0, "speed": 3}, "cmd_walk: field 'speed': is not a field of this message"),
     ({"kind": "walk", "x": 0, "y": 0, "rotation": 0, "source": "brain"}, "field 'source': is set by the console server"),
-    ({"kind": "fly"}, "unknown command kind 'fly': expected one of walk, mode, neutral, servo_speed"),
+    ({"kind": "fly"}, "unknown command kind 'fly': expected one of walk, mode, neutral, servo_speed, stop"),
     ({"kind": ["walk"]}, "unknown command kind ['walk']"),
     ({"kind": "servo_speed", "speed": 5000}, "cmd_servo_speed: field 'speed': 5000 is greater than the maximum of 1023"),
     ({"kind": "mode", "auto": "yes"}, "mode_set: field 'auto': 'yes' is not of type 'boolean'"),
-    (b'{"kind": "walk", "x": NaN, "y": 0, "rotation": 0}', "NaN is not a number JSON allows"),
-    (b"walk forward", "the command is not JSON"),
+    (b'{"kind": "walk", "x": NaN, "y": 0, "rotation": 0}', "(non_finite): NaN is not a JSON number"),
+    (b'{"kind": "walk", "x": 1e400, "y": 0, "rotation": 0}', "(non_finite): the number 1e400 is too large"),
+    (b'{"kind": "walk", "kind": "stop", "engaged": true}', "(duplicate_field): field 'kind' appears twice"),
+    (b"[" * 1000, "(too_deep): nested 1000 deep"),
+    (b"walk forward", "the command is not JSON hexwire accepts (not_json)"),
+    (b"\xff\xfe", "(not_utf8): byte 0 is not UTF-8"),
     (b"[1, 2]", "the command must be a JSON object, not list"),
+    ({"kind": "stop"}, "cmd_stop: field 'engaged': is required but missing"),
+    ({"kind": "stop", "engaged": 1}, "cmd_stop: field 'engaged': 1 is not of type 'boolean'"),
 ])
 def test_a_bad_command_is_refused_with_the_reason_and_not_published(rig, body, says):
     robot, served = rig
@@ -158,6 +175,8 @@ def test_pages_and_the_maze_are_served_and_nothing_else(rig):
     assert all(len(s) == 4 for s in maze["segments"])
     state = json.loads(served.get("/api/state")[2])
     assert state["robot"] == "hex1" and state["maze"] is True
+    _, headers, _ = served.raw(f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{served.port}\r\nConnection: close\r\n\r\n".encode())
+    assert "frame-ancestors 'none'" in headers["content-security-policy"] and headers["x-frame-options"] == "DENY"
 
 
 def test_command_line_errors_name_what_is_wrong(capsys, tmp_path):
@@ -171,3 +190,358 @@ def test_command_line_errors_name_what_is_wrong(capsys, tmp_path):
     assert "only lowercase letters" in capsys.readouterr().err
     assert main(["console", "--port", "70000"]) == 2
     assert "not a TCP port" in capsys.readouterr().err
+
+
+def test_the_stop_command_publishes_the_latch_from_the_console(rig):
+    robot, served = rig
+    status, answer = served.post({"kind": "stop", "engaged": True})
+    assert status == 200 and answer["name"] == "cmd_stop"
+    got = robot.next("cmd_stop")
+    assert schemas.validate("cmd_stop", got) == got == answer["message"]
+    assert (got["engaged"], got["source"]) == (True, "console")
+    assert served.post({"kind": "stop", "engaged": False})[0] == 200
+    released = robot.next("cmd_stop")
+    assert (released["engaged"], released["seq"]) == (False, got["seq"] + 1)
+
+
+# ---- who may use the console --------------------------------------------------------------------
+
+def nothing_published(robot, settle: float = 0.3) -> bool:
+    time.sleep(settle)
+    return all(robot.drain(n) == [] for n in robot.got)
+
+
+@pytest.mark.parametrize("origin", ["http://evil.example", "null", "http://127.0.0.1:1", "https://127.0.0.1:{port}",
+                                    "http://localhost.evil.example:{port}"])
+def test_a_command_from_another_origin_is_refused_and_not_published(rig, origin):
+    robot, served = rig
+    origin = origin.format(port=served.port)
+    status, answer = served.post({"kind": "walk", "x": 0.5, "y": 0, "rotation": 0}, {"Origin": origin})
+    assert status == 403
+    assert f"Origin '{origin}' is not this console" in answer["error"]
+    assert nothing_published(robot), "a command from a foreign origin reached zenoh"
+
+
+def test_the_text_plain_form_post_of_the_probe_is_refused(rig):
+    """The probe's attack: a page elsewhere posting text/plain (a 'simple' request, no preflight)."""
+    robot, served = rig
+    body = b'{"kind": "walk", "x": 1, "y": 0, "rotation": 0}'
+    for _ in range(25):
+        status, _, answer = served.raw(b"POST /api/command HTTP/1.1\r\nHost: 127.0.0.1:%d\r\nOrigin: http://evil.example\r\n"
+                                       b"Content-Type: text/plain\r\nContent-Length: %d\r\n\r\n%s" % (served.port, len(body), body))
+        assert status == 403 and b"http://evil.example" in answer
+    assert nothing_published(robot)
+
+
+def test_the_page_s_own_origins_and_names_are_accepted(rig):
+    robot, served = rig
+    for host, origin in [("127.0.0.1", "127.0.0.1"), ("localhost", "localhost"), ("LOCALHOST", "localhost")]:
+        status, _ = served.post({"kind": "neutral"}, {"Host": f"{host}:{served.port}", "Origin": f"http://{origin}:{served.port}",
+                                                      "Sec-Fetch-Site": "same-origin"})
+        assert status == 200, host
+        assert robot.next("cmd_neutral")["source"] == "console"
+
+
+@pytest.mark.parametrize("host", ["evil.example", "evil.example:{port}", "127.0.0.1:1", "127.0.0.1.evil.example:{port}", ""])
+def test_a_request_to_another_host_name_is_refused_dns_rebinding(rig, host):
+    _, served = rig
+    host = host.format(port=served.port)
+    for path in ("/api/state", "/", "/api/events", "/api/maze"):
+        status, _, body = served.raw(f"GET {path} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n".encode())
+        assert status == 403, (path, host)
+        assert "is not an address this console serves" in json.loads(body)["error"]
+
+
+def test_a_cross_site_fetch_is_refused_by_its_fetch_metadata(rig):
+    robot, served = rig
+    status, answer = served.post({"kind": "neutral"}, {"Sec-Fetch-Site": "cross-site"})
+    assert status == 403 and "Sec-Fetch-Site 'cross-site'" in answer["error"]
+    assert served.get("/api/state", {"Sec-Fetch-Site": "same-site"})[0] == 403
+    assert nothing_published(robot)
+
+
+def test_a_request_without_host_or_with_two_is_refused(rig):
+    _, served = rig
+    assert served.raw(b"GET /api/state HTTP/1.0\r\n\r\n")[0] == 403
+    two = f"GET /api/state HTTP/1.1\r\nHost: 127.0.0.1:{served.port}\r\nHost: evil.example\r\n\r\n".encode()
+    assert b"exactly one Host header" in served.raw(two)[2]
+
+
+# ---- bodies that lie about their length ---------------------------------------------------------
+
+def post_head(served, *headers: str) -> bytes:
+    lines = ["POST /api/command HTTP/1.1", f"Host: 127.0.0.1:{served.port}", *headers]
+    return ("\r\n".join(lines) + "\r\n\r\n").encode()
+
+
+@pytest.mark.parametrize("headers, status, says", [
+    (["Content-Type: application/json", "Content-Length: -1"], 400, "Content-Length '-1' is not a byte count"),
+    (["Content-Type: application/json", "Content-Length: 12abc"], 400, "Content-Length '12abc' is not a byte count"),
+    (["Content-Type: application/json", "Content-Length: \u0661\u0662"], 400, "is not a byte count"),
+    (["Content-Type: application/json", "Content-Length: 99999999999999999999"], 400, "is not a byte count"),
+    (["Content-Type: application/json", "Content-Length: 2", "Content-Length: 2"], 400, "2 Content-Length headers"),
+    (["Content-Type: application/json"], 411, "a command needs a Content-Length header"),
+    (["Content-Type: application/json", "Transfer-Encoding: chunked"], 411, "Transfer-Encoding (chunked) bodies are not accepted"),
+    (["Content-Type: application/json", "Transfer-Encoding: chunked", "Content-Length: 5"], 411, "Transfer-Encoding"),
+    (["Content-Type: application/json", "Content-Length: 200000000"], 413, "a command is at most 16384 bytes, this one says 200000000"),
+    (["Content-Type: text/plain", "Content-Length: 2"], 415, "a command is sent as application/json, not 'text/plain'"),
+    (["Content-Length: 2"], 415, "a command is sent as application/json, not ''"),
+    (["Content-Type: application/x-www-form-urlencoded", "Content-Length: 2"], 415, "not 'application/x-www-form-urlencoded'"),
+    (["Content-Type: application/jsonx", "Content-Length: 2"], 415, "not 'application/jsonx'"),
+])
+def test_a_body_that_lies_about_its_length_or_type_is_refused_unread(rig, headers, status, says):
+    robot, served = rig
+    with socket.create_connection(("127.0.0.1", served.port), timeout=5) as s:
+        s.sendall(post_head(served, *headers))  # no body sent at all: the answer must not wait for one
+        got, answer_headers, body = read_response(s)
+        assert got == status, body
+        assert says in json.loads(body)["error"]
+        assert answer_headers["connection"] == "close"
+        assert s.recv(1) == b""  # and the server closed: no body is read in its place
+    assert nothing_published(robot, 0.1)
+
+
+def test_an_oversized_body_is_refused_without_being_read(rig):
+    robot, served = rig
+    with socket.create_connection(("127.0.0.1", served.port), timeout=5) as s:
+        s.sendall(post_head(served, "Content-Type: application/json", f"Content-Length: {console_mod.MAX_BODY + 1}"))
+        s.sendall(b"{" * 8192)
+        status, _, body = read_response(s)
+    assert status == 413 and "at most 16384 bytes" in json.loads(body)["error"]
+    assert nothing_published(robot, 0.1)
+
+
+def test_a_body_shorter_than_its_length_is_refused(rig):
+    robot, served = rig
+    with socket.create_connection(("127.0.0.1", served.port), timeout=5) as s:
+        s.sendall(post_head(served, "Content-Type: application/json", "Content-Length: 100") + b'{"kind": "neutral"}')
+        s.shutdown(socket.SHUT_WR)
+        status, _, body = read_response(s)
+    assert status == 400 and "the body ended after 19 of its 100 bytes" in json.loads(body)["error"]
+    assert nothing_published(robot, 0.1)
+
+
+def test_json_with_a_charset_is_a_command(rig):
+    robot, served = rig
+    status, answer = served.post({"kind": "neutral"}, {"Content-Type": "application/json; charset=utf-8"})
+    assert status == 200
+    assert robot.next("cmd_neutral")["source"] == "console"
+
+
+def test_a_slow_client_is_cut_and_the_console_still_answers(rig, monkeypatch):
+    """Slowloris: a header every second never finishes its request; the deadline cuts it."""
+    _, served = rig
+    monkeypatch.setattr(console_mod, "REQUEST_DEADLINE_S", 1.5)
+    with socket.create_connection(("127.0.0.1", served.port), timeout=10) as s:
+        s.sendall(f"GET /api/state HTTP/1.1\r\nHost: 127.0.0.1:{served.port}\r\n".encode())
+        started = time.monotonic()
+        cut = None
+        for i in range(8):
+            time.sleep(0.5)
+            try:
+                s.sendall(f"X-Slow-{i}: 1\r\n".encode())
+                assert served.state()["robot"] == "hex1"  # others are served meanwhile
+            except (BrokenPipeError, ConnectionResetError):
+                cut = time.monotonic() - started
+                break
+        if cut is None:
+            s.settimeout(3)
+            assert s.recv(1) == b"", "the slow request was answered"
+            cut = time.monotonic() - started
+    assert cut < 4.5, f"a request trickling in was cut only after {cut:.1f} s"
+
+
+def test_an_idle_connection_times_out(rig, monkeypatch):
+    _, served = rig
+    monkeypatch.setattr(console_mod._Handler, "timeout", 0.5)
+    with socket.create_connection(("127.0.0.1", served.port), timeout=5) as s:
+        started = time.monotonic()
+        assert s.recv(1) == b""
+        assert time.monotonic() - started < 3
+
+
+def test_a_header_flood_is_refused(rig):
+    _, served = rig
+    flood = "".join(f"X-{i}: {'a' * 100}\r\n" for i in range(200))
+    status, _, _ = served.raw(f"GET /api/state HTTP/1.1\r\nHost: 127.0.0.1:{served.port}\r\n{flood}\r\n".encode())
+    assert status == 431
+    long_line = f"GET /api/state HTTP/1.1\r\nHost: 127.0.0.1:{served.port}\r\nX: {'a' * 70000}\r\n\r\n".encode()
+    assert served.raw(long_line)[0] == 431
+    assert served.state()["robot"] == "hex1"
+
+
+def test_event_streams_are_capped(rig, monkeypatch):
+    _, served = rig
+    monkeypatch.setattr(served.console.hub, "max_streams", 3)
+    streams = [EventStream(served.port) for _ in range(3)]
+    try:
+        status, _, body = served.get("/api/events")
+        assert status == 503 and "3 event streams are open already" in json.loads(body)["error"]
+    finally:
+        for st_ in streams:
+            st_.close()
+    wait_for(lambda: served.console.hub.client_count == 0, what="the streams closed")
+    EventStream(served.port).close()
+
+
+def test_connections_are_capped(rig, monkeypatch):
+    _, served = rig
+    monkeypatch.setattr(console_mod, "MAX_CONNECTIONS", 4)
+    wait_for(lambda: served.server._open == 0, what="earlier connections closed")
+    held = [socket.create_connection(("127.0.0.1", served.port), timeout=5) for _ in range(4)]
+    try:
+        wait_for(lambda: served.server._open == 4, what="four connections open")
+        status, _, body = served.raw(b"GET /api/state HTTP/1.1\r\n\r\n")
+        assert status == 503 and b"4 connections to the console are open already" in body
+    finally:
+        for s in held:
+            s.close()
+    wait_for(lambda: served.server._open == 0, what="the held connections closed")
+    assert served.state()["robot"] == "hex1"
+
+
+# ---- hostile payloads on every key the console subscribes to -----------------------------------
+
+def _valid_messages() -> dict[str, dict]:
+    out = {}
+    for r in load(RECORDING).records:
+        out.setdefault(r.name, r.message)
+    return out
+
+
+VALID = _valid_messages()
+MB = 1 << 20
+
+
+def hostile(name: str) -> list[tuple[str, bytes, str]]:
+    """(what, payload, the reason it is refused for) for a key's schema."""
+    good = VALID[name]
+    text = json.dumps(good)
+    field = next(k for k in good if k not in ("stamp_ns", "seq"))
+    return [
+        ("empty", b"", "not_json"),
+        ("text", b"walk forward", "not_json"),
+        ("bad UTF-8", b'{"a": "\xff\xfe"}', "not_utf8"),
+        ("1 MB binary", bytes(range(256)) * (MB // 256), "too_large"),
+        ("null", b"null", "schema"),
+        ("array", b"[1, 2, 3]", "schema"),
+        ("number", b"42", "schema"),
+        ("NaN", b'{"stamp_ns":1,"seq":0,"decision":"x","reason":NaN}', "non_finite"),
+        ("NaN in a valid message", text.replace(json.dumps(good["seq"]), "NaN", 1).encode(), "non_finite"),
+        ("Infinity", b'{"stamp_ns": Infinity, "seq": 0}', "non_finite"),
+        ("-Infinity", b'{"stamp_ns": 1, "seq": -Infinity}', "non_finite"),
+        ("1e400", b'{"stamp_ns": 1e400, "seq": 0}', "non_finite"),
+        ("5000 digits", b'{"stamp_ns": ' + b"7" * 5000 + b', "seq": 0}', "number_too_long"),
+        ("beyond int64", b'{"stamp_ns": 9999999999999999999, "seq": 0}', "out_of_range"),
+        ("wrong type", json.dumps({**good, "stamp_ns": "soon"}).encode(), "schema"),
+        ("wrong type of a field", json.dumps({**good, field: {"nested": [1]}}).encode(), "schema"),
+        ("missing field", json.dumps({k: v for k, v in good.items() if k != field}).encode(), "schema"),
+        ("extra field", json.dumps({**good, "zz_extra": 1}).encode(), "schema"),
+        ("duplicate field", ('{"seq": 0, ' + text[1:]).encode(), "duplicate_field"),
+        ("1 MB string", json.dumps({**good, field: "x" * MB}).encode(), "too_large"),
+        ("1000 nested [", b"[" * 1000, "too_deep"),
+        ("1000 nested [ closed", b"[" * 1000 + b"]" * 1000, "too_deep"),
+        ("deep objects", b'{"a":' * 40 + b"1" + b"}" * 40, "too_deep"),
+    ]
+
+
+def test_hostile_payloads_on_every_key_are_counted_and_the_console_keeps_answering(rig):
+    robot, served = rig
+    before = Counter(served.state()["refused"])
+    expected = Counter()
+    stream = EventStream(served.port)
+    try:
+        for name in console_mod.SUBSCRIBED:
+            for what, data, reason in hostile(name):
+                robot.put_raw(name, data)
+                expected[f"{name}.{reason}"] += 1
+
+        def counted():
+            got = Counter(served.state()["refused"]) - before
+            return got if got == expected else None
+        try:
+            wait_for(counted, timeout=30, what="every hostile payload counted")
+        except AssertionError:
+            got = Counter(served.state()["refused"]) - before
+            raise AssertionError(f"refused counts differ: missing {expected - got}, extra {got - expected}") from None
+        state = served.state()
+        assert state["pump"] is True
+        assert not any(k.endswith(f".{console_mod.UNEXPECTED}") for k in state["refused"])
+        # the pump still carries good messages to the page, and none of the hostile ones got there
+        for name in console_mod.SUBSCRIBED:
+            robot.put(name, VALID[name])
+        robot.put("sensor_ranges", ranges(4242))
+        stream.wait_for(is_msg("sensor_ranges", lambda m: m["seq"] == 4242), timeout=10, what="a good sample after the flood")
+        latest = served.state()["latest"]
+        assert all(latest[n] == VALID[n] for n in console_mod.SUBSCRIBED if n != "sensor_ranges")
+    finally:
+        stream.close()
+
+
+def test_the_probe_nan_decision_is_refused_and_the_event_stream_goes_on(rig):
+    robot, served = rig
+    stream = EventStream(served.port)
+    try:
+        robot.put_raw("brain_decision", b'{"stamp_ns":1,"seq":0,"decision":"x","reason":NaN}')
+        wait_for(lambda: served.state()["refused"].get("brain_decision.non_finite"), what="the NaN counted")
+        decision = dict(VALID["brain_decision"], seq=777)
+        robot.put("brain_decision", decision)
+        assert stream.wait_for(is_msg("brain_decision", lambda m: m["seq"] == 777))["msg"] == decision
+    finally:
+        stream.close()
+
+
+def test_a_failure_the_pump_did_not_foresee_is_counted_per_key_and_the_pump_goes_on(rig, monkeypatch):
+    robot, served = rig
+    hub = served.console.hub
+    real = hub.broadcast
+    calls = []
+
+    def broken_once(event):
+        if event.get("name") == "motor_debug" and not calls:
+            calls.append(event)
+            raise RuntimeError("a bug in the fan-out")
+        return real(event)
+    monkeypatch.setattr(hub, "broadcast", broken_once)
+    before = served.state()["refused"].get("motor_debug.unexpected", 0)
+    robot.put("motor_debug", VALID["motor_debug"])
+    wait_for(lambda: served.state()["refused"].get("motor_debug.unexpected", 0) == before + 1, what="the failure counted")
+    stream = EventStream(served.port)
+    try:
+        robot.put("motor_debug", dict(VALID["motor_debug"], seq=99))
+        stream.wait_for(is_msg("motor_debug", lambda m: m["seq"] == 99), what="the next motor_debug")
+    finally:
+        stream.close()
+    assert served.state()["pump"] is True
+
+
+json_values = st.recursive(st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=20),
+                           lambda kids: st.lists(kids, max_size=4) | st.dictionaries(st.text(max_size=8), kids, max_size=4),
+                           max_leaves=30)
+
+
+def _hostile_bytes():
+    valid = st.sampled_from(sorted(console_mod.SUBSCRIBED)).map(lambda n: json.dumps(VALID[n]).encode())
+    mutated = st.tuples(valid, st.integers(0, 400), st.binary(min_size=1, max_size=8)).map(
+        lambda t: t[0][:t[1]] + t[2] + t[0][t[1]:])
+    structured = json_values.map(lambda v: json.dumps(v, allow_nan=True).encode())
+    nested = st.tuples(st.integers(1, 3000), st.sampled_from([b"[", b'{"a":', b"[{\"b\":"])).map(lambda t: t[1] * t[0])
+    return st.one_of(st.binary(max_size=200), valid, mutated, structured, nested)
+
+
+@settings(max_examples=400)
+@given(name=st.sampled_from(sorted(console_mod.SUBSCRIBED)), data=_hostile_bytes())
+def test_the_pump_handles_any_payload_it_is_either_a_message_or_a_counted_refusal(name, data):
+    hub = console_mod.EventHub(rate_limit_s=0.0)
+    hub.handle(("msg", name, data))
+    hub.flush(time.monotonic())
+    refused = hub.refusals.as_dict()
+    try:
+        expected = payload.decode(name, data)
+    except schemas.MessageError as exc:
+        assert refused == {f"{name}.{exc.code}": 1}
+        assert exc.code in payload.REASONS + ("schema",)
+        assert name not in hub.latest
+    else:
+        assert refused == {} and hub.latest[name] == expected
+        json.dumps(hub.snapshot(), allow_nan=False)  # what /api/state answers can always be written

@@ -26,7 +26,8 @@ URL = re.compile(r"http://127\.0\.0\.1:(\d+)/")
 
 
 def post(port: int, body: dict) -> int:
-    req = urllib.request.Request(f"http://127.0.0.1:{port}/api/command", json.dumps(body).encode(), method="POST")
+    req = urllib.request.Request(f"http://127.0.0.1:{port}/api/command", json.dumps(body).encode(), method="POST",
+                                 headers={"Content-Type": "application/json"})
     with urllib.request.urlopen(req, timeout=5) as r:
         return r.status
 

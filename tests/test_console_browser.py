@@ -1,7 +1,8 @@
 """The page in a real browser: Debian's chromium, headless, driven over the DevTools protocol on a
 pipe (no browser download, no driver package). Ranges published on zenoh show on the page; a held
-key and a pad button become repeated cmd_walk messages and a stop on release; the Auto button asks
-for auto mode; a refused command shows its reason on the page."""
+key and a pad button become repeated cmd_walk messages and a stop on release; Space and the Stop
+button engage the Stop latch (cmd/stop) in any mode and the page shows it from the edge's mode
+message until Release; the Auto button asks for auto mode; a refused command shows its reason."""
 
 import base64
 import fcntl
@@ -189,7 +190,15 @@ def test_a_held_key_repeats_the_walk_and_release_stops(page):
     assert robot.drain("cmd_walk") == [], "walk commands went on after the key was released"
 
 
-def test_the_pad_and_the_keys_combine_and_space_stops(page):
+def mode(robot, seq, auto, stopped, reason):
+    robot.put("mode", {"stamp_ns": 100 + seq, "seq": seq, "auto": auto, "stopped": stopped, "reason": reason})
+
+
+ENGAGED = "Stop engaged by the console: robot stopped, manual mode, walk commands ignored until released"
+RELEASED = "Stop released by the console: manual mode, standing still until a command"
+
+
+def test_the_pad_and_the_keys_combine_and_space_engages_the_stop(page):
     browser, robot, _ = page
     robot.drain("cmd_walk")
     browser.mouse('#pad button[data-key="d"]', "mousePressed")
@@ -197,11 +206,78 @@ def test_the_pad_and_the_keys_combine_and_space_stops(page):
     walks = walks_until(robot, lambda s: s[-1]["y"] < 0 and s[-1]["rotation"] > 0)
     assert (walks[-1]["y"], walks[-1]["rotation"]) == (-0.5, 0.5)
     browser.key("keyDown", " ")
-    walks = walks_until(robot, lambda s: s[-1]["x"] == s[-1]["y"] == s[-1]["rotation"] == 0)
+    stop = robot.next("cmd_stop")
+    assert (stop["engaged"], stop["source"]) == (True, "console")
+    mode(robot, 10, False, True, ENGAGED)
+    wait_for(lambda: text(browser, "stopped-title") == "STOPPED", timeout=5, what="the latch on the page")
     browser.mouse('#pad button[data-key="d"]', "mouseReleased")
     browser.key("keyUp", "q")
     time.sleep(0.3)
-    assert all(w["y"] == 0 and w["rotation"] == 0 for w in robot.drain("cmd_walk"))
+    assert [w for w in robot.drain("cmd_walk") if (w["x"], w["y"], w["rotation"]) != (0, 0, 0)] == [], \
+        "the page went on walking after Space"
+    browser.click("#btn-release")
+    assert robot.next("cmd_stop")["engaged"] is False
+    mode(robot, 11, False, False, RELEASED)
+    wait_for(lambda: browser.js("document.getElementById('stopped').hidden"), timeout=5, what="the latch released on the page")
+
+
+def test_in_auto_the_stop_button_engages_the_latch_and_release_lets_go(page, tmp_path_factory):
+    browser, robot, _ = page
+    shots = tmp_path_factory.getbasetemp()
+    mode(robot, 20, True, False, "console asked for auto; robot stopped first")
+    wait_for(lambda: text(browser, "mode-chip") == "AUTO", timeout=5, what="the page showing auto")
+    robot.drain("cmd_stop")
+    browser.click("#btn-stop")
+    stop = robot.next("cmd_stop")
+    assert schemas.validate("cmd_stop", stop) == stop
+    assert (stop["engaged"], stop["source"]) == (True, "console")
+    assert robot.drain("cmd_walk") == [], "in auto the Stop is the latch, not a console walk the edge would drop"
+    assert text(browser, "stopped-title") == "STOP SENT"  # until the edge confirms
+    browser.screenshot(shots / "stop-sent.png")
+    mode(robot, 21, False, True, ENGAGED)
+    wait_for(lambda: text(browser, "stopped-title") == "STOPPED", timeout=5, what="the latch from the mode message")
+    assert text(browser, "stopped-reason") == ENGAGED
+    assert text(browser, "mode-chip") == "STOPPED"
+    assert browser.js("!document.getElementById('btn-release').hidden")
+    assert browser.js("document.getElementById('pad').classList.contains('disabled')")
+    browser.screenshot(shots / "stopped.png")
+    time.sleep(1.2)
+    assert robot.drain("cmd_stop") == [], "a confirmed Stop was sent again"
+
+    robot.drain("cmd_walk")  # while latched, driving does nothing and the page says why
+    browser.key("keyDown", "w")
+    time.sleep(0.3)
+    browser.key("keyUp", "w")
+    assert robot.drain("cmd_walk") == []
+    assert "The Stop is engaged" in text(browser, "drive-hint")
+    browser.click("#btn-auto")
+    assert "release" in text(browser, "error-text").lower()
+    assert robot.drain("mode_set") == []
+    browser.click("#error-close")
+
+    browser.click("#btn-release")
+    released = robot.next("cmd_stop")
+    assert (released["engaged"], released["source"]) == (False, "console")
+    mode(robot, 22, False, False, RELEASED)
+    wait_for(lambda: browser.js("document.getElementById('stopped').hidden"), timeout=5, what="the banner gone")
+    assert text(browser, "mode-chip") == "MANUAL"
+    browser.screenshot(shots / "released.png")
+
+
+def test_a_stop_the_edge_does_not_confirm_is_sent_again(page):
+    browser, robot, _ = page
+    robot.drain("cmd_stop")
+    browser.key("keyDown", " ")
+    browser.key("keyUp", " ")
+    time.sleep(2.5)
+    sent = robot.drain("cmd_stop")
+    assert len(sent) == 3 and all(m["engaged"] for m in sent), [m["seq"] for m in sent]
+    mode(robot, 30, False, True, ENGAGED)
+    wait_for(lambda: text(browser, "stopped-title") == "STOPPED", timeout=5, what="the latch")
+    browser.click("#btn-release")
+    assert robot.next("cmd_stop")["engaged"] is False
+    mode(robot, 31, False, False, RELEASED)
+    wait_for(lambda: browser.js("document.getElementById('stopped').hidden"), timeout=5, what="the banner gone")
 
 
 def test_the_auto_button_asks_for_auto_mode(page):

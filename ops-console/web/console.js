@@ -1,16 +1,21 @@
 // hexwire ops console: telemetry from /api/events (Server-Sent Events), commands to /api/command.
 // The edge's deadman stops the robot 500 ms after walk commands stop, so a held key or pad button
-// repeats its command every REPEAT_MS, and release, blur, a hidden tab and closing send a stop.
+// repeats its command every REPEAT_MS, and release, blur, a hidden tab and closing send a zero walk.
+// Stop (the button or Space) is the latch, cmd/stop, in any mode: the edge stops the robot, goes to
+// manual and ignores every walk until Release; the page shows the latch from the edge's mode message.
 "use strict";
 
 const REPEAT_MS = 100;
+const STOP_RESEND_MS = 1000;  // a Stop the edge has not confirmed is sent again this often
+const STOP_TRIES = 5;
 const KEYS = { w: { x: 1 }, s: { x: -1 }, a: { y: 1 }, d: { y: -1 }, q: { rotation: 1 }, e: { rotation: -1 } };
 const RANGES = [  // name, label, full scale of the bar (m)
   ["ir_down", "IR down", 0.3], ["ir_fl", "IR front-left", 1.5], ["ir_bl", "IR back-left", 1.5],
   ["ir_fr", "IR front-right", 1.5], ["ir_br", "IR back-right", 1.5], ["lidar", "LIDAR", 5.0]];
 const ROLES = ["edge", "brain", "recorder"];
 const $ = (id) => document.getElementById(id);
-const state = { auto: null, held: new Set(), walking: false, timer: null, inflight: 0, seenAt: {}, alive: {},
+const state = { auto: null, stopped: false, stopReason: "", stopWanted: null, stopTimer: null, stopUnconfirmed: false,
+                held: new Set(), walking: false, timer: null, inflight: 0, seenAt: {}, alive: {},
                 trail: [], maze: null, decisions: [], debug: [] };
 
 // ---- commands ------------------------------------------------------------------------------
@@ -46,6 +51,7 @@ function describe(name, m) {
   if (name === "cmd_walk") return `walk x ${m.x} y ${m.y} rotation ${m.rotation}`;
   if (name === "mode_set") return `mode ${m.auto ? "auto" : "manual"} asked`;
   if (name === "cmd_servo_speed") return `servo speed ${m.speed}`;
+  if (name === "cmd_stop") return m.engaged ? "Stop engaged" : "Stop released";
   return name.replace("cmd_", "");
 }
 
@@ -70,13 +76,54 @@ function drive() {
   }
 }
 
-function stopAll() {
+function releaseAll() {  // nothing held any more: a zero walk if the page was driving
   state.held.clear();
-  state.walking = true;  // a stop goes out even if nothing was held (Space, the stop button)
   drive();
 }
 
+// ---- the Stop latch ----------------------------------------------------------------------------
+// Engage goes out at once, beside the queue of walks: once the edge has it, walks from anyone are
+// ignored, so no walk can overtake it. It is sent again until the edge's mode message confirms it.
+function stopLatch() {
+  state.held.clear();
+  clearInterval(state.timer);
+  state.timer = null;
+  state.walking = false;
+  for (const b of document.querySelectorAll("#pad button[data-key]")) b.classList.remove("held");
+  wantStop(true);
+}
+function wantStop(engaged) {
+  state.stopWanted = engaged;
+  state.stopUnconfirmed = false;
+  clearInterval(state.stopTimer);
+  let tries = 1;
+  const sendIt = () => (engaged ? post : send)({ kind: "stop", engaged });
+  sendIt();
+  state.stopTimer = setInterval(() => {
+    if (state.stopWanted === null) { clearInterval(state.stopTimer); return; }
+    if (tries++ >= STOP_TRIES) { clearInterval(state.stopTimer); state.stopUnconfirmed = true; renderStop(); return; }
+    sendIt();
+  }, STOP_RESEND_MS);
+  renderStop();
+}
+function renderStop() {
+  const waiting = state.stopWanted !== null;
+  $("stopped").hidden = !state.stopped && !waiting;
+  $("stopped").classList.toggle("pending", waiting);
+  if (waiting) {
+    $("stopped-title").textContent = state.stopWanted ? "STOP SENT" : "RELEASING";
+    $("stopped-reason").textContent = state.stopUnconfirmed
+      ? `the edge has not confirmed it after ${STOP_TRIES} tries: is the edge running?` : "waiting for the edge to confirm";
+  } else if (state.stopped) {
+    $("stopped-title").textContent = "STOPPED";
+    $("stopped-reason").textContent = state.stopReason;
+  }
+  $("btn-release").hidden = !state.stopped;
+  $("pad").classList.toggle("disabled", state.auto === true || state.stopped);
+}
+
 function press(key) {
+  if (state.stopped) { $("drive-hint").textContent = "The Stop is engaged: the edge ignores every walk. Release it first."; return; }
   if (state.auto === true) { $("drive-hint").textContent = "Auto mode: the brain drives. Switch to Manual to steer."; return; }
   if (!state.held.has(key)) { state.held.add(key); drive(); }
 }
@@ -85,21 +132,27 @@ function release(key) { if (state.held.delete(key)) drive(); }
 document.addEventListener("keydown", (ev) => {
   if (ev.target instanceof HTMLInputElement || ev.ctrlKey || ev.metaKey || ev.altKey) return;
   const key = ev.key.toLowerCase();
-  if (key === " ") { ev.preventDefault(); stopAll(); } else if (key in KEYS) { ev.preventDefault(); press(key); }
+  if (key === " ") { ev.preventDefault(); if (!ev.repeat) stopLatch(); } else if (key in KEYS) { ev.preventDefault(); press(key); }
 });
 document.addEventListener("keyup", (ev) => { const key = ev.key.toLowerCase(); if (key in KEYS) release(key); });
 for (const b of document.querySelectorAll("#pad button[data-key]")) {
   b.addEventListener("pointerdown", (ev) => { b.setPointerCapture(ev.pointerId); press(b.dataset.key); });
   for (const t of ["pointerup", "pointercancel", "lostpointercapture"]) b.addEventListener(t, () => release(b.dataset.key));
 }
-$("btn-stop").onclick = stopAll;
-window.addEventListener("blur", () => { if (state.held.size) stopAll(); });
-document.addEventListener("visibilitychange", () => { if (document.hidden && state.held.size) stopAll(); });
-window.addEventListener("pagehide", () => {
-  if (state.walking) navigator.sendBeacon("api/command", JSON.stringify({ kind: "walk", x: 0, y: 0, rotation: 0 }));
+$("btn-stop").onclick = stopLatch;
+$("btn-release").onclick = () => wantStop(false);
+window.addEventListener("blur", () => { if (state.held.size) releaseAll(); });
+document.addEventListener("visibilitychange", () => { if (document.hidden && state.held.size) releaseAll(); });
+window.addEventListener("pagehide", () => {  // keepalive: the request outlives the page; JSON as every command
+  if (state.walking) fetch("api/command", { method: "POST", keepalive: true, headers: { "Content-Type": "application/json" },
+                                            body: JSON.stringify({ kind: "walk", x: 0, y: 0, rotation: 0 }) });
 });
 
-$("btn-auto").onclick = () => { stopAll(); send({ kind: "mode", auto: true }); };
+$("btn-auto").onclick = () => {
+  if (state.stopped) { showError("the Stop is engaged: the edge stays in manual until it is released (Release)"); return; }
+  releaseAll();
+  send({ kind: "mode", auto: true });
+};
 $("btn-manual").onclick = () => send({ kind: "mode", auto: false });
 $("btn-neutral").onclick = () => send({ kind: "neutral" });
 $("btn-speed").onclick = () => {
@@ -112,7 +165,7 @@ $("gain").oninput = () => { $("gain-out").textContent = $("gain").value; };
 // ---- telemetry -------------------------------------------------------------------------------
 const fmt = (v, digits = 3) => (v === null || v === undefined ? "—" : typeof v === "number" ? v.toFixed(digits) : String(v));
 const rows = (table, pairs) => {
-  $(table).innerHTML = pairs.map(([k, v]) => `<tr><td class="name">${k}</td><td>${escapeHtml(String(v))}</td></tr>`).join("");
+  $(table).innerHTML = pairs.map(([k, v]) => `<tr><td class="name">${escapeHtml(String(k))}</td><td>${escapeHtml(String(v))}</td></tr>`).join("");
 };
 function escapeHtml(s) { return s.replace(/[&<>"]/g, (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;" }[c])); }
 
@@ -131,14 +184,18 @@ const show = {
   },
   mode(m) {
     state.auto = m.auto;
-    $("mode-chip").textContent = m.auto ? "AUTO" : "MANUAL";
-    $("mode-chip").className = "chip " + (m.auto ? "auto" : "ok");
+    state.stopped = m.stopped;
+    state.stopReason = m.reason;
+    if (state.stopWanted === m.stopped) { state.stopWanted = null; clearInterval(state.stopTimer); }
+    $("mode-chip").textContent = m.stopped ? "STOPPED" : m.auto ? "AUTO" : "MANUAL";
+    $("mode-chip").className = "chip " + (m.stopped ? "bad" : m.auto ? "auto" : "ok");
     $("btn-auto").classList.toggle("on", m.auto);
     $("btn-manual").classList.toggle("on", !m.auto);
-    $("pad").classList.toggle("disabled", m.auto);
     $("mode-reason").textContent = m.reason;
-    if (m.auto && state.held.size) { state.held.clear(); drive(); }
-    if (!m.auto) $("drive-hint").textContent = "Hold W/S, A/D, Q/E (or a pad button) to walk; Space stops.";
+    if ((m.auto || m.stopped) && state.held.size) { state.held.clear(); drive(); }
+    $("drive-hint").textContent = m.stopped ? "The Stop is engaged: the edge ignores every walk. Release it first."
+      : m.auto ? "Auto mode: the brain drives; Space or Stop stops it." : "Hold W/S, A/D, Q/E (or a pad button) to walk; Space stops (latched).";
+    renderStop();
   },
   cmd_walk(m) { $("walk").textContent = `x ${fmt(m.x, 2)} y ${fmt(m.y, 2)} rotation ${fmt(m.rotation, 2)} from ${m.source}`; },
   brain_decision(m) {

@@ -1,5 +1,7 @@
 """`hexwire run` end to end (simulator, edge, brain, recorder and console as processes, on a private
-zenoh hub), and its supervisor: a child that dies is reported with its exit code and the rest stopped."""
+zenoh hub): the page, truth and ranges, a walk, a clean stop; the console's Stop latch stopping the
+brain-driven robot and Release keeping it still; and the supervisor: a child that dies is reported
+with its exit code and the rest stopped."""
 
 import io
 import json
@@ -8,18 +10,21 @@ import re
 import signal
 import subprocess
 import sys
+import threading
 import time
 import urllib.request
 from pathlib import Path
 
 import pytest
 
+from hexwire import schemas
 from hexwire.cli import main
 from hexwire.console import run as run_mod
 from hexwire.console.recording import load
+from hexwire.zsession import open_session
 
 from console_helpers import MAZES, EventStream
-from zenoh_helpers import free_port
+from zenoh_helpers import free_port, wait_for
 
 LIBS = Path(__file__).resolve().parents[1] / "build" / "host"
 URL = re.compile(r"http://127\.0\.0\.1:(\d+)/")
@@ -82,6 +87,192 @@ def test_hexwire_run_brings_the_robot_up_serves_the_console_and_stops_cleanly(tm
     assert any(r.name == "cmd_walk" and r.message["source"] == "console" and r.message["x"] == 1 for r in rec.records)
     assert rec.metadata["hexwire"]["maze"] == "corridor"
     print(f"hexwire run: up after {up_s:.1f} s")
+
+
+class Watcher:
+    """A zenoh session on the run's hub: every sample of hex/hex1/** with its receive time."""
+
+    def __init__(self):
+        self.session = open_session()
+        self.samples: list[tuple[float, str, dict]] = []
+        self._lock = threading.Lock()
+        self.sub = self.session.declare_subscriber("hex/hex1/**", self._on)
+
+    def _on(self, sample) -> None:
+        item = (time.monotonic(), str(sample.key_expr).removeprefix("hex/hex1/"), json.loads(sample.payload.to_bytes()))
+        with self._lock:
+            self.samples.append(item)
+
+    def of(self, key: str, since: float = 0.0, until: float = float("inf")) -> list[tuple[float, dict]]:
+        with self._lock:
+            return [(t, m) for t, k, m in self.samples if k == key and since <= t <= until]
+
+    def wait_for(self, key: str, pred=lambda m: True, timeout: float = 20.0, since: float = 0.0) -> tuple[float, dict]:
+        return wait_for(lambda: next(((t, m) for t, m in self.of(key, since) if pred(m)), None), timeout=timeout,
+                        what=f"a {key} sample that matches")
+
+    def close(self) -> None:
+        self.sub.undeclare()
+        self.session.close()
+
+
+def motion(truths: list[tuple[float, dict]]) -> float:
+    """How far the body moved over these truth samples (m, plus the heading's change as the arc of a 0.1 m radius)."""
+    xs, ys, hs = ([m[k] for _, m in truths] for k in ("x", "y", "heading"))
+    return max(max(xs) - min(xs), max(ys) - min(ys), 0.1 * (max(hs) - min(hs)))
+
+
+def last_motion_after(truths: list[tuple[float, dict]], t0: float, eps: float = 0.0005) -> float:
+    """Seconds from t0 to the last truth sample that is not yet where the body came to rest."""
+    rest = truths[-1][1]
+    moving = [t for t, m in truths if max(abs(m["x"] - rest["x"]), abs(m["y"] - rest["y"]), 0.1 * abs(m["heading"] - rest["heading"])) > eps]
+    return max(moving, default=t0) - t0
+
+
+STOP_BOUND_S = 0.6   # no body motion from this long after the Stop
+FIRMWARE_STEP = ("the motor firmware finishes the step it is in (up to ~0.8 s) before it obeys the stop frame; "
+                 "it is being changed to stop at the next sub-step boundary")
+
+
+def brain_walk(watcher: Watcher, seq: int, x: float = 1.0, rotation: float = 0.0) -> None:
+    """A walk from the "brain" (as a brain that missed the mode change would keep sending)."""
+    watcher.session.put(schemas.key("cmd_walk", "hex1"), schemas.canonical_json(
+        {"stamp_ns": time.monotonic_ns(), "seq": seq, "x": x, "y": 0.0, "rotation": rotation, "source": "brain"}))
+
+
+def stop_and_watch(watcher: Watcher, port: int, keep: dict) -> dict:
+    """Post the console's Stop while walks from the brain keep coming every 100 ms for 3 s; what was seen."""
+    done = threading.Event()
+
+    def brain_keeps_walking():
+        seq = 10_000
+        while not done.wait(0.1):
+            brain_walk(watcher, seq, **keep)
+            seq += 1
+    pusher = threading.Thread(target=brain_keeps_walking, daemon=True)
+    t_stop = time.monotonic()
+    status = post(port, {"kind": "stop", "engaged": True})
+    pusher.start()
+    try:
+        t_latched, latched = watcher.wait_for("mode", lambda m: m["stopped"], timeout=5, since=t_stop)
+        time.sleep(3.0)
+    finally:
+        done.set()
+        pusher.join()
+    t_frame = watcher.wait_for("spi/motor/frame", lambda m: m["message"] == "walk" and m["bytes"].endswith("7F 7F 7F 00"),
+                               since=t_stop)[0]
+    truths = watcher.of("sim/truth", since=t_stop - 0.2, until=t_stop + 3.0)
+    return {"status": status, "latched": latched, "latch_s": t_latched - t_stop, "frame_s": t_frame - t_stop,
+            "settled_s": last_motion_after(truths, t_stop),
+            "late_motion_m": motion(watcher.of("sim/truth", since=t_stop + 2.0, until=t_stop + 3.0)),
+            "ignored": watcher.wait_for("edge/stats", since=time.monotonic(), timeout=5)[1]["errors"].get("cmd_walk.stopped", 0)}
+
+
+@pytest.fixture(scope="module")
+def stopped_run(tmp_path_factory):
+    """The real stack (hexwire run, corridor maze, private hub). In auto with the brain walking the
+    first tile, the console's Stop through its HTTP API (as the page sends it), walks from the brain
+    going on; then Release, brain walks (dropped in manual), a manual walk; then auto again, a strict
+    rotation (the brain turning on the spot) and the Stop again. Returns what was measured."""
+    if not (LIBS / "libmotor.so").exists() or not (LIBS / "libsensor.so").exists():
+        pytest.fail("the firmware host libraries are missing: run `make host-libs` first")
+    port = free_port()
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("HEXWIRE_ZENOH_PORT", str(free_port()))
+        proc = subprocess.Popen([sys.executable, "-m", "hexwire.cli", "run", "--maze", str(MAZES / "corridor.maze"),
+                                 "--port", str(port), "--record-dir", str(tmp_path_factory.mktemp("rec")), "--seed", "2"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
+        watcher, seen = None, {}
+        try:
+            line = proc.stdout.readline()
+            assert URL.search(line), f"no address on stdout: {line!r}\n{proc.stderr.read() if proc.poll() is not None else ''}"
+            watcher = Watcher()
+            watcher.wait_for("motor/debug", lambda m: m["text"] == "stand up done", timeout=30)
+            assert post(port, {"kind": "mode", "auto": True}) == 200
+            t_auto, _ = watcher.wait_for("mode", lambda m: m["auto"], timeout=10)
+            start = watcher.wait_for("sim/truth", since=t_auto)[1]
+            wait_for(lambda: abs(watcher.of("sim/truth")[-1][1]["x"] - start["x"]) > 0.05, timeout=40,
+                     what="the brain walking the robot down the corridor")
+            seen["brain_walking"] = [m for _, m in watcher.of("cmd/walk", since=time.monotonic() - 0.5)]
+            seen["walk"] = stop_and_watch(watcher, port, {"x": 1.0})
+
+            t_release = time.monotonic()
+            seen["release_status"] = post(port, {"kind": "stop", "engaged": False})
+            seen["released"] = watcher.wait_for("mode", lambda m: not m["stopped"], timeout=5, since=t_release)[1]
+            for i in range(10):
+                brain_walk(watcher, 20_000 + i)
+                time.sleep(0.1)
+            time.sleep(0.5)
+            seen["after_release_m"] = motion(watcher.of("sim/truth", since=t_release, until=time.monotonic()))
+            before = watcher.of("sim/truth")[-1][1]
+            for _ in range(15):
+                post(port, {"kind": "walk", "x": 1, "y": 0, "rotation": 0})
+                time.sleep(0.1)
+            post(port, {"kind": "walk", "x": 0, "y": 0, "rotation": 0})
+            time.sleep(1.0)
+            seen["manual_walk_m"] = abs(watcher.of("sim/truth")[-1][1]["x"] - before["x"])
+
+            # a strict rotation (x = y = 0 in auto: the motor unit turns by `rotation` x pi, then reports idle)
+            assert post(port, {"kind": "mode", "auto": True}) == 200
+            t_auto = watcher.wait_for("mode", lambda m: m["auto"], timeout=10, since=time.monotonic())[0]
+            for i in range(5):
+                brain_walk(watcher, 30_000 + i, x=0.0, rotation=1.0)
+                time.sleep(0.1)
+            watcher.wait_for("motor/status", lambda m: m["busy_rotating"], timeout=10, since=t_auto)
+            time.sleep(0.3)
+            seen["rotation"] = stop_and_watch(watcher, port, {"x": 0.0, "rotation": 1.0})
+            post(port, {"kind": "stop", "engaged": False})
+        finally:
+            if watcher is not None:
+                watcher.close()
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGTERM)
+            try:
+                _, err = proc.communicate(timeout=40)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                _, err = proc.communicate()
+        seen["exit"], seen["stderr"] = proc.returncode, err
+        for what in ("walk", "rotation"):
+            if what in seen:
+                m = seen[what]
+                print(f"\nStop during a {what}: latch on mode after {m['latch_s']:.3f} s, stop frame on the bus after "
+                      f"{m['frame_s']:.3f} s, last body motion {m['settled_s']:.3f} s after the Stop was posted")
+        yield seen
+
+
+def test_the_console_stop_in_auto_stops_the_robot_though_the_brain_keeps_commanding(stopped_run):
+    assert stopped_run["brain_walking"] and all(m["source"] == "brain" and m["x"] > 0 for m in stopped_run["brain_walking"])
+    walk = stopped_run["walk"]
+    assert walk["status"] == 200
+    assert walk["latched"]["auto"] is False and walk["latched"]["reason"].startswith("Stop engaged by the console")
+    assert walk["frame_s"] < 0.5, "the stop frame was late on the bus"
+    assert walk["settled_s"] < 1.5, f"the body moved until {walk['settled_s']:.3f} s after the Stop"
+    assert walk["late_motion_m"] < 0.001, "the robot still moved 2 s after the Stop"
+    assert walk["ignored"] >= 20, "the brain's walks did not keep coming (or were not counted as ignored)"
+
+
+@pytest.mark.xfail(strict=False, reason=FIRMWARE_STEP)
+def test_the_body_is_still_within_0_6_s_of_the_console_stop(stopped_run):
+    settled = stopped_run["walk"]["settled_s"]
+    assert settled < STOP_BOUND_S, f"the body moved until {settled:.3f} s after the Stop (bound {STOP_BOUND_S} s)"
+
+
+def test_after_release_the_robot_stays_still_until_a_manual_command(stopped_run):
+    assert stopped_run["release_status"] == 200
+    released = stopped_run["released"]
+    assert released["auto"] is False and released["reason"].startswith("Stop released by the console")
+    assert stopped_run["after_release_m"] < 0.001, "the robot moved after Release, before any manual command"
+    assert stopped_run["manual_walk_m"] > 0.02, "a manual walk after Release did not move the robot"
+    assert stopped_run["exit"] == 0 and "Traceback" not in stopped_run["stderr"], stopped_run["stderr"]
+
+
+@pytest.mark.xfail(strict=False, reason="the motor firmware finishes a strict rotation (x = y = 0 in auto) whatever "
+                   "comes after it, the stop frame included: a turn around in progress goes on for about 3 s after the Stop")
+def test_a_strict_rotation_is_stopped_by_the_console_stop_too(stopped_run):
+    rotation = stopped_run["rotation"]
+    assert rotation["latched"]["reason"].startswith("Stop engaged by the console")
+    assert rotation["settled_s"] < STOP_BOUND_S, f"the body turned until {rotation['settled_s']:.3f} s after the Stop"
 
 
 def test_a_child_that_dies_is_reported_and_the_rest_are_stopped(capsys):

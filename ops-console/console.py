@@ -399,6 +399,8 @@ class _Handler(BaseHTTPRequestHandler):
             raise Refused(HTTPStatus.FORBIDDEN, f"Origin {', '.join(origins)[:100]!r} is not this console "
                           f"({', '.join(self.server.origins)}): only the console's own page may use it")
         site = self.headers.get("Sec-Fetch-Site")
+        if self.command == "GET" and self.headers.get("Sec-Fetch-Mode") == "navigate":
+            return  # a link to the console from elsewhere opens it (it cannot be framed, and a GET changes nothing)
         if site is not None and site not in ("same-origin", "none"):
             raise Refused(HTTPStatus.FORBIDDEN, f"Sec-Fetch-Site {site[:40]!r}: only the console's own page may use it")
 

@@ -264,6 +264,26 @@ def test_in_auto_the_stop_button_engages_the_latch_and_release_lets_go(page, tmp
     browser.screenshot(shots / "released.png")
 
 
+def test_space_on_a_focused_release_button_stops_and_does_not_release(page):
+    browser, robot, _ = page
+    browser.key("keyDown", " ")
+    browser.key("keyUp", " ")
+    assert robot.next("cmd_stop")["engaged"] is True
+    mode(robot, 25, False, True, ENGAGED)
+    wait_for(lambda: text(browser, "stopped-title") == "STOPPED", timeout=5, what="the latch")
+    browser.js("document.getElementById('btn-release').focus()")
+    assert browser.js("document.activeElement.id") == "btn-release"
+    robot.drain("cmd_stop")
+    browser.key("keyDown", " ")
+    browser.key("keyUp", " ")
+    time.sleep(0.5)
+    assert [m["engaged"] for m in robot.drain("cmd_stop")] == [True]
+    browser.click("#btn-release")
+    assert robot.next("cmd_stop")["engaged"] is False
+    mode(robot, 26, False, False, RELEASED)
+    wait_for(lambda: browser.js("document.getElementById('stopped').hidden"), timeout=5, what="the banner gone")
+
+
 def test_a_stop_the_edge_does_not_confirm_is_sent_again(page):
     browser, robot, _ = page
     robot.drain("cmd_stop")

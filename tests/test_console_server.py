@@ -258,6 +258,10 @@ def test_a_cross_site_fetch_is_refused_by_its_fetch_metadata(rig):
     assert status == 403 and "Sec-Fetch-Site 'cross-site'" in answer["error"]
     assert served.get("/api/state", {"Sec-Fetch-Site": "same-site"})[0] == 403
     assert nothing_published(robot)
+    # a link from another site opens the page (a navigation: it cannot be framed, and reads nothing)
+    status, _, body = served.get("/", {"Sec-Fetch-Site": "cross-site", "Sec-Fetch-Mode": "navigate"})
+    assert status == 200 and b"console.js" in body
+    assert served.post({"kind": "neutral"}, {"Sec-Fetch-Site": "cross-site", "Sec-Fetch-Mode": "navigate"})[0] == 403
 
 
 def test_a_request_without_host_or_with_two_is_refused(rig):

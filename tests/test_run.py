@@ -212,16 +212,20 @@ def stopped_run(tmp_path_factory):
             time.sleep(1.0)
             seen["manual_walk_m"] = abs(watcher.of("sim/truth")[-1][1]["x"] - before["x"])
 
-            # a strict rotation (x = y = 0 in auto: the motor unit turns by `rotation` x pi, then reports idle)
-            assert post(port, {"kind": "mode", "auto": True}) == 200
-            t_auto = watcher.wait_for("mode", lambda m: m["auto"], timeout=10, since=time.monotonic())[0]
-            for i in range(5):
-                brain_walk(watcher, 30_000 + i, x=0.0, rotation=1.0)
-                time.sleep(0.1)
-            watcher.wait_for("motor/status", lambda m: m["busy_rotating"], timeout=10, since=t_auto)
-            time.sleep(0.3)
-            seen["rotation"] = stop_and_watch(watcher, port, {"x": 0.0, "rotation": 1.0})
-            post(port, {"kind": "stop", "engaged": False})
+            try:  # a strict rotation (x = y = 0 in auto: the motor unit turns by `rotation` x pi, then reports idle)
+                assert post(port, {"kind": "mode", "auto": True}) == 200
+                t_auto = watcher.wait_for("mode", lambda m: m["auto"], timeout=10, since=time.monotonic())[0]
+                deadline, seq = time.monotonic() + 20, 30_000
+                while not any(m["busy_rotating"] for _, m in watcher.of("motor/status", since=t_auto)):
+                    assert time.monotonic() < deadline, "the motor unit never reported a strict rotation"
+                    brain_walk(watcher, seq, x=0.0, rotation=1.0)  # beside the real brain's own walks: until it turns
+                    seq += 1
+                    time.sleep(0.05)
+                time.sleep(0.3)
+                seen["rotation"] = stop_and_watch(watcher, port, {"x": 0.0, "rotation": 1.0})
+                post(port, {"kind": "stop", "engaged": False})
+            except AssertionError as exc:  # only the rotation's own test fails then
+                seen["rotation_error"] = str(exc)
         finally:
             if watcher is not None:
                 watcher.close()
@@ -270,6 +274,7 @@ def test_after_release_the_robot_stays_still_until_a_manual_command(stopped_run)
 @pytest.mark.xfail(strict=False, reason="the motor firmware finishes a strict rotation (x = y = 0 in auto) whatever "
                    "comes after it, the stop frame included: a turn around in progress goes on for about 3 s after the Stop")
 def test_a_strict_rotation_is_stopped_by_the_console_stop_too(stopped_run):
+    assert "rotation" in stopped_run, stopped_run.get("rotation_error")
     rotation = stopped_run["rotation"]
     assert rotation["latched"]["reason"].startswith("Stop engaged by the console")
     assert rotation["settled_s"] < STOP_BOUND_S, f"the body turned until {rotation['settled_s']:.3f} s after the Stop"

@@ -134,7 +134,11 @@ document.addEventListener("keydown", (ev) => {
   const key = ev.key.toLowerCase();
   if (key === " ") { ev.preventDefault(); if (!ev.repeat) stopLatch(); } else if (key in KEYS) { ev.preventDefault(); press(key); }
 });
-document.addEventListener("keyup", (ev) => { const key = ev.key.toLowerCase(); if (key in KEYS) release(key); });
+document.addEventListener("keyup", (ev) => {
+  const key = ev.key.toLowerCase();
+  if (key === " ") ev.preventDefault();  // Space is the Stop: never also a click on a focused button (Release)
+  else if (key in KEYS) release(key);
+});
 for (const b of document.querySelectorAll("#pad button[data-key]")) {
   b.addEventListener("pointerdown", (ev) => { b.setPointerCapture(ev.pointerId); press(b.dataset.key); });
   for (const t of ["pointerup", "pointercancel", "lostpointercapture"]) b.addEventListener(t, () => release(b.dataset.key));

@@ -80,8 +80,7 @@ def parse_request(body: bytes) -> dict:
 def build_command(request: dict, seq: int, stamp_ns: int) -> tuple[str, dict]:
     """A page command {"kind": "walk", "x": .., "y": .., "rotation": ..} (or "mode" with "auto",
     "neutral", "servo_speed" with "speed", "stop" with "engaged") -> (key-table name, validated
-    message). Raises
-    CommandError or schemas.MessageError naming what is wrong."""
+    message). Raises CommandError or schemas.MessageError naming what is wrong."""
     kind = request.get("kind")
     if not isinstance(kind, str) or kind not in COMMANDS:
         raise CommandError(f"unknown command kind {kind!r}: expected one of {', '.join(COMMANDS)}")

@@ -549,3 +549,28 @@ def test_the_pump_handles_any_payload_it_is_either_a_message_or_a_counted_refusa
     else:
         assert refused == {} and hub.latest[name] == expected
         json.dumps(hub.snapshot(), allow_nan=False)  # what /api/state answers can always be written
+
+
+class _Sample:
+    def __init__(self, data: bytes):
+        import zenoh  # noqa: PLC0415
+
+        self.payload = zenoh.ZBytes(data)
+
+
+def test_a_flood_faster_than_the_pump_is_dropped_and_counted_and_a_huge_sample_is_not_copied(monkeypatch):
+    monkeypatch.setattr(console_mod, "INBOX_MAX", 3)
+    hub = console_mod.EventHub()  # no pump running: the inbox fills
+    callback = hub.on_sample("sensor_ranges")
+    for seq in range(5):
+        callback(_Sample(schemas.canonical_json(ranges(seq))))
+    hub.on_sample("mode")(_Sample(b"x" * (payload.MAX_BYTES + 1)))
+    assert hub.refusals.as_dict() == {"sensor_ranges.inbox_full": 2, "mode.inbox_full": 1}
+    while not hub.inbox.empty():
+        hub.handle(hub.inbox.get_nowait())
+    assert hub.latest["sensor_ranges"]["seq"] == 2  # the oldest three were kept, in order
+    hub.on_sample("mode")(_Sample(b"x" * (payload.MAX_BYTES + 1)))
+    item = hub.inbox.get_nowait()
+    assert item == ("too_large", "mode", payload.MAX_BYTES + 1)  # the size only, not the bytes
+    hub.handle(item)
+    assert hub.refusals.as_dict()["mode.too_large"] == 1

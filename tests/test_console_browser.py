@@ -198,6 +198,20 @@ ENGAGED = "Stop engaged by the console: robot stopped, manual mode, walk command
 RELEASED = "Stop released by the console: manual mode, standing still until a command"
 
 
+def confirm_latch(browser, robot, seq):
+    """The edge's answer to an engaged Stop, and the page showing it."""
+    mode(robot, seq, False, True, ENGAGED)
+    wait_for(lambda: text(browser, "stopped-title") == "STOPPED", timeout=5, what="the latch on the page")
+
+
+def release(browser, robot, seq):
+    """Release on the page, the edge's answer, and the banner gone."""
+    browser.click("#btn-release")
+    assert robot.next("cmd_stop")["engaged"] is False
+    mode(robot, seq, False, False, RELEASED)
+    wait_for(lambda: browser.js("document.getElementById('stopped').hidden"), timeout=5, what="the latch released on the page")
+
+
 def test_the_pad_and_the_keys_combine_and_space_engages_the_stop(page):
     browser, robot, _ = page
     robot.drain("cmd_walk")
@@ -208,17 +222,13 @@ def test_the_pad_and_the_keys_combine_and_space_engages_the_stop(page):
     browser.key("keyDown", " ")
     stop = robot.next("cmd_stop")
     assert (stop["engaged"], stop["source"]) == (True, "console")
-    mode(robot, 10, False, True, ENGAGED)
-    wait_for(lambda: text(browser, "stopped-title") == "STOPPED", timeout=5, what="the latch on the page")
+    confirm_latch(browser, robot, 10)
     browser.mouse('#pad button[data-key="d"]', "mouseReleased")
     browser.key("keyUp", "q")
     time.sleep(0.3)
     assert [w for w in robot.drain("cmd_walk") if (w["x"], w["y"], w["rotation"]) != (0, 0, 0)] == [], \
         "the page went on walking after Space"
-    browser.click("#btn-release")
-    assert robot.next("cmd_stop")["engaged"] is False
-    mode(robot, 11, False, False, RELEASED)
-    wait_for(lambda: browser.js("document.getElementById('stopped').hidden"), timeout=5, what="the latch released on the page")
+    release(browser, robot, 11)
 
 
 def test_in_auto_the_stop_button_engages_the_latch_and_release_lets_go(page, tmp_path_factory):
@@ -269,8 +279,7 @@ def test_space_on_a_focused_release_button_stops_and_does_not_release(page):
     browser.key("keyDown", " ")
     browser.key("keyUp", " ")
     assert robot.next("cmd_stop")["engaged"] is True
-    mode(robot, 25, False, True, ENGAGED)
-    wait_for(lambda: text(browser, "stopped-title") == "STOPPED", timeout=5, what="the latch")
+    confirm_latch(browser, robot, 25)
     browser.js("document.getElementById('btn-release').focus()")
     assert browser.js("document.activeElement.id") == "btn-release"
     robot.drain("cmd_stop")
@@ -278,10 +287,7 @@ def test_space_on_a_focused_release_button_stops_and_does_not_release(page):
     browser.key("keyUp", " ")
     time.sleep(0.5)
     assert [m["engaged"] for m in robot.drain("cmd_stop")] == [True]
-    browser.click("#btn-release")
-    assert robot.next("cmd_stop")["engaged"] is False
-    mode(robot, 26, False, False, RELEASED)
-    wait_for(lambda: browser.js("document.getElementById('stopped').hidden"), timeout=5, what="the banner gone")
+    release(browser, robot, 26)
 
 
 def test_a_stop_the_edge_does_not_confirm_is_sent_again(page):
@@ -292,12 +298,8 @@ def test_a_stop_the_edge_does_not_confirm_is_sent_again(page):
     time.sleep(2.5)
     sent = robot.drain("cmd_stop")
     assert len(sent) == 3 and all(m["engaged"] for m in sent), [m["seq"] for m in sent]
-    mode(robot, 30, False, True, ENGAGED)
-    wait_for(lambda: text(browser, "stopped-title") == "STOPPED", timeout=5, what="the latch")
-    browser.click("#btn-release")
-    assert robot.next("cmd_stop")["engaged"] is False
-    mode(robot, 31, False, False, RELEASED)
-    wait_for(lambda: browser.js("document.getElementById('stopped').hidden"), timeout=5, what="the banner gone")
+    confirm_latch(browser, robot, 30)
+    release(browser, robot, 31)
 
 
 def test_the_auto_button_asks_for_auto_mode(page):

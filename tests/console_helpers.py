@@ -156,3 +156,9 @@ class EventStream:
     def close(self) -> None:
         self.response.close()   # the response holds the socket open as long as it lives
         self.conn.close()
+
+    def __enter__(self) -> EventStream:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

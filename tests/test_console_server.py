@@ -484,15 +484,12 @@ def test_hostile_payloads_on_every_key_are_counted_and_the_console_keeps_answeri
 
 def test_the_probe_nan_decision_is_refused_and_the_event_stream_goes_on(rig):
     robot, served = rig
-    stream = EventStream(served.port)
-    try:
+    with EventStream(served.port) as stream:
         robot.put_raw("brain_decision", b'{"stamp_ns":1,"seq":0,"decision":"x","reason":NaN}')
         wait_for(lambda: served.state()["refused"].get("brain_decision.non_finite"), what="the NaN counted")
         decision = dict(VALID["brain_decision"], seq=777)
         robot.put("brain_decision", decision)
         assert stream.wait_for(is_msg("brain_decision", lambda m: m["seq"] == 777))["msg"] == decision
-    finally:
-        stream.close()
 
 
 def test_a_failure_the_pump_did_not_foresee_is_counted_per_key_and_the_pump_goes_on(rig, monkeypatch):
@@ -510,12 +507,9 @@ def test_a_failure_the_pump_did_not_foresee_is_counted_per_key_and_the_pump_goes
     before = served.state()["refused"].get("motor_debug.unexpected", 0)
     robot.put("motor_debug", VALID["motor_debug"])
     wait_for(lambda: served.state()["refused"].get("motor_debug.unexpected", 0) == before + 1, what="the failure counted")
-    stream = EventStream(served.port)
-    try:
+    with EventStream(served.port) as stream:
         robot.put("motor_debug", dict(VALID["motor_debug"], seq=99))
         stream.wait_for(is_msg("motor_debug", lambda m: m["seq"] == 99), what="the next motor_debug")
-    finally:
-        stream.close()
     assert served.state()["pump"] is True
 
 

@@ -1,68 +1,144 @@
 """Writing zenoh messages to MCAP: one channel per key, message encoding json, schema encoding
 jsonschema with the schema from schemas/ (so Foxglove and rerun open the files), log time =
-receive time, publish time = the message's stamp_ns, zstd chunks."""
+receive time, publish time = the message's stamp_ns, zstd chunks.
+
+Every payload is read with hexwire.payload.parse. One that it refuses (too large, not UTF-8, too
+deep, ...) or that is JSON but not an object is kept as it came, byte for byte, on a raw channel
+of its own: topic `hexwire/refused/<key>/<reason>`, message encoding application/octet-stream,
+no schema, channel metadata {"key": <key>, "reason": <reason>}. Readers that want JSON skip
+every channel whose encoding is not json. A finished file with refused payloads has a metadata
+record `hexwire_refused` ("<key> <reason>" -> count). Messages that are JSON objects stay on the
+key's JSON channel whether or not they match its schema: the recorder keeps what was said, the
+schema on the channel lets a reader check it."""
 
 from __future__ import annotations
 
 import json
+from collections import Counter
 from typing import BinaryIO
 
+from mcap.records import Channel, Schema
 from mcap.writer import CompressionType, Writer
 
-from hexwire import __version__, schemas
+from hexwire import __version__, payload, schemas
 
 CHUNK_SIZE = 256 * 1024
-RAW_ENCODING = "application/octet-stream"  # payloads that are not a JSON object, kept as they came
+RAW_ENCODING = "application/octet-stream"  # payloads refused by hexwire.payload or not a JSON object
+REFUSED_PREFIX = "hexwire/refused/"
+NOT_OBJECT = "not_object"                  # valid JSON, but an array, a string, a number, ...
+RAW_REASONS = payload.REASONS + (NOT_OBJECT,)
+REFUSED_METADATA = "hexwire_refused"
+
+
+def refused_topic(key: str, reason: str) -> str:
+    return f"{REFUSED_PREFIX}{key}/{reason}"
+
+
+def classify(data: bytes) -> tuple[dict | None, str | None, str]:
+    """(the JSON object, None, "") for a payload that is one, else (None, reason, detail)."""
+    try:
+        value = payload.parse(data)
+    except payload.PayloadError as exc:
+        return None, exc.reason, exc.detail
+    if not isinstance(value, dict):
+        return None, NOT_OBJECT, f"a JSON {type(value).__name__}, not an object"
+    return value, None, ""
 
 
 class McapLog:
-    def __init__(self, stream: BinaryIO, metadata: dict[str, str]):
+    """`metadata` becomes the `hexwire` metadata record (None: none, e.g. when recovering a file,
+    whose records are copied with add_metadata)."""
+
+    def __init__(self, stream: BinaryIO, metadata: dict[str, str] | None, library: str | None = None):
         self._stream = stream
         self._w = Writer(stream, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
-        self._w.start(profile="", library=f"hexwire {__version__}")
-        self._w.add_metadata("hexwire", {k: str(v) for k, v in sorted(metadata.items())})
-        self._schema_ids: dict[str, int] = {}
-        self._channel_ids: dict[tuple[str, bool], int] = {}
+        self._w.start(profile="", library=library or f"hexwire {__version__}")
+        if metadata is not None:
+            self.add_metadata("hexwire", metadata)
+        self._schema_ids: dict[str, int] = {}          # schema record name -> id
+        self._json_channels: dict[str, int] = {}       # key -> channel id
+        self._raw_channels: dict[tuple[str, str], int] = {}  # (key, reason) -> channel id
+        self._raw_of: dict[int, str] = {}              # raw channel id -> "<key> <reason>"
+        self.refused: Counter = Counter()              # "<key> <reason>" -> messages written
         self.messages = 0
+
+    def add_metadata(self, name: str, data: dict) -> None:
+        self._w.add_metadata(name, {k: str(v) for k, v in sorted(data.items())})
 
     def _schema_id(self, key: str) -> int:
         found = schemas.match_key(key)
         name = schemas.schema_name_of(found[0]) if found else None
         if name is None:
             return 0  # a key outside the key table: schemaless JSON
-        if name not in self._schema_ids:
+        record_name = f"hexwire.{name}"
+        if record_name not in self._schema_ids:
             data = json.dumps(schemas.load(f"zenoh/{name}.schema.json"), sort_keys=True).encode()
-            self._schema_ids[name] = self._w.register_schema(f"hexwire.{name}", "jsonschema", data)
-        return self._schema_ids[name]
+            self._schema_ids[record_name] = self._w.register_schema(record_name, "jsonschema", data)
+        return self._schema_ids[record_name]
 
-    def _channel_id(self, key: str, is_json: bool) -> int:
-        ident = (key, is_json)
-        if ident not in self._channel_ids:
-            if is_json:
-                cid = self._w.register_channel(key, "json", self._schema_id(key))
-            else:
-                cid = self._w.register_channel(key, RAW_ENCODING, 0, {"note": "payload was not a JSON object"})
-            self._channel_ids[ident] = cid
-        return self._channel_ids[ident]
+    def _json_channel(self, key: str) -> int:
+        if key not in self._json_channels:
+            self._json_channels[key] = self._w.register_channel(key, "json", self._schema_id(key))
+        return self._json_channels[key]
 
-    def write(self, key: str, payload: bytes, log_time_ns: int) -> None:
-        try:
-            message = json.loads(payload)
-        except (ValueError, UnicodeDecodeError):
-            message = None
-        is_json = isinstance(message, dict)
-        stamp = message.get("stamp_ns") if is_json else None
-        seq = message.get("seq") if is_json else None
+    def _raw_channel(self, key: str, reason: str) -> int:
+        if (key, reason) not in self._raw_channels:
+            cid = self._w.register_channel(refused_topic(key, reason), RAW_ENCODING, 0, {"key": key, "reason": reason})
+            self._raw_channels[(key, reason)] = cid
+            self._raw_of[cid] = f"{key} {reason}"
+        return self._raw_channels[(key, reason)]
+
+    def write(self, key: str, data: bytes, log_time_ns: int) -> tuple[str, str] | None:
+        """Writes one message; returns (reason, detail) when it went to a raw channel, else None."""
+        message, reason, detail = classify(data)
+        if message is None:
+            self.add(self._raw_channel(key, reason), log_time_ns, bytes(data), log_time_ns, 0)
+            return reason, detail
+        stamp, seq = message.get("stamp_ns"), message.get("seq")
         publish = stamp if isinstance(stamp, int) and 0 <= stamp < 2**64 else log_time_ns
         sequence = seq & 0xFFFFFFFF if isinstance(seq, int) and seq >= 0 else 0
-        self._w.add_message(self._channel_id(key, is_json), log_time_ns, bytes(payload), publish, sequence)
+        self.add(self._json_channel(key), log_time_ns, bytes(data), publish, sequence)
+        return None
+
+    def add(self, channel_id: int, log_time_ns: int, data: bytes, publish_time_ns: int, sequence: int) -> None:
+        """One message on a channel this log registered (write() or adopt())."""
+        self._w.add_message(channel_id, log_time_ns, data, publish_time_ns, sequence)
         self.messages += 1
+        if channel_id in self._raw_of:
+            self.refused[self._raw_of[channel_id]] += 1
+
+    def adopt(self, schema_records: dict[int, Schema], channel_records: dict[int, Channel]) -> dict[int, int]:
+        """Registers another file's schemas and channels here (recovery), so that write() puts later
+        messages of the same key on the same channel; returns their old id -> new id."""
+        schema_ids = {}
+        for sid, s in schema_records.items():
+            schema_ids[sid] = self._schema_ids.get(s.name) or self._w.register_schema(s.name, s.encoding, s.data)
+            self._schema_ids.setdefault(s.name, schema_ids[sid])
+        out = {}
+        for cid, c in channel_records.items():
+            new = out[cid] = self._w.register_channel(c.topic, c.message_encoding, schema_ids.get(c.schema_id, 0),
+                                                      dict(c.metadata))
+            if c.message_encoding == "json":
+                self._json_channels.setdefault(c.topic, new)
+            else:  # a raw channel; one of an older recorder has the key as topic and no reason
+                key, reason = c.metadata.get("key", c.topic), c.metadata.get("reason", NOT_OBJECT)
+                self._raw_channels.setdefault((key, reason), new)
+                self._raw_of[new] = f"{key} {reason}"
+        return out
+
+    @property
+    def channels(self) -> int:
+        return len(self._json_channels) + len(self._raw_channels)
 
     def flush(self) -> None:
-        """Close the open chunk and hand everything to the OS, so a kill -9 loses nothing written."""
+        """Close the open chunk and hand everything to the OS (no fsync)."""
         self._w.flush()
         self._stream.flush()
 
-    def finish(self) -> None:
+    def finish(self, extra_metadata: dict[str, dict] | None = None) -> None:
+        for name, data in (extra_metadata or {}).items():
+            self.add_metadata(name, data)
+        if self.refused:
+            self.add_metadata(REFUSED_METADATA, dict(self.refused))
         self._w.finish()
         self._stream.flush()

@@ -1,23 +1,35 @@
-"""`hexwire record`: every zenoh message under a key expression to MCAP files."""
+"""`hexwire record`: every zenoh message under a key expression to MCAP files.
+
+Durability: each message goes to the MCAP file's open chunk and, with one write() at once, to the
+file's side journal (journal.py), so a kill -9 loses only messages that had not reached the
+recorder. Once a second the chunk is closed, the file fsync'd and the journal emptied; a power
+cut therefore loses at most about the last second (the journal is not fsync'd, and whatever the
+kernel had not yet written of it is gone). `hexwire record --recover` merges both."""
 
 from __future__ import annotations
 
 import argparse
+import collections
 import json
 import os
-import queue
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
 from hexwire import __version__, schemas
+from hexwire.refusals import Refusals
 
-from .mcap_log import McapLog
+from .journal import Journal, journal_path
+from .mcap_log import McapLog, refused_topic
 from .recover import recover
 
-FLUSH_EVERY_S = 1.0
+FLUSH_EVERY_S = 1.0          # close the chunk, fsync the file, empty the journal
+QUEUE_MAX_MESSAGES = 20_000  # what the zenoh callback may queue for the writer, beyond that: dropped
+QUEUE_MAX_BYTES = 64 * 1024 * 1024
+DROP_LOG_EVERY_S = 5.0
 
 
 def git_revision() -> str:
@@ -29,11 +41,30 @@ def git_revision() -> str:
         return "unknown"
 
 
+def _say(line: str) -> None:
+    print(f"hexwire record: {line}", file=sys.stderr, flush=True)
+
+
+def _fsync_dir(path: Path) -> None:
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
 class Recorder:
-    """Writes messages to MCAP, rotating by size or age; time comes in from the caller."""
+    """Writes messages to MCAP, rotating by size or age; time comes in from the caller. Refused
+    payloads (hexwire.payload) are kept raw on channels of their own, counted per key and reason
+    and logged at most every few seconds per key and reason through `say`."""
 
     def __init__(self, out: str, metadata: dict[str, str], rotate_bytes: int | None = None,
-                 rotate_ns: int | None = None):
+                 rotate_ns: int | None = None, say=_say):
         path = Path(out)
         self._dir_mode = out.endswith(os.sep) or path.is_dir()
         if self._dir_mode:
@@ -44,13 +75,18 @@ class Recorder:
         self._metadata = metadata
         self._rotate_bytes = rotate_bytes
         self._rotate_ns = rotate_ns
+        self._say = say
         self._index = 0
         self._file = None
         self._log: McapLog | None = None
+        self._journal: Journal | None = None
         self._opened_ns = 0
         self._last_flush_ns = 0
+        self._file_dropped = 0
         self.files: list[Path] = []
         self.messages = 0
+        self.refusals = Refusals()
+        self.dropped = 0
 
     def _next_path(self, now_ns: int) -> Path:
         if self._dir_mode:
@@ -64,15 +100,22 @@ class Recorder:
         path = self._next_path(now_ns)
         self._file = open(path, "wb")
         self._log = McapLog(self._file, dict(self._metadata, file_index=str(self._index)))
+        self._file.flush()  # header and metadata on disk at once: a recovery has them even with no chunk
+        self._journal = Journal(journal_path(path))
+        _fsync_dir(path.parent)
         self._opened_ns = self._last_flush_ns = now_ns
+        self._file_dropped = 0
         self.files.append(path)
         self._index += 1
 
     def _close(self) -> None:
         if self._log is not None:
-            self._log.finish()
+            extra = {"hexwire_dropped": {"messages": self._file_dropped}} if self._file_dropped else None
+            self._log.finish(extra)
+            os.fsync(self._file.fileno())
             self._file.close()
-            self._log = self._file = None
+            self._journal.remove()  # only once the finished file is on disk
+            self._log = self._file = self._journal = None
 
     def write(self, key: str, payload: bytes, now_ns: int) -> None:
         if self._log is None:
@@ -81,16 +124,72 @@ class Recorder:
               or (self._rotate_ns and now_ns - self._opened_ns >= self._rotate_ns)):
             self._close()
             self._open(now_ns)
-        self._log.write(key, payload, now_ns)
+        index = self._log.messages
+        refused = self._log.write(key, payload, now_ns)
+        self._journal.append(index, now_ns, key, payload)
         self.messages += 1
+        if refused is not None:
+            reason, detail = refused
+            line = self.refusals.refuse(key, reason, detail, now_ns)
+            if line:
+                self._say(f"{line}; kept as raw bytes on {refused_topic(key, reason)}")
+
+    def count_dropped(self, n: int) -> None:
+        """Messages lost before they reached the recorder (its queue was full)."""
+        self.dropped += n
+        self._file_dropped += n
 
     def tick(self, now_ns: int) -> None:
         if self._log is not None and now_ns - self._last_flush_ns >= FLUSH_EVERY_S * 1e9:
             self._log.flush()
+            os.fsync(self._file.fileno())
+            self._journal.reset()  # after the fsync: what it held is in the file's chunks, on disk
             self._last_flush_ns = now_ns
 
     def close(self) -> None:
         self._close()
+
+    def summary(self) -> dict:
+        return {"messages": self.messages, "files": [str(p) for p in self.files],
+                "refused": self.refusals.as_dict(), "dropped": self.dropped}
+
+
+class Inbox:
+    """What the zenoh callback hands to the writer: bounded in messages and bytes, so a flood or
+    huge payloads cannot exhaust the memory; what does not fit is dropped and counted."""
+
+    def __init__(self, max_messages: int = QUEUE_MAX_MESSAGES, max_bytes: int = QUEUE_MAX_BYTES):
+        self.max_messages = max_messages
+        self.max_bytes = max_bytes
+        self._items: collections.deque = collections.deque()
+        self._bytes = 0
+        self._ready = threading.Condition()
+        self.dropped = 0
+        self.dropped_bytes = 0
+
+    def offer(self, key: str, size: int, take_payload, now_ns: int) -> bool:
+        """Queue a message of `size` bytes; `take_payload()` copies it out only if it fits."""
+        with self._ready:
+            if len(self._items) >= self.max_messages or self._bytes + size > self.max_bytes:
+                self.dropped += 1
+                self.dropped_bytes += size
+                return False
+            self._bytes += size
+        data = take_payload()
+        with self._ready:
+            self._bytes += len(data) - size
+            self._items.append((key, data, now_ns))
+            self._ready.notify()
+        return True
+
+    def take(self, timeout_s: float):
+        """The oldest message (key, payload, receive time) or None after timeout_s."""
+        with self._ready:
+            if not self._items and not self._ready.wait_for(lambda: self._items, timeout_s):
+                return None
+            item = self._items.popleft()
+            self._bytes -= len(item[1])
+            return item
 
 
 def default_metadata(robot: str, extra: dict[str, str]) -> dict[str, str]:
@@ -117,7 +216,8 @@ def run_record(args) -> int:
             return 1
         result = recover(broken, out)
         print(json.dumps({"recovered_messages": result.messages, "channels": result.channels,
-                          "stopped_by": result.stopped_by, "out": out}))
+                          "stopped_by": result.stopped_by, "from_journal": result.from_journal,
+                          "journal": result.journal, "missing": result.missing, "out": out}))
         return 0
     from hexwire.usage import fail
     from hexwire.zsession import ZenohSessionError, open_session
@@ -138,35 +238,43 @@ def run_record(args) -> int:
     rec = Recorder(args.out, default_metadata(args.robot, extra),
                    int(args.rotate_mb * 1e6) if args.rotate_mb else None,
                    int(args.rotate_s * 1e9) if args.rotate_s else None)
-    inbox: queue.SimpleQueue = queue.SimpleQueue()
+    inbox = Inbox()
     sub = session.declare_subscriber(
-        args.keys, lambda s: inbox.put((str(s.key_expr), s.payload.to_bytes(), time.time_ns())))
+        args.keys, lambda s: inbox.offer(str(s.key_expr), len(s.payload), s.payload.to_bytes, time.time_ns()))
     token = session.liveliness().declare_token(schemas.key("alive", args.robot, role="recorder", id=str(os.getpid())))
     stop = []
     signal.signal(signal.SIGTERM, lambda *_: stop.append("SIGTERM"))
     print(f"hexwire record: {args.keys} -> {args.out}", file=sys.stderr, flush=True)
+    dropped_logged, dropped_logged_ns = 0, 0
+
+    def note_drops(now_ns: int, final: bool = False) -> None:
+        nonlocal dropped_logged, dropped_logged_ns
+        if inbox.dropped > rec.dropped:
+            rec.count_dropped(inbox.dropped - rec.dropped)
+        if rec.dropped > dropped_logged and (final or now_ns - dropped_logged_ns >= DROP_LOG_EVERY_S * 1e9):
+            _say(f"dropped {rec.dropped - dropped_logged} messages: the writer fell behind and its queue was full "
+                 f"({inbox.max_messages} messages or {inbox.max_bytes // 2**20} MiB); {rec.dropped} dropped in all")
+            dropped_logged, dropped_logged_ns = rec.dropped, now_ns
+
     try:
         while not stop:
-            try:
-                key, payload, t = inbox.get(timeout=0.1)
-                rec.write(key, payload, t)
-            except queue.Empty:
-                pass
-            rec.tick(time.time_ns())
+            item = inbox.take(0.1)
+            if item is not None:
+                rec.write(*item)
+            now = time.time_ns()
+            note_drops(now)
+            rec.tick(now)
     except KeyboardInterrupt:
         pass
     finally:
         sub.undeclare()
-        while True:  # what arrived before the subscriber went is written too
-            try:
-                key, payload, t = inbox.get_nowait()
-            except queue.Empty:
-                break
-            rec.write(key, payload, t)
+        while (item := inbox.take(0)) is not None:  # what arrived before the subscriber went is written too
+            rec.write(*item)
+        note_drops(time.time_ns(), final=True)
         rec.close()
         token.undeclare()
         session.close()
-    print(json.dumps({"messages": rec.messages, "files": [str(p) for p in rec.files]}), flush=True)
+    print(json.dumps(rec.summary()), flush=True)
     return 0
 
 

@@ -1,14 +1,17 @@
 """Reading a recording: every message of an MCAP file in log-time order, with its metadata.
-A file that is cut short or was never finished is refused with what is wrong and how to mend it."""
+A file that is cut short or was never finished is refused with what is wrong and how to mend it.
+Payloads the recorder kept raw (channels whose encoding is not json, see mcap_log.py) are not
+among the records every reader goes through; they are in `refused`, under their zenoh key."""
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 
 from mcap.reader import make_reader
 
-from hexwire import schemas
+from hexwire import payload, schemas
+
+from .mcap_log import NOT_OBJECT
 
 
 class RecordingError(ValueError):
@@ -23,14 +26,16 @@ class Record:
     robot: str | None
     data: bytes
     message: dict | None  # the JSON object, or None if the payload was not one
+    refused: str | None = None  # for a payload kept raw: why (hexwire.payload's reason, or not_object)
 
 
 @dataclass(frozen=True)
 class Recording:
     path: str
-    records: tuple[Record, ...]
+    records: tuple[Record, ...]   # the messages of the JSON channels
     metadata: dict[str, dict[str, str]]
     channels: dict[str, tuple[str, str | None]]  # topic -> (message encoding, schema name)
+    refused: tuple[Record, ...] = ()  # payloads kept raw, in log-time order, `key` their zenoh key
 
     @property
     def robot(self) -> str | None:
@@ -45,14 +50,16 @@ class Recording:
         return self.records[-1].log_time_ns - self.records[0].log_time_ns if self.records else 0
 
 
-def _record(log_time: int, topic: str, data: bytes) -> Record:
+def _record(log_time: int, topic: str, data: bytes, refused: str | None = None) -> Record:
     found = schemas.match_key(topic)
     name, robot = (found[0]["name"], found[1].get("robot")) if found else (None, None)
-    try:
-        message = json.loads(data)
-    except (ValueError, UnicodeDecodeError):
-        message = None
-    return Record(log_time, topic, name, robot, bytes(data), message if isinstance(message, dict) else None)
+    message = None
+    if refused is None:
+        try:
+            message = payload.parse(data)
+        except payload.PayloadError:
+            message = None
+    return Record(log_time, topic, name, robot, bytes(data), message if isinstance(message, dict) else None, refused)
 
 
 def load(path: str) -> Recording:
@@ -71,10 +78,16 @@ def load(path: str) -> Recording:
             metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
             channels = {c.topic: (c.message_encoding, summary.schemas[c.schema_id].name if c.schema_id else None)
                         for c in summary.channels.values()}
-            records = tuple(_record(m.log_time, c.topic, m.data) for _, c, m in reader.iter_messages(log_time_order=True))
+            records, refused = [], []
+            for _, c, m in reader.iter_messages(log_time_order=True):
+                if c.message_encoding == "json":
+                    records.append(_record(m.log_time, c.topic, m.data))
+                else:
+                    refused.append(_record(m.log_time, c.metadata.get("key", c.topic), m.data,
+                                           c.metadata.get("reason", NOT_OBJECT)))
         except RecordingError:
             raise
         except Exception as exc:  # mcap raises several types for a damaged file
             raise RecordingError(f"{path}: not a readable MCAP file ({type(exc).__name__}: {exc}); if it was cut "
                                  f"short, `hexwire record --recover {path} OUT` keeps every complete message") from None
-    return Recording(path, records, metadata, channels)
+    return Recording(path, tuple(records), metadata, channels, tuple(refused))

@@ -1,25 +1,34 @@
 """`hexwire record --recover BROKEN OUT`: keep every complete message of an MCAP file that was
-never finished (kill -9, power loss) or was cut short, and write it out as a proper MCAP file."""
+never finished (kill -9, power loss) or was cut short, and write it out as a proper MCAP file.
+The messages of BROKEN's complete chunks come first; then those of its side journal
+(`BROKEN.journal`, see journal.py) that the chunks lack, matched by their index in the file."""
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
-from mcap.writer import CompressionType, Writer
 
 from hexwire import __version__
+
+from . import journal
+from .mcap_log import REFUSED_METADATA, McapLog
 
 
 @dataclass
 class Recovered:
     messages: int
     channels: int
-    stopped_by: str  # why reading stopped: "end of file" or the error that ended it
+    stopped_by: str           # why reading stopped: "end of file" or the error that ended it
+    from_journal: int = 0     # of `messages`, how many came from the journal
+    journal: str | None = None  # the journal read, if any, and why its reading stopped
+    missing: int = 0          # messages between the chunks and the journal that neither holds
 
 
-def recover(broken: str, out: str) -> Recovered:
+def recover(broken: str, out: str, journal_file: str | None = None) -> Recovered:
+    """`journal_file` defaults to BROKEN.journal when that exists."""
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     metadata: list[Metadata] = []
@@ -38,20 +47,22 @@ def recover(broken: str, out: str) -> Recovered:
                     metadata.append(record)
         except Exception as exc:  # the reader's errors for a cut or corrupt tail vary by where it is cut
             stopped_by = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+    if journal_file is None and os.path.isfile(journal.journal_path(broken)):
+        journal_file = journal.journal_path(broken)
+    entries, journal_stop = journal.read(journal_file) if journal_file else ([], None)
+    later = [e for e in entries if e.index >= len(messages)]  # the rest are in the chunks already
+    missing = later[0].index - len(messages) if later else 0
     with open(out, "wb") as f:
-        w = Writer(f, compression=CompressionType.ZSTD)
-        w.start(profile="", library=f"hexwire {__version__} (recovered)")
+        log = McapLog(f, None, library=f"hexwire {__version__} (recovered)")
         for m in metadata:
-            w.add_metadata(m.name, dict(m.metadata))
-        schema_ids = {sid: w.register_schema(s.name, s.encoding, s.data) for sid, s in schemas.items()}
-        channel_ids = {}
-        for cid, c in channels.items():
-            channel_ids[cid] = w.register_channel(c.topic, c.message_encoding, schema_ids.get(c.schema_id, 0),
-                                                  dict(c.metadata))
-        kept = 0
+            if m.name != REFUSED_METADATA:  # counted again from what is kept
+                log.add_metadata(m.name, dict(m.metadata))
+        channel_ids = log.adopt(schemas, channels)
         for m in messages:
             if m.channel_id in channel_ids:
-                w.add_message(channel_ids[m.channel_id], m.log_time, m.data, m.publish_time, m.sequence)
-                kept += 1
-        w.finish()
-    return Recovered(kept, len(channel_ids), stopped_by)
+                log.add(channel_ids[m.channel_id], m.log_time, m.data, m.publish_time, m.sequence)
+        for e in later:
+            log.write(e.key, e.payload, e.log_time_ns)
+        log.finish()
+    return Recovered(log.messages, log.channels, stopped_by, len(later),
+                     None if journal_file is None else f"{journal_file}: {journal_stop}", missing)

@@ -30,7 +30,8 @@ def _progress_printer(path: str):
 
 
 def bless(recording, result, path: str) -> int:
-    """Rewrite the file's brain outputs with the replayed ones, keeping every other record."""
+    """Rewrite the file's brain outputs with the replayed ones, keeping every other record (the raw
+    payloads too: written again, they go back to their raw channels)."""
     produced = sorted(((t, i, name, msg) for i, (t, name, msg) in enumerate(result.produced)), key=lambda x: (x[0], x[1]))
     robot = recording.robot
     tmp = path + ".blessing"
@@ -38,7 +39,8 @@ def bless(recording, result, path: str) -> int:
     with open(tmp, "wb") as f:
         log = McapLog(f, recording.metadata.get("hexwire", {}))
         j = 0
-        for r in recording.records:
+        kept = sorted(recording.records + recording.refused, key=lambda r: r.log_time_ns)  # raw payloads too
+        for r in kept:
             if robot and r.robot == robot and replay.is_brain_output(r):
                 continue
             while j < len(produced) and produced[j][0] < r.log_time_ns:

@@ -7,7 +7,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import queue
 import signal
@@ -17,6 +16,7 @@ import time
 from pathlib import Path
 
 from hexwire import schemas
+from hexwire.payload import parse as parse_payload
 from hexwire.usage import fail
 
 from .recording import RecordingError, load
@@ -117,7 +117,7 @@ class LiveView:
             return
         name = found[0]["name"]
         try:
-            message = json.loads(payload)
+            message = parse_payload(payload)  # PayloadError is a ValueError: never a crash on a payload
             shown = items(name, message if isinstance(message, dict) else None)
         except ValueError as exc:
             if key not in self.refused:

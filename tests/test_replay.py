@@ -126,3 +126,32 @@ def test_another_mcap_reader_opens_the_recording(path):
     assert info.returncode == 0, info.stderr
     for schema in {s for _, s in recording.channels.values()}:
         assert schema in info.stdout
+
+
+def test_refused_payloads_in_a_recording_are_skipped_by_replay_and_view_and_kept_by_bless(tmp_path):
+    from hexwire.console.mcap_log import McapLog
+    from hexwire.console.view import convert
+
+    golden = load(str(ROOT / "recordings" / "corridor.mcap"))
+    path = tmp_path / "with-refused.mcap"
+    bad = {1: ("hex/hex1/sensor/ranges", b"[" * 2000), 500: ("hex/hex1/cmd/walk", b"\xff\xfe"),
+           900: ("hex/hex1/mode", b"7")}
+    with open(path, "wb") as f:
+        log = McapLog(f, golden.metadata["hexwire"])
+        for i, r in enumerate(golden.records):
+            if i in bad:
+                log.write(bad[i][0], bad[i][1], r.log_time_ns)
+            log.write(r.key, r.data, r.log_time_ns)
+        log.finish()
+    rec = load(str(path))
+    assert [(r.key, r.refused) for r in rec.refused] == [("hex/hex1/sensor/ranges", "too_deep"),
+                                                         ("hex/hex1/cmd/walk", "not_utf8"), ("hex/hex1/mode", "not_object")]
+    assert len(rec.records) == len(golden.records)
+    r = hexwire("replay", str(path), "--check")  # the raw payloads never reach the brain's core
+    assert r.returncode == 0, r.stdout + r.stderr
+    summary = convert(rec, str(tmp_path / "v.rrd"), None)
+    assert summary["messages_shown"] == convert(golden, str(tmp_path / "g.rrd"), None)["messages_shown"]
+    assert hexwire("replay", str(path), "--bless").returncode == 0
+    blessed = load(str(path))
+    assert [(r.log_time_ns, r.key, r.refused, r.data) for r in blessed.refused] == \
+        [(r.log_time_ns, r.key, r.refused, r.data) for r in rec.refused]

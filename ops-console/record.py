@@ -30,6 +30,7 @@ FLUSH_EVERY_S = 1.0          # close the chunk, fsync the file, empty the journa
 QUEUE_MAX_MESSAGES = 20_000  # what the zenoh callback may queue for the writer, beyond that: dropped
 QUEUE_MAX_BYTES = 64 * 1024 * 1024
 DROP_LOG_EVERY_S = 5.0
+STATUS_EVERY_S = 1.0         # --status FILE: rewritten this often by the loop that writes (a heartbeat)
 
 
 def git_revision() -> str:
@@ -192,6 +193,19 @@ class Inbox:
             return item
 
 
+def write_status(path: str, status: dict) -> str | None:
+    """The summary so far, replacing the file at once (a reader never sees half of it); what went
+    wrong, if anything."""
+    tmp = f"{path}.tmp"
+    try:
+        with open(tmp, "w") as f:
+            json.dump(dict(status, stamp_ns=time.time_ns()), f)
+        os.replace(tmp, path)
+    except OSError as exc:
+        return f"--status {path}: {exc.strerror}"
+    return None
+
+
 def default_metadata(robot: str, extra: dict[str, str]) -> dict[str, str]:
     meta = {"robot": robot, "hexwire_version": __version__, "git_revision": git_revision()}
     meta.update(extra)
@@ -246,6 +260,7 @@ def run_record(args) -> int:
     signal.signal(signal.SIGTERM, lambda *_: stop.append("SIGTERM"))
     print(f"hexwire record: {args.keys} -> {args.out}", file=sys.stderr, flush=True)
     dropped_logged, dropped_logged_ns = 0, 0
+    status_ns, status_problem = 0, None
 
     def note_drops(now_ns: int, final: bool = False) -> None:
         nonlocal dropped_logged, dropped_logged_ns
@@ -264,6 +279,11 @@ def run_record(args) -> int:
             now = time.time_ns()
             note_drops(now)
             rec.tick(now)
+            if args.status and now - status_ns >= STATUS_EVERY_S * 1e9:
+                problem = write_status(args.status, rec.summary())
+                if problem and problem != status_problem:
+                    _say(problem)
+                status_ns, status_problem = now, problem
     except KeyboardInterrupt:
         pass
     finally:
@@ -287,5 +307,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--robot", default="hex1", help="robot id for the liveliness token and metadata")
     p.add_argument("--zenoh-config", help="a zenoh config file (default: loopback only)")
     p.add_argument("--meta", action="append", default=[], metavar="KEY=VALUE", help="extra metadata, e.g. maze=l-turn")
+    p.add_argument("--status", metavar="FILE", help="rewrite FILE every second with the summary so far "
+                   "(messages, refused payloads by key and reason, dropped, files): `hexwire run` watches it")
     p.add_argument("--recover", nargs=2, metavar=("BROKEN", "OUT"), help="recover the complete messages of a broken file")
     p.set_defaults(run=run_record)

@@ -2,26 +2,32 @@
 (private SPI socket folder), the edge on its virtual bus, the brain, the recorder and the ops
 console. This process opens the zenoh hub first (the others join it), waits until each child is
 up, prints the console's address on stdout, and stops them all in order on Ctrl-C or SIGTERM.
-A child that dies is reported with its exit code and the rest are stopped."""
+A child that dies is reported with its exit code and the rest are stopped; so is a child that
+stops answering (no sign of work for STALL_S: the simulator's truth, the edge's statistics and
+ranges, the brain's answer to a params query, the recorder's status file, the console's HTTP
+answer). The children's temporary folder lives under a per-user parent folder with a lock held
+for the run's lifetime; each start removes the folders whose run is gone (killed -9)."""
 
 from __future__ import annotations
 
 import argparse
 import collections
+import fcntl
 import json
 import os
+import shutil
 import signal
 import socket
 import subprocess
 import sys
-
-from hexwire.usage import fail
 import tempfile
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 from hexwire import schemas
+from hexwire.usage import fail
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_MAZE = REPO.parent / "shared" / "mazes" / "training.maze"
@@ -32,6 +38,15 @@ STOP_TIMEOUT_S = 10.0
 # The console first (it sends a stop), the edge while the simulator still answers its stop, the
 # recorder after the last messages, the simulator last.
 STOP_ORDER = ("console", "brain", "edge", "recorder", "sim")
+STALL_S = 5.0        # a child showing no sign of work for this long has stopped answering
+PROBE_EVERY_S = 1.0  # how often the brain, the console and the recorder are asked
+SIGNS = {  # what counts as a sign of work, per child
+    "sim": "no sim/truth published",
+    "edge": "no edge/stats nor sensor ranges published",
+    "brain": "no answer to a params/brain query",
+    "recorder": "its status file not rewritten",
+    "console": "no answer to GET /api/state",
+}
 
 
 class ChildDied(RuntimeError):
@@ -80,6 +95,7 @@ class Child:
     def stop(self, timeout_s: float = STOP_TIMEOUT_S) -> int:
         if self.running():
             self.proc.send_signal(signal.SIGTERM)
+            self.proc.send_signal(signal.SIGCONT)  # a stopped (SIGSTOP) child handles its SIGTERM too
             try:
                 self.proc.wait(timeout_s)
             except subprocess.TimeoutExpired:
@@ -92,6 +108,76 @@ class Child:
 
     def last_words(self) -> str:
         return "\n".join(f"    {line}" for line in self.tail) or "    (no output)"
+
+    def state(self) -> str | None:
+        """The kernel's word for the process (running, sleeping, stopped, ...), if it can be read."""
+        try:
+            with open(f"/proc/{self.proc.pid}/stat") as f:
+                code = f.read().rsplit(")", 1)[1].split()[0]
+        except (OSError, IndexError):
+            return None
+        return {"R": "running", "S": "sleeping", "D": "in uninterruptible wait", "T": "stopped (SIGSTOP)",
+                "t": "stopped by a tracer", "Z": "a zombie"}.get(code, code)
+
+
+@dataclass(frozen=True)
+class Stall:
+    child: Child
+    silent_s: float
+
+
+class Heartbeats:
+    """When each child last showed that it works. Callers report signs (beat); stalled() names the
+    children silent for longer than the bound."""
+
+    def __init__(self, clock=time.monotonic):
+        self._clock = clock
+        self._seen: dict[str, float] = {}
+        self._lock = threading.Lock()
+
+    def beat(self, name: str, age_s: float = 0.0) -> None:
+        """A sign of work from `name`, shown age_s ago."""
+        with self._lock:
+            self._seen[name] = max(self._seen.get(name, float("-inf")), self._clock() - age_s)
+
+    def start(self, names) -> None:
+        """From now on, these children are expected to show signs (each gets a first one now)."""
+        now = self._clock()
+        with self._lock:
+            for n in names:
+                self._seen[n] = now
+
+    def stalled(self, bound_s: float) -> list[tuple[str, float]]:
+        now = self._clock()
+        with self._lock:
+            return sorted(((n, now - t) for n, t in self._seen.items() if now - t > bound_s), key=lambda x: -x[1])
+
+
+class Probe:
+    """Asks one child every `every_s` whether it answers, in a thread of its own so a hanging answer
+    holds up nothing else. ask() -> True (a heartbeat now), a float (one that many seconds ago) or
+    False/None (none)."""
+
+    def __init__(self, name: str, ask, beats: Heartbeats, every_s: float = PROBE_EVERY_S):
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, args=(name, ask, beats, every_s), name=f"probe-{name}",
+                                        daemon=True)
+        self._thread.start()
+
+    def _run(self, name, ask, beats, every_s) -> None:
+        while not self._stop.is_set():
+            try:
+                answered = ask()
+            except Exception:  # a probe that fails is no answer
+                answered = False
+            if answered is True:
+                beats.beat(name)
+            elif isinstance(answered, float):
+                beats.beat(name, answered)
+            self._stop.wait(every_s)
+
+    def close(self) -> None:
+        self._stop.set()
 
 
 class Supervisor:
@@ -123,21 +209,31 @@ class Supervisor:
             time.sleep(0.05)
         return True
 
-    def watch(self) -> Child | None:
-        """Block until asked to stop (None) or a child exits (that child)."""
+    def watch(self, beats: Heartbeats | None = None, stall_s: float = STALL_S) -> Child | Stall | None:
+        """Block until asked to stop (None), a child exits (that child) or one has shown no sign of
+        work in `beats` for more than stall_s (a Stall)."""
         while not self.stopping.wait(0.1):
             child = self.dead()
             if child is not None:
                 return child
+            for name, silent in beats.stalled(stall_s) if beats else ():
+                if name in self.children:
+                    return Stall(self.children[name], silent)
         return None
 
     def stop_all(self, order=STOP_ORDER) -> dict[str, int]:
         names = [n for n in order if n in self.children] + [n for n in self.children if n not in order]
+        for n in names:  # a stopped (SIGSTOP) child resumes first: the edge's last stop needs the simulator
+            if self.children[n].running():
+                self.children[n].proc.send_signal(signal.SIGCONT)
         return {n: self.children[n].stop() for n in names}
 
 
 def _port_free(port: int) -> bool:
+    """Nothing listens on the port. SO_REUSEADDR as every server sets it: a connection of a run
+    that just ended, lingering in TIME-WAIT, does not keep the next run from binding."""
     with socket.socket() as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             s.bind(("127.0.0.1", port))
         except OSError:
@@ -148,17 +244,23 @@ def _port_free(port: int) -> bool:
 class _Watch:
     """This process's zenoh session (the hub): which roles hold liveliness tokens, whether truth flows."""
 
-    def __init__(self, session, robot: str):
+    def __init__(self, session, robot: str, beats: Heartbeats | None = None):
         self.roles: dict[str, set[str]] = collections.defaultdict(set)
         self.truth = threading.Event()
         self.ranges = threading.Event()
         self._lock = threading.Lock()
+        self._beats = beats or Heartbeats()
         live = session.liveliness()
         self._subs = [
             live.declare_subscriber(schemas.key("alive", robot, role="*", id="*"), self._on_alive, history=True),
-            session.declare_subscriber(schemas.key("sim_truth", robot), lambda _s: self.truth.set()),
-            session.declare_subscriber(schemas.key("sensor_ranges", robot), lambda _s: self.ranges.set()),
+            session.declare_subscriber(schemas.key("sim_truth", robot), lambda _s: self._sign(self.truth, "sim")),
+            session.declare_subscriber(schemas.key("sensor_ranges", robot), lambda _s: self._sign(self.ranges, "edge")),
+            session.declare_subscriber(schemas.key("edge_stats", robot), lambda _s: self._beats.beat("edge")),
         ]
+
+    def _sign(self, event: threading.Event, name: str) -> None:
+        event.set()
+        self._beats.beat(name)
 
     def _on_alive(self, sample) -> None:
         import zenoh  # noqa: PLC0415
@@ -184,6 +286,69 @@ def _console_answers(port: int) -> bool:
             return r.status == 200
     except OSError:
         return False
+
+
+def _brain_answers(session, robot: str) -> bool:
+    return any(reply.ok is not None for reply in session.get(schemas.key("params_brain", robot), timeout=1.0))
+
+
+def _status_age(path: Path) -> float | None:
+    """How long ago the recorder last rewrote its status file (None: not yet)."""
+    try:
+        return max(0.0, time.time() - path.stat().st_mtime)
+    except OSError:
+        return None
+
+
+def run_dirs_parent() -> Path:
+    """Where every `hexwire run` of this user keeps its temporary folder."""
+    return Path(tempfile.gettempdir()) / f"hexwire-run-{os.getuid()}"
+
+
+LOCK_NAME = "owner.lock"
+
+
+class RunDir:
+    """This run's temporary folder (SPI sockets, the simulator's summary, the recorder's status),
+    `run-*` under run_dirs_parent(), holding an exclusive lock on its owner.lock for as long as this
+    process lives: the kernel drops the lock when it dies, however it dies."""
+
+    def __init__(self, parent: Path | None = None):
+        parent = parent or run_dirs_parent()
+        parent.mkdir(mode=0o700, exist_ok=True)
+        self.removed = clean_stale_run_dirs(parent)
+        self.path = Path(tempfile.mkdtemp(prefix="run-", dir=parent))
+        self._lock = open(self.path / LOCK_NAME, "w")
+        fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        self._lock.write(f"{os.getpid()}\n")
+        self._lock.flush()
+
+    def close(self) -> None:
+        shutil.rmtree(self.path, ignore_errors=True)
+        self._lock.close()
+
+
+def clean_stale_run_dirs(parent: Path, young_s: float = 60.0) -> list[Path]:
+    """Removes the folders of runs that are gone (their lock is free); keeps live ones, and folders
+    younger than young_s without a lock file yet (a run starting this very moment)."""
+    removed = []
+    for d in sorted(parent.glob("run-*")):
+        lock_file = d / LOCK_NAME
+        try:
+            if not lock_file.exists():
+                if time.time() - d.stat().st_mtime < young_s:
+                    continue
+            else:
+                with open(lock_file, "a") as f:
+                    try:
+                        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    except BlockingIOError:
+                        continue  # its run is alive
+        except OSError:
+            continue
+        shutil.rmtree(d, ignore_errors=True)
+        removed.append(d)
+    return removed
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -228,7 +393,9 @@ def run(args) -> int:
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, lambda *_: sup.stopping.set())
     session = open_session()  # the first session on the hub port: the hub the children join
-    watch = _Watch(session, args.robot)
+    beats = Heartbeats()
+    watch = _Watch(session, args.robot, beats)
+    probes: list[Probe] = []
     recorded: list[dict] = []
 
     def recorder_line(line: str) -> None:
@@ -238,57 +405,82 @@ def run(args) -> int:
             except ValueError:
                 pass
 
-    with tempfile.TemporaryDirectory(prefix="hexwire-run-") as tmp:
-        spi_dir = Path(tmp) / "spi"
-        summary_file = Path(tmp) / "summary.json"
-        robot = ["--robot", args.robot]
-        code = 0
-        try:
-            sup.start("sim", HEXWIRE + ["sim", "--maze", str(maze), "--spi-dir", str(spi_dir), "--seed", str(args.seed),
-                                        "--summary", str(summary_file)] + robot)
-            sup.start("brain", HEXWIRE + ["brain"] + robot)
-            steps = [
-                (lambda: (spi_dir / "spi0.0.sock").exists() and (spi_dir / "spi1.0.sock").exists(), "the simulator's SPI sockets"),
-                (lambda: watch.alive("brain"), "the brain's liveliness token"),
-            ]
+    run_dir = RunDir()
+    for d in run_dir.removed:
+        print(f"hexwire run: removed {d}, left behind by a run that is gone", file=sys.stderr, flush=True)
+    tmp = run_dir.path
+    spi_dir = tmp / "spi"
+    summary_file = tmp / "summary.json"
+    status_file = tmp / "recorder-status.json"
+    robot = ["--robot", args.robot]
+    code = 0
+    try:
+        sup.start("sim", HEXWIRE + ["sim", "--maze", str(maze), "--spi-dir", str(spi_dir), "--seed", str(args.seed),
+                                    "--summary", str(summary_file)] + robot)
+        sup.start("brain", HEXWIRE + ["brain"] + robot)
+        steps = [
+            (lambda: (spi_dir / "spi0.0.sock").exists() and (spi_dir / "spi1.0.sock").exists(), "the simulator's SPI sockets"),
+            (lambda: watch.alive("brain"), "the brain's liveliness token"),
+        ]
+        if all(sup.wait(ready, what) for ready, what in steps):
+            sup.start("edge", HEXWIRE + ["edge", "--bus", "sim", "--spi-dir", str(spi_dir), "--no-button"] + robot)
+            sup.start("recorder", HEXWIRE + ["record", "--out", f"{record_dir}{os.sep}", "--meta", f"maze={maze.stem}",
+                                             "--meta", f"seed={args.seed}", "--meta", "started_by=hexwire run",
+                                             "--status", str(status_file)] + robot,
+                      on_line=recorder_line)
+            sup.start("console", HEXWIRE + ["console", "--port", str(args.port), "--maze", str(maze)] + robot)
+            steps = [(watch.truth.is_set, "the simulator's truth on zenoh"),
+                     (lambda: watch.alive("edge"), "the edge's liveliness token"),
+                     (watch.ranges.is_set, "the edge's sensor ranges"),
+                     (lambda: watch.alive("recorder"), "the recorder's liveliness token"),
+                     (lambda: _console_answers(args.port), "the console answering HTTP")]
             if all(sup.wait(ready, what) for ready, what in steps):
-                sup.start("edge", HEXWIRE + ["edge", "--bus", "sim", "--spi-dir", str(spi_dir), "--no-button"] + robot)
-                sup.start("recorder", HEXWIRE + ["record", "--out", f"{record_dir}{os.sep}", "--meta", f"maze={maze.stem}",
-                                                 "--meta", f"seed={args.seed}", "--meta", "started_by=hexwire run"] + robot,
-                          on_line=recorder_line)
-                sup.start("console", HEXWIRE + ["console", "--port", str(args.port), "--maze", str(maze)] + robot)
-                steps = [(watch.truth.is_set, "the simulator's truth on zenoh"),
-                         (lambda: watch.alive("edge"), "the edge's liveliness token"),
-                         (watch.ranges.is_set, "the edge's sensor ranges"),
-                         (lambda: watch.alive("recorder"), "the recorder's liveliness token"),
-                         (lambda: _console_answers(args.port), "the console answering HTTP")]
-                if all(sup.wait(ready, what) for ready, what in steps):
-                    print(f"hexwire run: {maze.stem} maze, robot {args.robot}; ops console at "
-                          f"http://127.0.0.1:{args.port}/ (Ctrl-C stops everything)", flush=True)
-                    died = sup.watch()
-                    if died is not None:
-                        code = _report_exit(died, summary_file)
-        except ChildDied as exc:
-            code = _report_exit(exc.child, summary_file)
-        except TimeoutError as exc:
-            print(f"hexwire run: {exc}; stopping", file=sys.stderr, flush=True)
+                beats.start(sup.children)
+                probes += [Probe("brain", lambda: _brain_answers(session, args.robot), beats),
+                           Probe("console", lambda: _console_answers(args.port), beats),
+                           Probe("recorder", lambda: _status_age(status_file), beats)]
+                print(f"hexwire run: {maze.stem} maze, robot {args.robot}; ops console at "
+                      f"http://127.0.0.1:{args.port}/ (Ctrl-C stops everything)", flush=True)
+                ended = sup.watch(beats)
+                if isinstance(ended, Stall):
+                    code = _report_stall(ended)
+                elif ended is not None:
+                    code = _report_exit(ended, summary_file)
+    except ChildDied as exc:
+        code = _report_exit(exc.child, summary_file)
+    except TimeoutError as exc:
+        print(f"hexwire run: {exc}; stopping", file=sys.stderr, flush=True)
+        code = 1
+    finally:
+        for p in probes:
+            p.close()
+        print("hexwire run: stopping " + ", ".join(n for n in STOP_ORDER if n in sup.children), file=sys.stderr, flush=True)
+        codes = sup.stop_all()
+        watch.close()
+        session.close()
+        bad = {n: c for n, c in codes.items() if c not in (0, -signal.SIGTERM)}
+        if bad and code == 0:
+            print("hexwire run: unclean exits: " + ", ".join(f"{n} {c}" for n, c in bad.items()), file=sys.stderr)
             code = 1
-        finally:
-            print("hexwire run: stopping " + ", ".join(n for n in STOP_ORDER if n in sup.children), file=sys.stderr, flush=True)
-            codes = sup.stop_all()
-            watch.close()
-            session.close()
-            bad = {n: c for n, c in codes.items() if c not in (0, -signal.SIGTERM)}
-            if bad and code == 0:
-                print("hexwire run: unclean exits: " + ", ".join(f"{n} {c}" for n, c in bad.items()), file=sys.stderr)
-                code = 1
-            for r in recorded:
-                print(f"hexwire run: recorded {r.get('messages')} messages to {', '.join(r.get('files', []))}", flush=True)
-            if summary_file.is_file():
-                s = json.loads(summary_file.read_text())
-                print(f"hexwire run: simulator: {s.get('sim_time_s', 0):.1f} s, exited {s.get('exited')}, "
-                      f"collisions {s.get('collisions')}, path {s.get('path_length_m', 0):.2f} m", file=sys.stderr, flush=True)
+        for r in recorded:
+            refused, dropped = sum(r.get("refused", {}).values()), r.get("dropped", 0)
+            print(f"hexwire run: recorded {r.get('messages')} messages to {', '.join(r.get('files', []))} "
+                  f"({refused} refused payloads kept raw, {dropped} dropped)", flush=True)
+        if summary_file.is_file():
+            s = json.loads(summary_file.read_text())
+            print(f"hexwire run: simulator: {s.get('sim_time_s', 0):.1f} s, exited {s.get('exited')}, "
+                  f"collisions {s.get('collisions')}, path {s.get('path_length_m', 0):.2f} m", file=sys.stderr, flush=True)
+        run_dir.close()
     return code
+
+
+def _report_stall(stall: Stall) -> int:
+    child = stall.child
+    state = child.state()
+    print(f"hexwire run: the {child.name} stopped answering for {stall.silent_s:.0f} s "
+          f"({SIGNS.get(child.name, 'no sign of work')}{f'; its process is {state}' if state else ''}); "
+          f"stopping everything. Its last output:\n{child.last_words()}", file=sys.stderr, flush=True)
+    return 1
 
 
 def _report_exit(child: Child, summary_file: Path) -> int:

@@ -224,8 +224,8 @@ def test_the_inbox_is_bounded_in_messages_and_bytes_and_counts_what_it_drops():
 def test_the_recorder_survives_bad_payloads_and_reports_them(tmp_path, session):
     from hexwire.console.recording import load
 
-    out = tmp_path / "run.mcap"
-    proc = start_recorder(out)
+    out, status = tmp_path / "run.mcap", tmp_path / "status.json"
+    proc = start_recorder(out, "--status", str(status))
     wait_recording(proc)
     wait_for(lambda: list(session.liveliness().get("hex/hex1/alive/recorder/*", timeout=0.5)), what="recorder token")
     pub = session.declare_publisher(schemas.key("cmd_walk", "hex1"))
@@ -237,6 +237,11 @@ def test_the_recorder_survives_bad_payloads_and_reports_them(tmp_path, session):
     pub.put(json.dumps(walk(1, 2)))
     time.sleep(1.0)
     assert proc.poll() is None, proc.stderr.read()
+    read_status = lambda: json.loads(status.read_text()) if status.exists() else {}  # replaced whole, never half
+    wait_for(lambda: read_status().get("messages") == 54, what="the status file saying 54 messages")
+    first = read_status()
+    assert first["refused"]["hex/hex1/cmd/walk.too_deep"] == 50 and first["files"] == [str(out)]
+    wait_for(lambda: read_status()["stamp_ns"] > first["stamp_ns"], what="the status rewritten")
     proc.send_signal(signal.SIGTERM)
     stdout, stderr = proc.communicate(timeout=20)
     assert proc.returncode == 0, stderr

@@ -19,7 +19,7 @@ from hexwire.console import run as run_mod
 from hexwire.console.recording import load
 
 from console_helpers import MAZES, EventStream
-from zenoh_helpers import free_port
+from zenoh_helpers import free_port, wait_for
 
 LIBS = Path(__file__).resolve().parents[1] / "build" / "host"
 URL = re.compile(r"http://127\.0\.0\.1:(\d+)/")
@@ -122,3 +122,201 @@ def test_bad_arguments_name_what_is_wrong(capsys, tmp_path):
 def test_the_default_maze_is_the_shared_training_maze():
     assert run_mod.DEFAULT_MAZE == Path(__file__).resolve().parents[2] / "shared" / "mazes" / "training.maze"
     assert run_mod.DEFAULT_MAZE.is_file()
+
+
+def test_a_child_that_stops_answering_is_reported_by_name_and_stopped(capsys):
+    sup = run_mod.Supervisor(io.StringIO())
+    for name in ("brain", "edge"):
+        sup.start(name, [sys.executable, "-c", "import time; time.sleep(60)"])
+    beats = run_mod.Heartbeats()
+    beats.start(sup.children)
+    keep_edge = run_mod.Probe("edge", lambda: True, beats, every_s=0.1)   # the edge keeps answering
+    os.kill(sup.children["brain"].proc.pid, signal.SIGSTOP)
+    started = time.monotonic()
+    ended = sup.watch(beats, stall_s=1.0)
+    took = time.monotonic() - started
+    keep_edge.close()
+    assert isinstance(ended, run_mod.Stall) and ended.child.name == "brain", ended
+    assert 1.0 < ended.silent_s < 1.5 and took < 1.5
+    assert run_mod._report_stall(ended) == 1
+    err = capsys.readouterr().err
+    assert "the brain stopped answering for 1 s (no answer to a params/brain query; its process is stopped (SIGSTOP))" in err
+    t = time.monotonic()
+    assert sup.stop_all() == {"brain": -signal.SIGTERM, "edge": -signal.SIGTERM}
+    assert time.monotonic() - t < 5  # the stopped child got its SIGTERM (and a SIGCONT), no 10 s wait and kill
+
+
+def test_a_console_whose_http_server_hangs_does_not_answer():
+    import socket
+
+    with socket.socket() as hung:  # accepts connections (the kernel's backlog) and never answers
+        hung.bind(("127.0.0.1", 0))
+        hung.listen()
+        t = time.monotonic()
+        assert run_mod._console_answers(hung.getsockname()[1]) is False
+        assert time.monotonic() - t < 3
+    beats = run_mod.Heartbeats()
+    beats.start(["console"])
+    probe = run_mod.Probe("console", lambda: run_mod._console_answers(free_port()), beats, every_s=0.1)
+    time.sleep(0.6)
+    probe.close()
+    assert [n for n, _ in beats.stalled(0.5)] == ["console"]
+
+
+def test_the_port_probe_ignores_a_lingering_time_wait_but_not_a_listener():
+    import socket
+
+    with socket.socket() as server:
+        server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        server.bind(("127.0.0.1", 0))
+        server.listen()
+        port = server.getsockname()[1]
+        assert not run_mod._port_free(port)
+        client = socket.create_connection(("127.0.0.1", port))
+        conn, _ = server.accept()
+        conn.close()   # the server side closes first: its end of the connection lingers in TIME-WAIT
+        client.recv(1)
+        client.close()
+    with socket.socket() as plain:  # what the probe did before: refused while the TIME-WAIT lasts
+        with pytest.raises(OSError):
+            plain.bind(("127.0.0.1", port))
+    assert run_mod._port_free(port)
+
+
+def test_stale_run_folders_are_removed_and_live_ones_kept(tmp_path):
+    parent = tmp_path / "runs"
+    mine = run_mod.RunDir(parent)
+    script = ("import sys, time; from pathlib import Path; from hexwire.console import run; "
+              "d = run.RunDir(Path(sys.argv[1])); print(d.path, flush=True); time.sleep(60)")
+    other = subprocess.Popen([sys.executable, "-c", script, str(parent)], stdout=subprocess.PIPE, text=True)
+    theirs = Path(other.stdout.readline().strip())
+    (theirs / "spi").mkdir()
+    assert run_mod.clean_stale_run_dirs(parent) == []          # both runs alive
+    os.kill(other.pid, signal.SIGKILL)
+    other.wait(10)
+    assert theirs.is_dir()                                     # what a kill -9 leaves
+    starting = parent / "run-just-made"
+    starting.mkdir()                                           # a run creating its folder this moment
+    assert run_mod.clean_stale_run_dirs(parent) == [theirs] and not theirs.exists()
+    assert mine.path.is_dir() and starting.is_dir()
+    again = run_mod.RunDir(parent)                             # a start cleans up by itself
+    assert again.removed == [] and len(list(parent.glob("run-*"))) == 3
+    mine.close()
+    again.close()
+    assert sorted(parent.glob("run-*")) == [starting]
+
+
+def _children_of(pid: int) -> dict[str, int]:
+    """The processes whose parent is pid, by the hexwire subcommand they run."""
+    out = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            ppid = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+            argv = (stat.parent / "cmdline").read_bytes().split(b"\0")
+        except (OSError, ValueError, IndexError):
+            continue
+        if ppid == pid and b"hexwire.cli" in argv:
+            out[argv[argv.index(b"hexwire.cli") + 1].decode()] = int(stat.parent.name)
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def _wait_gone(children: dict[str, int], timeout_s: float) -> None:
+    """Wait for the orphaned children to end; any still there after timeout_s (a child that hangs
+    in its own SIGTERM handling, which this test is not about) is killed and named."""
+    deadline = time.monotonic() + timeout_s
+    while any(_alive(p) for p in children.values()) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    for name, pid in children.items():
+        if _alive(pid):
+            print(f"the {name} (pid {pid}) did not end within {timeout_s:g} s of its parent's death; killed it")
+            os.kill(pid, signal.SIGKILL)
+
+
+def test_restart_at_once_on_the_same_port_stale_folder_and_a_stopped_brain(tmp_path):
+    """A real `hexwire run`: stopped and started again at once on the same ports; killed -9, its
+    temporary folder is removed by the next start; a brain that stops (SIGSTOP) is reported by
+    name within STALL_S plus a probe period and the stack stopped (exit code 1)."""
+    if not (LIBS / "libmotor.so").exists() or not (LIBS / "libsensor.so").exists():
+        pytest.fail("the firmware host libraries are missing: run `make host-libs` first")
+    import shutil
+    import tempfile
+
+    port = free_port()
+    tmpdir = Path(tempfile.mkdtemp(prefix="hw-"))  # short: the SPI sockets' paths must fit AF_UNIX's 108 bytes
+    env = dict(os.environ, HEXWIRE_ZENOH_PORT=str(free_port()), PYTHONUNBUFFERED="1", TMPDIR=str(tmpdir))
+    runs = tmpdir / f"hexwire-run-{os.getuid()}"
+
+    def start():
+        proc = subprocess.Popen([sys.executable, "-m", "hexwire.cli", "run", "--maze", str(MAZES / "corridor.maze"),
+                                 "--port", str(port), "--record-dir", str(tmp_path / "rec")],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        line = proc.stdout.readline()
+        if not URL.search(line):
+            proc.kill()
+            pytest.fail(f"no address on stdout: {line!r}\n{proc.communicate()[1]}")
+        return proc
+
+    procs = []
+    try:
+        procs.append(start())
+        procs[-1].send_signal(signal.SIGTERM)
+        assert procs[-1].wait(40) == 0
+        assert list(runs.glob("run-*")) == []   # a run that stops removes its folder
+
+        procs.append(start())                   # at once, on the same ports
+        children = _children_of(procs[-1].pid)
+        assert set(children) == {"sim", "brain", "edge", "record", "console"}, children
+        left = list(runs.glob("run-*"))
+        os.kill(procs[-1].pid, signal.SIGKILL)
+        procs[-1].wait(10)
+        assert [d for d in runs.glob("run-*")] == left and len(left) == 1  # left behind...
+        _wait_gone(children, 15)  # they die with it (PR_SET_PDEATHSIG): none may join the next run's hub
+
+        procs.append(start())                   # ... until the next start
+        assert not left[0].exists()
+        brain = _children_of(procs[-1].pid)["brain"]
+        os.kill(brain, signal.SIGSTOP)
+        stopped_at = time.monotonic()
+        out, err = procs[-1].communicate(timeout=run_mod.STALL_S + 30)
+        took = time.monotonic() - stopped_at
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+                p.communicate()
+        remaining = list(runs.glob("run-*"))
+        shutil.rmtree(tmpdir, ignore_errors=True)
+    assert procs[-1].returncode == 1
+    assert f"removed {left[0]}, left behind by a run that is gone" in err
+    m = re.search(r"the brain stopped answering for (\d+) s \(no answer to a params/brain query; its process is "
+                  r"stopped \(SIGSTOP\)\)", err)
+    assert m, err
+    assert run_mod.STALL_S <= int(m[1]) <= run_mod.STALL_S + run_mod.PROBE_EVERY_S + 1
+    assert took < run_mod.STALL_S + 20   # the report, then a clean stop (the brain woken to take its SIGTERM)
+    assert "Traceback" not in err, err
+    assert remaining == []
+    assert re.search(r"recorded \d+ messages to \S+\.mcap \(0 refused payloads kept raw, 0 dropped\)", out), out
+
+
+def test_heartbeats_count_from_the_sign_itself(tmp_path):
+    now = [100.0]
+    beats = run_mod.Heartbeats(clock=lambda: now[0])
+    beats.start(["recorder", "brain"])
+    beats.beat("recorder", 3.0)          # an old status file does not make the recorder younger
+    now[0] = 104.0
+    beats.beat("brain")
+    assert beats.stalled(3.5) == [("recorder", 4.0)]
+    beats.beat("recorder", 1.0)          # rewritten a second ago
+    assert beats.stalled(3.5) == [] and beats.stalled(0.5) == [("recorder", 1.0)]
+    status = tmp_path / "status.json"
+    assert run_mod._status_age(status) is None
+    status.write_text("{}")
+    os.utime(status, (time.time() - 7, time.time() - 7))
+    assert 6.5 < run_mod._status_age(status) < 8

@@ -203,12 +203,15 @@ def test_live_view_logs_what_a_real_publisher_sends(tmp_path, monkeypatch):
                                                   "heading": 1.57, "collisions": 0, "exited": False}))
             other_pub.put(schemas.canonical_json(dict(ranges, ir_fl=9.0)))
             sent[stamp] = ranges
+            if i % 20 == 10:  # refused with its reason (once per key), never the end of the view
+                ranges_pub.put(b"[" * 5000)
             i += 1
             time.sleep(0.02)
         stdout, stderr = view.communicate()
     finally:
         session.close()
     assert view.returncode == 0, stderr
+    assert "hexwire view: hex/hex1/sensor/ranges: not shown: too_deep: nested 5000 deep" in stderr, stderr
     assert "messages from hex/hex1/**" in stdout
     rows, static, data = rrd_rows(out)
     got = data["/ranges/lidar"]

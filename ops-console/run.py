@@ -147,6 +147,13 @@ class Heartbeats:
             for n in names:
                 self._seen[n] = now
 
+    def now(self) -> float:
+        return self._clock()
+
+    def names(self) -> list[str]:
+        with self._lock:
+            return list(self._seen)
+
     def stalled(self, bound_s: float) -> list[tuple[str, float]]:
         now = self._clock()
         with self._lock:
@@ -211,12 +218,20 @@ class Supervisor:
 
     def watch(self, beats: Heartbeats | None = None, stall_s: float = STALL_S) -> Child | Stall | None:
         """Block until asked to stop (None), a child exits (that child) or one has shown no sign of
-        work in `beats` for more than stall_s (a Stall)."""
+        work in `beats` for more than stall_s (a Stall). When this process itself was held up (Ctrl-Z,
+        a starved machine), the children get a fresh start rather than the blame."""
+        last = beats.now() if beats else 0.0
         while not self.stopping.wait(0.1):
             child = self.dead()
             if child is not None:
                 return child
-            for name, silent in beats.stalled(stall_s) if beats else ():
+            if beats is None:
+                continue
+            now = beats.now()
+            if now - last > 1.0:  # this loop runs every 0.1 s: we were not running
+                beats.start(beats.names())
+            last = now
+            for name, silent in beats.stalled(stall_s):
                 if name in self.children:
                     return Stall(self.children[name], silent)
         return None
@@ -392,6 +407,10 @@ def run(args) -> int:
     sup = Supervisor()
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, lambda *_: sup.stopping.set())
+    try:
+        run_dir = RunDir()
+    except OSError as exc:
+        return fail("run", f"cannot make a temporary folder under {run_dirs_parent()}: {exc.strerror or exc}")
     session = open_session()  # the first session on the hub port: the hub the children join
     beats = Heartbeats()
     watch = _Watch(session, args.robot, beats)
@@ -405,7 +424,6 @@ def run(args) -> int:
             except ValueError:
                 pass
 
-    run_dir = RunDir()
     for d in run_dir.removed:
         print(f"hexwire run: removed {d}, left behind by a run that is gone", file=sys.stderr, flush=True)
     tmp = run_dir.path

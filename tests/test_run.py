@@ -323,3 +323,33 @@ def test_heartbeats_count_from_the_sign_itself(tmp_path):
     status.write_text("{}")
     os.utime(status, (time.time() - 7, time.time() - 7))
     assert 6.5 < run_mod._status_age(status) < 8
+
+
+def test_a_supervisor_held_up_itself_does_not_blame_its_children():
+    import threading
+
+    sup = run_mod.Supervisor(io.StringIO())
+    sup.start("brain", [sys.executable, "-c", "import time; time.sleep(60)"])
+    now = [0.0]
+    beats = run_mod.Heartbeats(clock=lambda: now[0])
+    beats.start(sup.children)
+    result = []
+    watcher = threading.Thread(target=lambda: result.append(sup.watch(beats, stall_s=2.0)))
+    watcher.start()
+    try:
+        time.sleep(0.3)
+        now[0] += 30.0     # e.g. Ctrl-Z on `hexwire run` for 30 s: its children went on without it
+        time.sleep(0.5)
+        assert result == [] and beats.stalled(2.0) == []
+        for _ in range(30):  # from here time runs (0.2 s per 0.05 s) and the brain shows no sign
+            now[0] += 0.2
+            time.sleep(0.05)
+            if result:
+                break
+        watcher.join(2)
+        assert isinstance(result[0], run_mod.Stall) and result[0].child.name == "brain"
+        assert 2.0 < result[0].silent_s < 3.0
+    finally:
+        sup.stopping.set()
+        watcher.join(2)
+        sup.stop_all()

@@ -176,7 +176,12 @@ class Inbox:
                 self.dropped_bytes += size
                 return False
             self._bytes += size
-        data = take_payload()
+        try:
+            data = take_payload()
+        except BaseException:
+            with self._ready:
+                self._bytes -= size
+            raise
         with self._ready:
             self._bytes += len(data) - size
             self._items.append((key, data, now_ns))

@@ -11,7 +11,7 @@ import time
 from hexwire import schemas
 
 from . import replay
-from .mcap_log import McapLog
+from .mcap_log import REFUSED_METADATA, McapLog
 from .recording import RecordingError, load
 
 
@@ -58,7 +58,7 @@ def bless(recording, result, path: str) -> int:
         for t, _, name, msg in produced[j:]:
             log.write(schemas.key(name, robot), schemas.canonical_json(msg), t)
             written += 1
-        log.finish()
+        log.finish({n: m for n, m in recording.metadata.items() if n not in ("hexwire", REFUSED_METADATA)})
     os.replace(tmp, path)
     return written
 

@@ -142,7 +142,7 @@ def test_refused_payloads_in_a_recording_are_skipped_by_replay_and_view_and_kept
             if i in bad:
                 log.write(bad[i][0], bad[i][1], r.log_time_ns)
             log.write(r.key, r.data, r.log_time_ns)
-        log.finish()
+        log.finish({"hexwire_dropped": {"messages": 3}})
     rec = load(str(path))
     assert [(r.key, r.refused) for r in rec.refused] == [("hex/hex1/sensor/ranges", "too_deep"),
                                                          ("hex/hex1/cmd/walk", "not_utf8"), ("hex/hex1/mode", "not_object")]
@@ -155,3 +155,4 @@ def test_refused_payloads_in_a_recording_are_skipped_by_replay_and_view_and_kept
     blessed = load(str(path))
     assert [(r.log_time_ns, r.key, r.refused, r.data) for r in blessed.refused] == \
         [(r.log_time_ns, r.key, r.refused, r.data) for r in rec.refused]
+    assert blessed.metadata == rec.metadata  # the counts of what was refused and dropped too

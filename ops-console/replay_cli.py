@@ -11,7 +11,7 @@ import time
 from hexwire import schemas
 
 from . import replay
-from .mcap_log import McapLog
+from .mcap_log import REFUSED_METADATA, McapLog
 from .recording import RecordingError, load
 
 
@@ -30,7 +30,8 @@ def _progress_printer(path: str):
 
 
 def bless(recording, result, path: str) -> int:
-    """Rewrite the file's brain outputs with the replayed ones, keeping every other record."""
+    """Rewrite the file's brain outputs with the replayed ones, keeping every other record (the raw
+    payloads too: written again, they go back to their raw channels)."""
     produced = sorted(((t, i, name, msg) for i, (t, name, msg) in enumerate(result.produced)), key=lambda x: (x[0], x[1]))
     robot = recording.robot
     tmp = path + ".blessing"
@@ -38,7 +39,8 @@ def bless(recording, result, path: str) -> int:
     with open(tmp, "wb") as f:
         log = McapLog(f, recording.metadata.get("hexwire", {}))
         j = 0
-        for r in recording.records:
+        kept = sorted(recording.records + recording.refused, key=lambda r: r.log_time_ns)  # raw payloads too
+        for r in kept:
             if robot and r.robot == robot and replay.is_brain_output(r):
                 continue
             while j < len(produced) and produced[j][0] < r.log_time_ns:
@@ -56,7 +58,7 @@ def bless(recording, result, path: str) -> int:
         for t, _, name, msg in produced[j:]:
             log.write(schemas.key(name, robot), schemas.canonical_json(msg), t)
             written += 1
-        log.finish()
+        log.finish({n: m for n, m in recording.metadata.items() if n not in ("hexwire", REFUSED_METADATA)})
     os.replace(tmp, path)
     return written
 

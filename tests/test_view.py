@@ -211,7 +211,8 @@ def test_live_view_logs_what_a_real_publisher_sends(tmp_path, monkeypatch):
     finally:
         session.close()
     assert view.returncode == 0, stderr
-    assert "hexwire view: hex/hex1/sensor/ranges: not shown: too_deep: nested 5000 deep" in stderr, stderr
+    assert "hexwire view: hex/hex1/sensor/ranges: not shown: refused a sensor_ranges payload (too_deep)" in stderr, stderr
+    assert stderr.count("not shown") == 1, stderr  # logged once per key and reason in a few seconds
     assert "messages from hex/hex1/**" in stdout
     rows, static, data = rrd_rows(out)
     got = data["/ranges/lidar"]

@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import logging
 import queue
-import threading
 import time
 
 import zenoh
 
 from hexwire import payload, schemas
 from hexwire.refusals import Refusals
+from hexwire.stopflag import StopFlag
 
 from . import core
 
@@ -43,7 +43,7 @@ class BrainNode:
         self._publishers = {n: self.session.declare_publisher(self.keys[n], encoding=zenoh.Encoding.APPLICATION_JSON)
                             for n in PUBLISHED}
         self._token = self.session.liveliness().declare_token(alive)
-        self._stop = threading.Event()
+        self._stop = StopFlag()  # stop() runs in a signal handler
         self.refusals = Refusals()
         self.inputs: dict[str, int] = {}
         self._stats_seq = 0

@@ -6,12 +6,12 @@ from __future__ import annotations
 
 import logging
 import queue
-import threading
 import time
 
 import zenoh
 
 from hexwire import schemas
+from hexwire.stopflag import StopFlag
 
 from .core import INPUTS, ButtonPress, Liveliness, Log, Message, Publish
 from .gpio_button import GpioButton
@@ -42,7 +42,7 @@ class EdgeNode:
         self._declared.append(self.session.liveliness().declare_subscriber(alive, self._on_alive, history=True))
         self._token = self.session.liveliness().declare_token(schemas.key("alive", self.robot, role="edge", id=self.node_id))
         self.button = GpioButton(button_pin, lambda: self.inbox.put(ButtonPress())) if button_pin else None
-        self._stop = threading.Event()
+        self._stop = StopFlag()  # stop() runs in a signal handler
 
     def _on_sample(self, name: str):
         def callback(sample: zenoh.Sample) -> None:

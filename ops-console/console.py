@@ -31,6 +31,7 @@ from pathlib import Path
 
 from hexwire import payload, schemas
 from hexwire.refusals import Refusals
+from hexwire.stopflag import StopFlag
 from hexwire.usage import fail
 
 log = logging.getLogger("hexwire.console")
@@ -679,9 +680,9 @@ def run_console(args) -> int:
         return fail("console", f"cannot serve on {args.host}:{args.port}: {exc.strerror or exc}")
     if args.host not in ("127.0.0.1", "localhost", "::1"):
         log.warning("serving on %s: anyone who reaches this address can drive the robot", args.host)
-    done = threading.Event()
+    done = StopFlag()
     for s in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(s, lambda *_: done.set())
+        signal.signal(s, done.set)
     server.start()
     print(f"hexwire console: {server.url}", flush=True)
     try:

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hexwire import schemas
+from hexwire.stopflag import StopFlag
 from hexwire.usage import fail
 
 REPO = Path(__file__).resolve().parent.parent
@@ -193,7 +194,7 @@ class Supervisor:
     def __init__(self, log=sys.stderr):
         self.children: dict[str, Child] = {}
         self.log = log
-        self.stopping = threading.Event()
+        self.stopping = StopFlag()  # set by the signal handlers
 
     def start(self, name: str, argv: list[str], on_line=None) -> Child:
         child = self.children[name] = Child(name, argv, self.log, on_line)
@@ -406,7 +407,7 @@ def run(args) -> int:
 
     sup = Supervisor()
     for s in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(s, lambda *_: sup.stopping.set())
+        signal.signal(s, sup.stopping.set)
     try:
         run_dir = RunDir()
     except OSError as exc:

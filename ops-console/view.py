@@ -11,13 +11,13 @@ import os
 import queue
 import signal
 import sys
-import threading
 import time
 from pathlib import Path
 
 from hexwire import payload as hexwire_payload
 from hexwire import schemas
 from hexwire.refusals import Refusals
+from hexwire.stopflag import StopFlag
 from hexwire.usage import fail
 
 from .recording import RecordingError, load
@@ -134,7 +134,7 @@ class LiveView:
                 self.poses.append(item.value)
         self.logged += bool(shown)
 
-    def run(self, stop: threading.Event, duration_s: float | None) -> None:
+    def run(self, stop: StopFlag, duration_s: float | None) -> None:
         deadline = None if duration_s is None else time.monotonic() + duration_s
         while not stop.is_set() and (deadline is None or time.monotonic() < deadline):
             try:
@@ -171,8 +171,8 @@ def run_live(args) -> int:
     if address:
         print(f"hexwire view: serving at {address} (open it with `rerun {address}`)", flush=True)
     log_world(stream, segments)
-    stop = threading.Event()
-    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    stop = StopFlag()
+    previous = {s: signal.signal(s, stop.set) for s in (signal.SIGINT, signal.SIGTERM)}
     view = LiveView(session, args.robot, stream)
     try:
         view.run(stop, args.duration)

@@ -19,6 +19,7 @@ import pytest
 
 from hexwire import schemas
 from hexwire.cli import main
+from hexwire.frame import decode
 from hexwire.console import run as run_mod
 from hexwire.console.recording import load
 from hexwire.zsession import open_session
@@ -28,6 +29,12 @@ from zenoh_helpers import free_port, wait_for
 
 LIBS = Path(__file__).resolve().parents[1] / "build" / "host"
 URL = re.compile(r"http://127\.0\.0\.1:(\d+)/")
+
+
+def is_stop_frame(hex_bytes: str) -> bool:
+    """A walk frame (either form) with x = y = rotation = 0 in manual mode."""
+    frame = decode(bytes.fromhex(hex_bytes))
+    return frame.message.name == "walk" and frame.payload == bytes.fromhex("7F 7F 7F 00")
 
 
 def post(port: int, body: dict) -> int:
@@ -159,7 +166,7 @@ def stop_and_watch(watcher: Watcher, port: int, keep: dict) -> dict:
     finally:
         done.set()
         pusher.join()
-    t_frame = watcher.wait_for("spi/motor/frame", lambda m: m["message"] == "walk" and m["bytes"].endswith("7F 7F 7F 00"),
+    t_frame = watcher.wait_for("spi/motor/frame", lambda m: m["message"] == "walk" and is_stop_frame(m["bytes"]),
                                since=t_stop)[0]
     truths = watcher.of("sim/truth", since=t_stop - 0.2, until=t_stop + 3.0)
     return {"status": status, "latched": latched, "latch_s": t_latched - t_stop, "frame_s": t_frame - t_stop,

@@ -13,6 +13,8 @@ void motion_init(motion_t *m, servos_t *servos, debug_log_t *log)
     m->log = log;
     m->kind = MOVE_NONE;
     m->substep = m->sweeping = m->speed_dirty = m->obstacle = 0;
+    m->stop = m->cut = 0;
+    m->carried = 0.0f;
     m->threshold = HW_THRESHOLD_POSE;
     m->substep_from_ms = 0;
     m->timeout_ms = HW_THRESHOLD_SUBSTEP_TIMEOUT_MS;
@@ -145,6 +147,41 @@ void motion_start_step(motion_t *m, const step_plan_t *plan)
     m->substep = 0;
     m->timeout_ms = HW_THRESHOLD_SUBSTEP_TIMEOUT_MS;
     m->sweeping = 2;
+    m->stop = m->cut = 0;
+    m->carried = 1.0f;
+}
+
+static void cut_after(motion_t *m, uint8_t k)
+{
+    m->stop = 0;
+    m->cut = 1;
+    m->carried = swing_carried(k);
+    m->substep = swing_cut(&m->plan, k);
+}
+
+void motion_stop(motion_t *m)
+{
+    uint8_t leg;
+    if (m->kind != MOVE_STEP || m->cut)
+        return;
+    if (m->sweeping != 2) { /* a sub-step under way: at its end */
+        m->stop = 1;
+        return;
+    }
+    if (m->substep > 0) { /* between two sub-steps: at once, after the one done */
+        cut_after(m, (uint8_t)(m->substep - 1u));
+        if (m->substep >= SWING_SUBSTEPS)
+            m->kind = MOVE_NONE;
+        return;
+    }
+    /* nothing sent yet: the step is dropped, the feet are where they were */
+    for (leg = 0; leg < LEGS; leg++)
+        m->plan.target[leg] = m->plan.start[leg];
+    m->plan.body.x = m->plan.body.y = m->plan.body.rot = 0.0f;
+    m->plan.fraction = 0.0f;
+    m->kind = MOVE_NONE;
+    m->cut = 1;
+    m->carried = 0.0f;
 }
 
 static uint8_t substeps(const motion_t *m)
@@ -184,7 +221,10 @@ uint8_t motion_poll(motion_t *m, uint32_t now_us, uint32_t now_ms)
             m->substep_timeouts++;
         debug_log_push_number(m->log, "substep timeout ", m->substep);
     }
-    m->substep++;
+    if (m->stop)
+        cut_after(m, m->substep);
+    else
+        m->substep++;
     if (m->substep >= substeps(m)) {
         m->kind = MOVE_NONE;
         return 1;

@@ -2,7 +2,9 @@
  * planned step (its SWING_SUBSTEPS sub-steps), advanced by motion_poll(). Each sub-step: IK of
  * all six feet, one SYNC_WRITE of the 18 goals, then position sweeps until every answering servo
  * is within the phase's threshold (lift, carry, lower, pose) or the sub-step times out. A foot the
- * IK refuses keeps its previous goals and is reported; nothing else ever reaches a servo. */
+ * IK refuses keeps its previous goals and is reported; nothing else ever reaches a servo.
+ * A stop (motion_stop) ends a step at the next sub-step boundary: no more carry, the raised
+ * tripod set down where it is (swing_cut), the plan rewritten to what was done. */
 #ifndef MOTION_H
 #define MOTION_H
 
@@ -17,9 +19,11 @@ typedef struct {
     servos_t *servos;
     debug_log_t *log;
     uint8_t kind, substep, sweeping, speed_dirty, obstacle;
+    uint8_t stop, cut;         /* a stop is asked for / the step has been cut short */
+    float carried;             /* share of the step's carry done (1 unless cut short) */
     uint16_t threshold;
     uint32_t substep_from_ms, timeout_ms;
-    step_plan_t plan;
+    step_plan_t plan;          /* the step under way; after it, what it did */
     foot3_t pose[LEGS];
     foot3_t feet[LEGS];        /* the last commanded foot targets */
     uint16_t ik_failures, substep_timeouts;
@@ -32,6 +36,9 @@ void motion_start_pose(motion_t *m, const foot3_t pose[LEGS]);
 void motion_start_step(motion_t *m, const step_plan_t *plan);
 /* 1 when idle; call it every loop */
 uint8_t motion_poll(motion_t *m, uint32_t now_us, uint32_t now_ms);
+/* ends the step under way at the next sub-step boundary with all feet down (nothing for a pose);
+ * a step whose first sub-step has not begun is dropped (carried 0) */
+void motion_stop(motion_t *m);
 /* writes the moving speed before the next sub-step */
 void motion_request_speed(motion_t *m);
 /* the horizontal positions of the last commanded feet */

@@ -31,7 +31,6 @@ static struct {
     int8_t rotation_cmd;
     float rotation_left;
     uint8_t step_in_flight;
-    step_plan_t plan;
     uint16_t steps, speed_cmd;
     uint32_t boot_ms, last_walk_ms, last_health_ms, last_publish_ms;
     float odo[3];
@@ -132,24 +131,38 @@ static void command(uint32_t now_ms, int8_t *x, int8_t *y, int8_t *rot, uint8_t 
 
 static void start_step(const step_plan_t *p, state_t next)
 {
-    g.plan = *p;
     g.step_in_flight = 1;
     motion_start_step(&g.motion, p);
     g.state = next;
 }
 
-/* a step finished: the body moved by the plan's motion (open loop, in the robot's own frame) */
+/* a step finished: the body moved by what the step did (open loop, in the robot's own frame; a
+ * step cut short by a stop did its share of the plan). A step dropped before it began is none. */
 static void account_step(void)
 {
+    const step_plan_t *p = &g.motion.plan;
     float c = cosf(g.odo[2]), s = sinf(g.odo[2]);
     if (!g.step_in_flight)
         return;
     g.step_in_flight = 0;
-    g.odo[0] += c * g.plan.body.x - s * g.plan.body.y;
-    g.odo[1] += s * g.plan.body.x + c * g.plan.body.y;
-    g.odo[2] += g.plan.body.rot;
-    g.last_raised = g.plan.raised;
+    if (g.motion.carried <= 0.0f)
+        return;
+    g.odo[0] += c * p->body.x - s * p->body.y;
+    g.odo[1] += s * p->body.x + c * p->body.y;
+    g.odo[2] += p->body.rot;
+    g.last_raised = p->raised;
     g.steps++;
+}
+
+/* a stop frame (walk 0, 0, 0) or the deadman while a step is under way: it ends at the next
+ * sub-step boundary with all feet down instead of being finished */
+static void stop_on_zero_command(uint32_t now_ms)
+{
+    int8_t x, y, rot;
+    uint8_t auto_;
+    command(now_ms, &x, &y, &rot, &auto_);
+    if (x == 0 && y == 0 && rot == 0)
+        motion_stop(&g.motion);
 }
 
 static void standup_pose(float h)
@@ -234,7 +247,7 @@ static void rotate_next(void)
     r.rot = want;
     g.rotation_steps++;
     if (step_toward(r, ST_ROTATE))
-        g.rotation_left -= g.plan.body.rot;
+        g.rotation_left -= g.motion.plan.body.rot;
     else
         begin_stance(ST_READY);
 }
@@ -331,8 +344,10 @@ static void advance(uint32_t now_ms)
         g.state = ST_READY;
         break;
     case ST_STEP:
-        if (!idle)
+        if (!idle) {
+            stop_on_zero_command(now_ms);
             break;
+        }
         account_step();
         g.state = ST_READY;
         ready(now_ms);

@@ -15,4 +15,16 @@ typedef enum { PHASE_LIFT = 0, PHASE_CARRY, PHASE_LOWER } swing_phase_t;
 /* the feet at the end of sub-step k (0 .. SWING_SUBSTEPS-1); returns its phase */
 swing_phase_t swing_substep(const step_plan_t *plan, uint8_t k, foot3_t out[LEGS]);
 
+/* share of the carry done at the end of sub-step k: 0 while lifting, 1 once lowering */
+float swing_carried(uint8_t k);
+
+/* A stop after sub-step k: the step ends where sub-step k left the feet. Every foot keeps its
+ * horizontal position there (on its straight segment, so inside its region), the raised tripod
+ * comes down in place through the lower sub-steps, and the plan is rewritten to what was done
+ * (start = target = those feet, body motion and fraction scaled by the share of the carry done).
+ * Returns the sub-step to go on with: the first lower sub-step that brings the raised feet below
+ * where sub-step k left them, or SWING_SUBSTEPS when all six are already down. A stop during the
+ * lower phase changes nothing (returns k + 1). */
+uint8_t swing_cut(step_plan_t *plan, uint8_t k);
+
 #endif

@@ -2,6 +2,7 @@
 
 #include "hal_host_motor.h"
 #include "hw_frame.h"
+#include "hw_schema.h"
 #include "motor_rig.h"
 
 rig_t rig;
@@ -114,11 +115,34 @@ static void emulate_bus(void)
     have -= start;
 }
 
+float rig_ax12_units_per_s(uint16_t speed)
+{
+    float rpm = speed == 0 ? 59.0f : (float)speed * HW_AX12_RPM_PER_SPEED_UNIT;
+    return rpm / 60.0f * 2.0f * 3.14159265f * HW_AX12_UNITS_PER_RAD;
+}
+
+/* how far servo id may move in one tick */
+static int tick_travel(int id)
+{
+    uint32_t whole;
+    if (!rig.ax12_speed)
+        return rig.units_per_ms / 10 + 1;
+    rig.travel_uu[id] += (uint32_t)(rig_ax12_units_per_s(rig.speed[id]) * (float)TICK_US);
+    whole = rig.travel_uu[id] / 1000000u;
+    rig.travel_uu[id] -= whole * 1000000u;
+    return (int)whole;
+}
+
 static void move_servos(void)
 {
     int id;
     for (id = 1; id <= RIG_SERVOS; id++) {
-        int d = (int)rig.goal[id] - (int)rig.position[id], step = rig.units_per_ms / 10 + 1;
+        int d = (int)rig.goal[id] - (int)rig.position[id], step;
+        if (d == 0) {
+            rig.travel_uu[id] = 0; /* standing: no travel saved up */
+            continue;
+        }
+        step = tick_travel(id);
         if (d > step) d = step;
         if (d < -step) d = -step;
         rig.position[id] = (uint16_t)(rig.position[id] + d);

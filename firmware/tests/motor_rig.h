@@ -15,6 +15,9 @@ typedef struct {
     uint16_t goal[RIG_SERVOS + 1], position[RIG_SERVOS + 1], speed[RIG_SERVOS + 1];
     uint8_t status_return_level, cw_limit[2], ccw_limit[2], compliance[4];
     uint16_t units_per_ms;               /* how fast positions follow goals */
+    uint8_t ax12_speed;                  /* 1: at the moving speed written to them instead, as an
+                                            AX-12 (0.111 rpm per unit, 0 = full speed, 59 rpm) */
+    uint32_t travel_uu[RIG_SERVOS + 1];  /* with ax12_speed: travel owed, millionths of a unit */
     uint32_t reads[RIG_SERVOS + 1], sync_writes, broadcast_writes, bad_packets;
     uint64_t now_us;
 } rig_t;
@@ -27,6 +30,8 @@ void rig_boot(void);
 void rig_run_ms(uint32_t ms);
 /* runs until the firmware's state is name, at most max_ms; returns 1 if it got there */
 int rig_run_until_state(const char *name, uint32_t max_ms);
+/* an AX-12's moving speed register as position units per second */
+float rig_ax12_units_per_s(uint16_t speed);
 /* SPI: one transfer of n bytes, MISO into miso (may be NULL) */
 void rig_spi(const uint8_t *mosi, uint8_t *miso, size_t n);
 uint8_t rig_spi_read1(void);

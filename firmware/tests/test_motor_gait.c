@@ -1,11 +1,14 @@
 /* Gait invariants: over long random command sequences no foot leaves its region (reach,
  * neighbours, body) at any sub-step and every sub-step is reachable; forward commands carry the
- * body forward with the tripods alternating; rotation commands turn it; blocked steps reposition. */
+ * body forward with the tripods alternating; rotation commands turn it; blocked steps reposition;
+ * a step cut short by a stop sets the raised tripod down where it is and the next step starts
+ * from there. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
+#include <string.h>
 #include <cmocka.h>
 
 #include "gait.h"
@@ -149,6 +152,106 @@ static void test_random_commands_keep_every_invariant(void **state)
     assert_true(taken > 500);
 }
 
+/* Cut the step p after sub-step k (a stop): from the sub-step it returns to the end, no foot moves
+ * horizontally from where sub-step k left it (so the grounded tripod moves the body no further),
+ * the raised feet only come down, every sub-step is in the regions and reachable, the last one
+ * has all six down; the plan says what was done. Leaves the global feet where the cut left them. */
+static void cut_and_check(step_plan_t *p, uint8_t k)
+{
+    const step_plan_t whole = *p;
+    foot3_t at_k[LEGS], f[LEGS];
+    float c = swing_carried(k), height = HW_GROUNDED_HEIGHT;
+    uint8_t j, leg, resume;
+    (void)swing_substep(p, k, at_k);
+    resume = swing_cut(p, k);
+    if (k >= HW_GAIT_LIFT_SUBSTEPS + HW_GAIT_CARRY_SUBSTEPS) { /* lowering already: nothing changes */
+        assert_int_equal(resume, k + 1u);
+        assert_memory_equal(p, &whole, sizeof whole);
+        for (leg = 0; leg < LEGS; leg++)
+            feet[leg] = p->target[leg];
+        return;
+    }
+    assert_true(resume > k && resume < SWING_SUBSTEPS);
+    for (leg = 0; leg < LEGS; leg++)
+        if (leg_tripod(leg) == p->raised)
+            height = at_k[leg].h;
+    for (j = resume; j < SWING_SUBSTEPS; j++) {
+        float h = HW_GROUNDED_HEIGHT;
+        assert_int_equal(swing_substep(p, j, f), PHASE_LOWER);
+        for (leg = 0; leg < LEGS; leg++) {
+            joint_angles_t a;
+            assert_true(f[leg].x == at_k[leg].x && f[leg].y == at_k[leg].y);
+            assert_true(leg_region_contains(&regions, leg, vec2(f[leg].x, f[leg].y), 1e-5f));
+            assert_int_equal(ik_leg(leg, f[leg], &a), IK_OK);
+            if (leg_tripod(leg) != p->raised)
+                assert_true(f[leg].h == HW_GROUNDED_HEIGHT);
+            else
+                h = f[leg].h;
+        }
+        assert_true(h < height); /* every sub-step left brings the raised feet lower */
+        height = h;
+    }
+    assert_true(height == HW_GROUNDED_HEIGHT);
+    assert_true(fabsf(p->body.x - c * whole.body.x) < 1e-6f && fabsf(p->body.y - c * whole.body.y) < 1e-6f);
+    assert_true(fabsf(p->body.rot - c * whole.body.rot) < 1e-6f && fabsf(p->fraction - c * whole.fraction) < 1e-6f);
+    assert_int_equal(p->raised, whole.raised);
+    for (leg = 0; leg < LEGS; leg++) {
+        assert_true(p->target[leg].x == at_k[leg].x && p->target[leg].y == at_k[leg].y);
+        feet[leg] = p->target[leg];
+    }
+}
+
+static void test_a_step_cut_at_any_substep_sets_the_feet_down_in_place(void **state)
+{
+    uint8_t k;
+    (void)state;
+    assert_true(swing_carried(HW_GAIT_LIFT_SUBSTEPS - 1u) == 0.0f);
+    assert_true(swing_carried(HW_GAIT_LIFT_SUBSTEPS) == 1.0f / (float)HW_GAIT_CARRY_SUBSTEPS);
+    assert_true(swing_carried(HW_GAIT_LIFT_SUBSTEPS + HW_GAIT_CARRY_SUBSTEPS - 1u) == 1.0f);
+    for (k = 0; k < SWING_SUBSTEPS; k++) {
+        step_plan_t p;
+        setup(NULL);
+        assert_true(step(100, 0, 0));
+        assert_true(step(100, 0, 0)); /* mid-walk: one tripod behind neutral, one ahead */
+        assert_true(gait_plan_step(&regions, feet, gait_request_from_command(100, 0, 0), last_raised, &p));
+        cut_and_check(&p, k);
+        if (swing_carried(k) > 0.0f)
+            last_raised = p.raised;
+        /* walking again from where the feet are: step() checks every sub-step */
+        assert_true(step(100, 0, 0));
+        assert_true(step(100, 0, 0));
+        assert_true(odo[0] > 2 * 0.5f * HW_GAIT_MAX_STEP_TRANSLATION);
+    }
+}
+
+static void test_random_walks_with_random_stops_keep_every_invariant(void **state)
+{
+    uint32_t seed = 777u;
+    int i, taken = 0;
+    (void)state;
+    for (i = 0; i < 400; i++) {
+        int8_t c[3];
+        int j;
+        step_plan_t p;
+        for (j = 0; j < 3; j++) {
+            seed = seed * 1103515245u + 12345u;
+            c[j] = (int8_t)((int)((seed >> 16) % 201u) - 100);
+        }
+        seed = seed * 1103515245u + 12345u;
+        if ((seed >> 16) % 3u == 0u) { /* every third step is stopped at a random sub-step */
+            uint8_t k = (uint8_t)((seed >> 20) % SWING_SUBSTEPS);
+            if (!gait_plan_step(&regions, feet, gait_request_from_command(c[0], c[1], c[2]), last_raised, &p))
+                gait_plan_reposition(feet, gait_tripod_furthest_from_neutral(feet), &p);
+            cut_and_check(&p, k);
+            if (swing_carried(k) > 0.0f)
+                last_raised = p.raised;
+        } else {
+            taken += step(c[0], c[1], c[2]);
+        }
+    }
+    assert_true(taken > 200);
+}
+
 static void test_reposition_brings_one_tripod_to_neutral(void **state)
 {
     step_plan_t p;
@@ -187,6 +290,8 @@ int main(void)
         cmocka_unit_test_setup(test_rotation_turns_the_body, setup),
         cmocka_unit_test_setup(test_rotation_is_not_scaled_away_with_a_blocked_translation, setup),
         cmocka_unit_test_setup(test_random_commands_keep_every_invariant, setup),
+        cmocka_unit_test_setup(test_a_step_cut_at_any_substep_sets_the_feet_down_in_place, setup),
+        cmocka_unit_test_setup(test_random_walks_with_random_stops_keep_every_invariant, setup),
         cmocka_unit_test_setup(test_reposition_brings_one_tripod_to_neutral, setup),
         cmocka_unit_test_setup(test_command_bytes_map_to_the_requested_motion, setup),
     };

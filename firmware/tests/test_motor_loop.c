@@ -1,6 +1,7 @@
 /* The whole motor unit in the loop with an emulated AX-12 bus: boot scan (missing and duplicated
- * IDs), stand-up, walking step by step, the deadman, strict rotation with the busy flag, and a
- * dead bus that times out without hanging the loop. */
+ * IDs), stand-up, walking step by step, the deadman, a stop in the middle of a step (servos at
+ * the AX-12's speed), strict rotation with the busy flag, and a dead bus that times out without
+ * hanging the loop. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -12,6 +13,7 @@
 
 #include "hal_host_motor.h"
 #include "hw_messages.h"
+#include "leg_region.h"
 #include "motor.h" /* must agree with hal_host_motor.h, the compiler checks it here */
 #include "motor_rig.h"
 
@@ -109,6 +111,161 @@ static void test_deadman_stops_after_a_second_without_walk_frames(void **state)
     assert_int_equal(motor_step_count(), n);
     assert_string_equal(motor_state_name(), "ready");
     assert_true(walk_steps(100, 0, 0, 1, 500) > 0); /* and walks again when commands return */
+}
+
+/* ---- a stop in the middle of a step, with servos that move at the AX-12's speed ---------------- */
+
+#define STOP_BOUND_MS 100u   /* body motion must end this soon after the stop frame */
+
+/* the tripod whose feet are commanded off the ground, -1 when all six are down */
+static int raised_tripod(void)
+{
+    float feet[18];
+    int leg;
+    motor_foot_targets(feet);
+    for (leg = 0; leg < 6; leg++)
+        if (feet[3 * leg + 2] > HW_GROUNDED_HEIGHT + 1e-4f)
+            return leg_tripod((uint8_t)leg);
+    return -1;
+}
+
+/* a grounded foot's three servos: the ones that move the body */
+static void grounded_positions(int raised, uint16_t out[18])
+{
+    int leg, j, n = 0;
+    for (leg = 0; leg < 6; leg++)
+        for (j = 0; j < 3; j++)
+            out[n++] = leg_tripod((uint8_t)leg) == raised ? 0 : rig.position[leg_servo_ids[leg][j]];
+}
+
+/* walks forward (a command every 100 ms) until the swinging tripod is carried, then delay_ms more */
+static void walk_into_the_carry(uint32_t delay_ms)
+{
+    float lifted[18], now[18];
+    uint32_t t = 0, since_cmd = 0;
+    int phase = 0; /* 0: wait for a step to begin lifting, 1: for the lift to end, 2: for the carry */
+    assert_true(rig_walk(100, 0, 0, 0));
+    while (phase < 3) {
+        int r;
+        rig_run_ms(1);
+        if (++since_cmd >= 100) {
+            assert_true(rig_walk(100, 0, 0, 0));
+            since_cmd = 0;
+        }
+        assert_true(++t < 5000);
+        r = raised_tripod();
+        motor_foot_targets(now);
+        if (phase == 0 && r < 0)
+            phase = 1;
+        else if (phase == 1 && r >= 0 && fabsf(now[3 * tripod_legs[r][0] + 2] - (HW_GROUNDED_HEIGHT + HW_GAIT_SWING_LIFT_HEIGHT)) < 1e-5f) {
+            memcpy(lifted, now, sizeof now);
+            phase = 2;
+        } else if (phase == 2 && (now[3 * tripod_legs[r][0]] != lifted[3 * tripod_legs[r][0]] ||
+                                  now[3 * tripod_legs[r][0] + 1] != lifted[3 * tripod_legs[r][0] + 1])) {
+            phase = 3;
+        }
+    }
+    rig_run_ms(delay_ms);
+}
+
+/* after a stop frame at time 0: the grounded servos stop within STOP_BOUND_MS, the feet stay
+ * where they were commanded then (so on their segments and in their regions) and come down */
+static void check_stop_mid_carry(uint32_t delay_ms)
+{
+    leg_regions_t reg;
+    float at_stop[18], feet[18];
+    uint16_t before[18], pos[18];
+    uint32_t t, last_move = 0;
+    uint16_t steps;
+    int raised, leg;
+    leg_regions_build(&reg);
+    walk_into_the_carry(delay_ms);
+    raised = raised_tripod();
+    assert_true(raised >= 0);
+    motor_foot_targets(at_stop);
+    steps = motor_step_count();
+    assert_true(rig_walk(0, 0, 0, 0)); /* the edge's stop frame */
+    grounded_positions(raised, before);
+    for (t = 1; t <= 1500; t++) {
+        rig_run_ms(1);
+        grounded_positions(raised, pos);
+        if (memcmp(pos, before, sizeof pos) != 0)
+            last_move = t;
+        memcpy(before, pos, sizeof pos);
+    }
+    assert_true(last_move <= STOP_BOUND_MS);
+    assert_string_equal(motor_state_name(), "ready");
+    assert_int_equal(motor_step_count(), steps + 1); /* the step cut short counts as one */
+    assert_int_equal(motor_last_raised_tripod(), raised);
+    motor_foot_targets(feet);
+    for (leg = 0; leg < 6; leg++) {
+        assert_true(feet[3 * leg + 2] == HW_GROUNDED_HEIGHT);  /* six feet down */
+        assert_true(feet[3 * leg] == at_stop[3 * leg] && feet[3 * leg + 1] == at_stop[3 * leg + 1]);
+        assert_true(leg_region_contains(&reg, (uint8_t)leg, vec2(feet[3 * leg], feet[3 * leg + 1]), 1e-5f));
+    }
+    for (t = 0; t < 18; t++) /* and the servos got there */
+        assert_true(abs((int)rig.goal[t + 1] - (int)rig.position[t + 1]) <= 1);
+}
+
+static void test_a_stop_frame_mid_carry_stops_the_body_within_a_substep(void **state)
+{
+    static const uint32_t delays[] = {0, 15, 30, 45, 60, 90, 120, 150, 200};
+    float odo0[3], odo1[3];
+    size_t i;
+    (void)state;
+    rig_boot();
+    assert_true(rig_run_until_state("ready", 3000));
+    rig.ax12_speed = 1;
+    assert_int_equal(rig.speed[1], HW_SERVO_SPEED_DEFAULT);
+    for (i = 0; i < sizeof delays / sizeof delays[0]; i++) {
+        check_stop_mid_carry(delays[i]); /* each walks again from where the last stopped */
+        motor_odometry(odo0);
+        assert_true(walk_steps(100, 0, 0, 0, 1500) >= 1);
+        motor_odometry(odo1);
+        assert_true(odo1[0] > odo0[0] + 0.03f);
+        assert_true(rig_walk(0, 0, 0, 0));
+        rig_run_ms(1500);
+    }
+}
+
+static void test_the_firmware_deadman_stops_mid_step_the_same_way(void **state)
+{
+    uint16_t before[18], pos[18];
+    uint32_t offset, t, last_move;
+    int raised = -1, leg, mid_step = 0;
+    float feet[18];
+    (void)state;
+    /* the last frame at several points of a step, so the deadman expires in every phase */
+    for (offset = 0; offset < 600; offset += 50) {
+        raised = -1;
+        rig_boot();
+        assert_true(rig_run_until_state("ready", 3000));
+        rig.ax12_speed = 1;
+        assert_true(rig_walk(100, 0, 0, 0));
+        rig_run_ms(offset);
+        assert_true(rig_walk(100, 0, 0, 0)); /* the last: steps go on until the deadman */
+        for (t = 0; t <= HW_MOTOR_DEADMAN_MS; t++) {
+            rig_run_ms(1);
+            if (raised_tripod() >= 0)
+                raised = raised_tripod(); /* up now, or the tripod just set down */
+        }
+        mid_step += raised_tripod() >= 0;
+        grounded_positions(raised, before);
+        last_move = 0;
+        for (t = 1; t <= 1500; t++) {
+            rig_run_ms(1);
+            grounded_positions(raised, pos);
+            if (memcmp(pos, before, sizeof pos) != 0)
+                last_move = t;
+            memcpy(before, pos, sizeof pos);
+        }
+        assert_true(last_move <= STOP_BOUND_MS);
+        motor_foot_targets(feet);
+        for (leg = 0; leg < 6; leg++)
+            assert_true(feet[3 * leg + 2] == HW_GROUNDED_HEIGHT);
+        assert_string_equal(motor_state_name(), "ready");
+    }
+    assert_true(mid_step >= 6); /* most of a step has a tripod in the air */
 }
 
 static void test_zero_command_stands_still(void **state)
@@ -231,6 +388,8 @@ int main(void)
         cmocka_unit_test(test_scan_reports_missing_and_duplicated_ids),
         cmocka_unit_test(test_walking_forward_moves_forward_one_command_per_step),
         cmocka_unit_test(test_deadman_stops_after_a_second_without_walk_frames),
+        cmocka_unit_test(test_a_stop_frame_mid_carry_stops_the_body_within_a_substep),
+        cmocka_unit_test(test_the_firmware_deadman_stops_mid_step_the_same_way),
         cmocka_unit_test(test_zero_command_stands_still),
         cmocka_unit_test(test_strict_rotation_runs_in_full_with_busy_set),
         cmocka_unit_test(test_dead_bus_times_out_and_never_hangs),

@@ -82,7 +82,12 @@ class MotorUnit(FirmwareUnit):
         self._take_tx = self._fn("hal_host_uart_take_tx", [ctypes.c_void_p, ctypes.c_uint16], ctypes.c_uint16)
         self._put_rx = self._fn("hal_host_uart_put_rx", [ctypes.c_char_p, ctypes.c_uint16], None)
         self.receiving = self._fn("hal_host_uart_receiving", [], ctypes.c_uint8)
+        self._state_name = self._fn("motor_state_name", [], ctypes.c_char_p)
         self._buf = ctypes.create_string_buffer(1024)
+
+    def state_name(self) -> str:
+        """boot, configure, scan, standup, stance, ready, step or rotate (motor.h)"""
+        return self._state_name().decode()
 
     def take_tx(self) -> bytes:
         out = b""

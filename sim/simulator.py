@@ -263,6 +263,16 @@ class Simulator:
             raise SimError(f"unknown unit {unit!r} (motor or sensor)")
         (self.motor if unit == "motor" else self.sensor).init(self.t_ns)
 
+    def feet(self) -> list[tuple[float, float, float]]:
+        """The six feet where the servos hold them now, in gait order (LF RF LM RM LB RB): robot
+        frame x forward, y left, z from the coxa joints (negative: below), metres."""
+        return self._feet()
+
+    def feet_down(self) -> bool:
+        """Whether all six feet carry the body (within the contact tolerance of the lowest)."""
+        z = [f[2] for f in self._feet()]
+        return max(z) - min(z) <= self.body.contact_tol
+
     @property
     def exited(self) -> bool:
         return self.scorer.exited

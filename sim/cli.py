@@ -32,7 +32,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--summary", metavar="FILE", help="write the summary JSON here (default: standard output)")
     p.add_argument("--zenoh-config", metavar="FILE", help="a zenoh config file (default: peer on loopback, no multicast)")
     p.add_argument("--duration", type=float, metavar="S", help="stop after S simulated seconds")
+    p.add_argument("--truth-hz", type=float, metavar="HZ",
+                   help=f"sim/truth messages per simulated second (default {default_truth_hz():g}; the body moves "
+                        f"every {physics_dt_ms()} ms, so above {1000 / physics_dt_ms():g} Hz poses repeat)")
     p.set_defaults(run=run)
+
+
+def default_truth_hz() -> float:
+    return float(schemas.robot()["sim"]["truth_hz"])
+
+
+def physics_dt_ms() -> int:
+    return int(schemas.robot()["sim"]["physics_dt_ms"])
+
+
+MAX_TRUTH_HZ = 1000.0  # the server loop turns at least every 2 ms; faster would only repeat poses
 
 
 def default_spi_dir() -> str:
@@ -52,6 +66,10 @@ def run(args: argparse.Namespace) -> int:
 
     if args.duration is not None and not args.duration > 0:
         print(f"hexwire sim: --duration {args.duration}: must be a positive number of seconds", file=sys.stderr)
+        return 2
+    truth_hz = default_truth_hz() if args.truth_hz is None else args.truth_hz
+    if not 0 < truth_hz <= MAX_TRUTH_HZ:
+        print(f"hexwire sim: --truth-hz {args.truth_hz}: must be above 0 and at most {MAX_TRUTH_HZ:g}", file=sys.stderr)
         return 2
     if args.summary and not Path(args.summary).resolve().parent.is_dir():
         print(f"hexwire sim: --summary {args.summary}: its folder does not exist", file=sys.stderr)
@@ -75,8 +93,8 @@ def run(args: argparse.Namespace) -> int:
             print(f"hexwire sim: zenoh: {exc}", file=sys.stderr)
             return 2
         print(f"hexwire sim: {maze.name}: motor on {server.paths['motor']}, sensor on {server.paths['sensor']}, "
-              f"truth on {schemas.key('sim_truth', args.robot)}, {args.rate:g}x real time", file=sys.stderr, flush=True)
-        period_ns = int(1e9 / float(schemas.robot()["sim"]["truth_hz"]))
+              f"truth on {schemas.key('sim_truth', args.robot)} at {truth_hz:g} Hz, {args.rate:g}x real time", file=sys.stderr, flush=True)
+        period_ns = int(1e9 / truth_hz)
         end_ns = int(args.duration * 1e9) if args.duration is not None else None
         next_truth, seq = 0, 0
         while stop.reason is None:

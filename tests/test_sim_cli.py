@@ -95,7 +95,35 @@ def test_duration_with_a_zenoh_config_file_prints_the_summary(tmp_path):
     assert summary["collisions"] == 0 and summary["min_wall_clearance_m"] > 0.05
 
 
+def test_truth_hz_sets_the_truth_rate(tmp_path, monkeypatch):
+    need_host_libs()
+    from hexwire.zsession import open_session
+
+    monkeypatch.setenv("HEXWIRE_ZENOH_PORT", str(free_port()))
+    session = open_session()  # the hub, before the simulator joins it
+    got = []
+    sub = session.declare_subscriber(schemas.key("sim_truth", "hex1"), lambda s: got.append(bytes(s.payload.to_bytes())))
+    try:
+        proc = hexwire("--maze", str(MAZES / "corridor.maze"), "--spi-dir", str(tmp_path / "spi"), "--truth-hz", "100",
+                       "--rate", "2", "--duration", "3", env=dict(os.environ))
+        out, err = proc.communicate(timeout=60)
+    finally:
+        sub.undeclare()
+        session.close()
+    assert proc.returncode == 0, err
+    assert "at 100 Hz" in err
+    stamps = [schemas.decode_json("sim_truth", p)["stamp_ns"] for p in got]
+    late = [s for s in stamps if s >= 1_000_000_000]  # after the first simulated second: the session is up
+    gaps = sorted(b - a for a, b in zip(late, late[1:]))
+    assert len(late) >= 150
+    # every 10 ms of simulated time (the first server step at or after each multiple of 10 ms)
+    assert gaps[len(gaps) // 2] == pytest.approx(10_000_000, abs=1_000_000)
+
+
 @pytest.mark.parametrize("args, words", [
+    (["--maze", str(MAZES / "corridor.maze"), "--truth-hz", "0"], "--truth-hz 0.0: must be above 0"),
+    (["--maze", str(MAZES / "corridor.maze"), "--truth-hz", "nan"], "--truth-hz nan: must be above 0"),
+    (["--maze", str(MAZES / "corridor.maze"), "--truth-hz", "5000"], "at most 1000"),
     (["--maze", "/nonexistent.maze"], "no such file"),
     (["--maze", str(MAZES / "corridor.maze"), "--rate", "0"], "rate 0.0: must be a positive number"),
     (["--maze", str(MAZES / "corridor.maze"), "--duration", "-1"], "--duration -1.0"),

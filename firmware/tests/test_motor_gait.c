@@ -133,6 +133,17 @@ static void test_rotation_is_not_scaled_away_with_a_blocked_translation(void **s
     assert_true(odo[0] > 0.05f);
 }
 
+/* the next of a fixed sequence of random walk commands, each axis in -100..100 */
+static uint32_t random_command(uint32_t seed, int8_t c[3])
+{
+    int j;
+    for (j = 0; j < 3; j++) {
+        seed = seed * 1103515245u + 12345u;
+        c[j] = (int8_t)((int)((seed >> 16) % 201u) - 100);
+    }
+    return seed;
+}
+
 static void test_random_commands_keep_every_invariant(void **state)
 {
     uint32_t seed = 12345u;
@@ -140,11 +151,7 @@ static void test_random_commands_keep_every_invariant(void **state)
     (void)state;
     for (i = 0; i < 600; i++) {
         int8_t c[3];
-        int j;
-        for (j = 0; j < 3; j++) {
-            seed = seed * 1103515245u + 12345u;
-            c[j] = (int8_t)((int)((seed >> 16) % 201u) - 100);
-        }
+        seed = random_command(seed, c);
         if (i % 7 == 0)
             c[0] = c[1] = 0;  /* pure rotations too */
         taken += step(c[0], c[1], c[2]);
@@ -231,12 +238,8 @@ static void test_random_walks_with_random_stops_keep_every_invariant(void **stat
     (void)state;
     for (i = 0; i < 400; i++) {
         int8_t c[3];
-        int j;
         step_plan_t p;
-        for (j = 0; j < 3; j++) {
-            seed = seed * 1103515245u + 12345u;
-            c[j] = (int8_t)((int)((seed >> 16) % 201u) - 100);
-        }
+        seed = random_command(seed, c);
         seed = seed * 1103515245u + 12345u;
         if ((seed >> 16) % 3u == 0u) { /* every third step is stopped at a random sub-step */
             uint8_t k = (uint8_t)((seed >> 20) % SWING_SUBSTEPS);

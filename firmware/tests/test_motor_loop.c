@@ -138,6 +138,22 @@ static void grounded_positions(int raised, uint16_t out[18])
             out[n++] = leg_tripod((uint8_t)leg) == raised ? 0 : rig.position[leg_servo_ids[leg][j]];
 }
 
+/* runs ms milliseconds; returns the last one in which a servo of a grounded leg moved (0: none) */
+static uint32_t last_grounded_move_ms(int raised, uint32_t ms)
+{
+    uint16_t before[18], pos[18];
+    uint32_t t, last = 0;
+    grounded_positions(raised, before);
+    for (t = 1; t <= ms; t++) {
+        rig_run_ms(1);
+        grounded_positions(raised, pos);
+        if (memcmp(pos, before, sizeof pos) != 0)
+            last = t;
+        memcpy(before, pos, sizeof pos);
+    }
+    return last;
+}
+
 /* walks forward (a command every 100 ms) until the swinging tripod is carried, then delay_ms more */
 static void walk_into_the_carry(uint32_t delay_ms)
 {
@@ -174,8 +190,7 @@ static void check_stop_mid_carry(uint32_t delay_ms)
 {
     leg_regions_t reg;
     float at_stop[18], feet[18];
-    uint16_t before[18], pos[18];
-    uint32_t t, last_move = 0;
+    uint32_t t;
     uint16_t steps;
     int raised, leg;
     leg_regions_build(&reg);
@@ -185,15 +200,7 @@ static void check_stop_mid_carry(uint32_t delay_ms)
     motor_foot_targets(at_stop);
     steps = motor_step_count();
     assert_true(rig_walk(0, 0, 0, 0)); /* the edge's stop frame */
-    grounded_positions(raised, before);
-    for (t = 1; t <= 1500; t++) {
-        rig_run_ms(1);
-        grounded_positions(raised, pos);
-        if (memcmp(pos, before, sizeof pos) != 0)
-            last_move = t;
-        memcpy(before, pos, sizeof pos);
-    }
-    assert_true(last_move <= STOP_BOUND_MS);
+    assert_true(last_grounded_move_ms(raised, 1500) <= STOP_BOUND_MS);
     assert_string_equal(motor_state_name(), "ready");
     assert_int_equal(motor_step_count(), steps + 1); /* the step cut short counts as one */
     assert_int_equal(motor_last_raised_tripod(), raised);
@@ -230,8 +237,7 @@ static void test_a_stop_frame_mid_carry_stops_the_body_within_a_substep(void **s
 
 static void test_the_firmware_deadman_stops_mid_step_the_same_way(void **state)
 {
-    uint16_t before[18], pos[18];
-    uint32_t offset, t, last_move;
+    uint32_t offset, t;
     int raised = -1, leg, mid_step = 0;
     float feet[18];
     (void)state;
@@ -250,16 +256,7 @@ static void test_the_firmware_deadman_stops_mid_step_the_same_way(void **state)
                 raised = raised_tripod(); /* up now, or the tripod just set down */
         }
         mid_step += raised_tripod() >= 0;
-        grounded_positions(raised, before);
-        last_move = 0;
-        for (t = 1; t <= 1500; t++) {
-            rig_run_ms(1);
-            grounded_positions(raised, pos);
-            if (memcmp(pos, before, sizeof pos) != 0)
-                last_move = t;
-            memcpy(before, pos, sizeof pos);
-        }
-        assert_true(last_move <= STOP_BOUND_MS);
+        assert_true(last_grounded_move_ms(raised, 1500) <= STOP_BOUND_MS);
         motor_foot_targets(feet);
         for (leg = 0; leg < 6; leg++)
             assert_true(feet[3 * leg + 2] == HW_GROUNDED_HEIGHT);

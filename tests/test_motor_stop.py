@@ -105,9 +105,9 @@ def stack():
     return s
 
 
-# A step takes about 0.6 s of simulated time from the moment its tripod lifts: stops this long
-# after that moment come in every phase (lift, early, middle and late carry, lowering).
-OFFSETS_S = [0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5, 0.55]
+# A step takes about 0.65 s of simulated time from the moment its tripod lifts (lift 0.15 s, carry
+# 0.4 s, lowering 0.1 s): stops this long after that moment come in every phase.
+OFFSETS_S = [0.05 * k for k in range(14)]
 
 
 def test_a_stop_command_mid_step_ends_body_motion_within_a_tenth_of_a_second(stack):

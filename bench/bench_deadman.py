@@ -16,11 +16,12 @@ CLOCK_MONOTONIC when it was sent, the clock the edge stamps frames with):
   body at rest when the simulator's true pose came to rest (hexwire.sim.rest: within 2 mm and
                0.01 rad of where it stays); truth stamps (simulated time) are mapped to the
                monotonic clock by the smallest receive-minus-stamp offset of the trial
-Targets: stop frame <= 0.55 s and body at rest <= 0.6 s after the last command, in every trial.
-The commander holds no liveliness token (the deadman alone); --token gives it the ops console's
+Targets: stop frame <= 0.55 s and body at rest <= 0.6 s after the last command, in every trial
+(exit code 1 when a trial misses one). Also printed: when the edge's deadman fired (the stamp of
+the `mode` message it publishes then). The commander holds no liveliness token (the deadman alone); --token gives it the ops console's
 token, as the real console holds, so a closed connection stops the robot at once.
 
-    .venv/bin/python bench/bench_deadman.py                 # 100 trials, about 9 minutes
+    .venv/bin/python bench/bench_deadman.py                 # 100 trials, about 7 minutes
     .venv/bin/python bench/bench_deadman.py --trials 9 --token
 """
 

@@ -129,6 +129,22 @@ class EdgeCore:
         self.walk = ZERO
         self.walk_dirty = True
 
+    def _in_motion(self) -> bool:
+        """Walking, or carrying out a strict rotation of auto mode (which the brain waits out with
+        zero walks, so it is not `moving`)."""
+        return self.moving or (self.auto and self.busy is True)
+
+    def _deadman_due(self, now_ns: int) -> bool:
+        return (self._in_motion() and not self.halted and self.last_walk_ns is not None
+                and now_ns - self.last_walk_ns >= self.cfg.deadman_ms * 1_000_000)
+
+    def _halt(self) -> None:
+        """The commander is gone: stop. A strict rotation ends only on a zero walk in manual form."""
+        if self.auto and self.busy is True:
+            self.stop_first = messages.walk_frame(*ZERO, False)
+        self._stop()
+        self.halted = True
+
     @property
     def moving(self) -> bool:
         """A walk that the motor unit would carry out: not all axes zero once in whole hundredths."""
@@ -232,10 +248,9 @@ class EdgeCore:
             ids.add(node)
             return []
         ids.discard(node)
-        if ids or role != self.walk_source or not self.moving:
+        if ids or role != self.walk_source or not self._in_motion():
             return []
-        self._stop()
-        self.halted = True
+        self._halt()
         self.errors["liveliness_stop"] += 1
         self.mode_reason = f"stopped: the {role} node '{node}' went away (liveliness token gone)"
         return self._mode_out(now_ns) + [Log("warning", self.mode_reason)]
@@ -247,10 +262,9 @@ class EdgeCore:
             self._stats_at = now_ns
             self._prev_bus_s = {u: s.bus_s for u, s in link_stats.items()}
             outs += self._mode_out(now_ns)
-        if self.moving and self.last_walk_ns is not None and now_ns - self.last_walk_ns >= self.cfg.deadman_ms * 1_000_000:
+        if self._deadman_due(now_ns):
             src = self.walk_source
-            self._stop()
-            self.halted = True
+            self._halt()
             self.errors["deadman_stop"] += 1
             self.mode_reason = f"deadman: no walk command from the {src} for {self.cfg.deadman_ms} ms; robot stopped"
             outs += self._mode_out(now_ns) + [Log("warning", self.mode_reason)]
@@ -283,7 +297,7 @@ class EdgeCore:
     def next_tick_ns(self) -> int:
         """When tick() next has something to do (deadman or stats), for a runner that idles."""
         t = (self._stats_at or 0) + self.cfg.stats_period_ms * 1_000_000
-        if self.moving and self.last_walk_ns is not None:
+        if self._in_motion() and self.last_walk_ns is not None and not self.halted:
             t = min(t, self.last_walk_ns + self.cfg.deadman_ms * 1_000_000)
         return t
 

@@ -110,3 +110,10 @@ class SocketClient:
     def close(self) -> None:
         for s in self.socks.values():
             s.close()
+
+
+def is_stop_frame(hex_bytes: str) -> bool:
+    """A raw frame (spi/<unit>/frame "bytes", either form) that is a walk with x = y = rotation = 0
+    in manual mode: the edge's stop frame."""
+    frame = decode(bytes.fromhex(hex_bytes))
+    return frame.message.name == "walk" and frame.payload == bytes.fromhex("7F 7F 7F 00")

@@ -319,3 +319,22 @@ def test_hostile_payloads_are_refused_by_reason_and_logged_at_most_once_per_few_
         assert e.runner.core.errors[f"{name}.refused.{reason}"] == 100
     assert len([t for t in e.logs() if t.startswith("refused")]) == 2
     assert e.stats()["errors"]["cmd_walk.refused." + reason] == 100
+
+
+@pytest.mark.parametrize("how", ["deadman", "liveliness"])
+def test_a_commander_lost_mid_rotation_ends_the_rotation_with_a_manual_form_stop(how):
+    e = Edge()
+    e.run(0.1, at=[(0.0, Liveliness("hex/hex1/alive/brain/b1", True)), (0.01, mode_set(True)),
+                   (0.05, walk(rotation=0.5, source="brain"))])
+    e.motor.busy = True  # the motor unit is carrying out the strict rotation
+    e.run(0.4, at=[(0.1 * i, walk(source="brain", seq=i)) for i in range(1, 4)])  # the brain waits with zeros
+    seen = len(e.motor.walks())
+    assert STOP_MANUAL not in e.motor.walks()[seen - 3:]
+    if how == "deadman":
+        e.run(1.0)
+    else:
+        e.run(0.1, at=[(0.0, Liveliness("hex/hex1/alive/brain/b1", False))])
+    assert STOP_MANUAL in e.motor.walks()[seen:], e.motor.walks()[seen:]
+    assert e.runner.core.errors["deadman_stop" if how == "deadman" else "liveliness_stop"] == 1
+    e.run(2.0)  # once: not a stop every tick while the busy flag clears
+    assert e.runner.core.errors["deadman_stop"] + e.runner.core.errors["liveliness_stop"] == 1

@@ -20,12 +20,11 @@ from hexwire.edge.runner import EdgeRunner
 from hexwire.sim.rest import moving_at, rest_since_ns
 from hexwire.sim.simulator import Simulator
 
-from sim_helpers import MAZES, need_host_libs
+from sim_helpers import MAZES, is_stop_frame, need_host_libs
 
 STOP_BOUND_NS = 100_000_000          # body at rest this soon after the stop frame
 COMMAND_PERIOD_NS = 100_000_000      # the commander's 10 Hz
 SAMPLE_NS = 5_000_000                # truth sampled at least this often (physics runs every 10 ms)
-STOP_BYTES = "7F 7F 7F 00"           # walk x = y = rotation = 0, manual
 FRAME_KEY = schemas.key("spi_frame", "hex1", unit="motor")
 
 
@@ -64,7 +63,7 @@ class Stack:
                 due += COMMAND_PERIOD_NS
             for out in self.edge.step(pending):
                 if (isinstance(out, Publish) and out.key == FRAME_KEY and out.payload["message"] == "walk"
-                        and out.payload["bytes"].endswith(STOP_BYTES)):
+                        and is_stop_frame(out.payload["bytes"])):
                     self.stop_frames.append(out.payload["stamp_ns"])
             pending = []
             t = self.sim.truth()

@@ -19,22 +19,16 @@ import pytest
 
 from hexwire import schemas
 from hexwire.cli import main
-from hexwire.frame import decode
 from hexwire.console import run as run_mod
 from hexwire.console.recording import load
 from hexwire.zsession import open_session
 
+from sim_helpers import is_stop_frame
 from console_helpers import MAZES, EventStream
 from zenoh_helpers import free_port, wait_for
 
 LIBS = Path(__file__).resolve().parents[1] / "build" / "host"
 URL = re.compile(r"http://127\.0\.0\.1:(\d+)/")
-
-
-def is_stop_frame(hex_bytes: str) -> bool:
-    """A walk frame (either form) with x = y = rotation = 0 in manual mode."""
-    frame = decode(bytes.fromhex(hex_bytes))
-    return frame.message.name == "walk" and frame.payload == bytes.fromhex("7F 7F 7F 00")
 
 
 def post(port: int, body: dict) -> int:
@@ -137,8 +131,6 @@ def last_motion_after(truths: list[tuple[float, dict]], t0: float, eps: float = 
 
 
 STOP_BOUND_S = 0.6   # no body motion from this long after the Stop
-FIRMWARE_STEP = ("the motor firmware finishes the step it is in (up to ~0.8 s) before it obeys the stop frame; "
-                 "it is being changed to stop at the next sub-step boundary")
 
 
 def brain_walk(watcher: Watcher, seq: int, x: float = 1.0, rotation: float = 0.0) -> None:
@@ -263,7 +255,6 @@ def test_the_console_stop_in_auto_stops_the_robot_though_the_brain_keeps_command
     assert walk["ignored"] >= 20, "the brain's walks did not keep coming (or were not counted as ignored)"
 
 
-@pytest.mark.xfail(strict=False, reason=FIRMWARE_STEP)
 def test_the_body_is_still_within_0_6_s_of_the_console_stop(stopped_run):
     settled = stopped_run["walk"]["settled_s"]
     assert settled < STOP_BOUND_S, f"the body moved until {settled:.3f} s after the Stop (bound {STOP_BOUND_S} s)"
@@ -278,8 +269,6 @@ def test_after_release_the_robot_stays_still_until_a_manual_command(stopped_run)
     assert stopped_run["exit"] == 0 and "Traceback" not in stopped_run["stderr"], stopped_run["stderr"]
 
 
-@pytest.mark.xfail(strict=False, reason="the motor firmware finishes a strict rotation (x = y = 0 in auto) whatever "
-                   "comes after it, the stop frame included: a turn around in progress goes on for about 3 s after the Stop")
 def test_a_strict_rotation_is_stopped_by_the_console_stop_too(stopped_run):
     assert "rotation" in stopped_run, stopped_run.get("rotation_error")
     rotation = stopped_run["rotation"]

@@ -30,7 +30,7 @@ static struct {
     uint8_t busy, rotation_armed, rotation_steps, standup_index, stance_tripod, last_raised;
     int8_t rotation_cmd;
     float rotation_left;
-    uint8_t step_in_flight;
+    uint8_t step_in_flight, rotation_stop;
     uint16_t steps, speed_cmd;
     uint32_t boot_ms, last_walk_ms, last_health_ms, last_publish_ms;
     float odo[3];
@@ -63,7 +63,7 @@ void motor_init(void)
     g.rotation_steps = g.standup_index = g.stance_tripod = g.last_raised = 0;
     g.rotation_cmd = 0;
     g.rotation_left = 0.0f;
-    g.step_in_flight = 0;
+    g.step_in_flight = g.rotation_stop = 0;
     g.steps = 0;
     g.speed_cmd = HW_SERVO_SPEED_DEFAULT;
     g.odo[0] = g.odo[1] = g.odo[2] = 0.0f;
@@ -109,7 +109,8 @@ static void take_mailbox(uint32_t now_ms)
     }
 }
 
-/* the command in force: the mailbox, or zero after the deadman */
+/* the command in force: the mailbox, or zero after the deadman (in manual form: a strict rotation
+ * belongs to a live commander in auto mode, so the deadman ends one too) */
 static void command(uint32_t now_ms, int8_t *x, int8_t *y, int8_t *rot, uint8_t *auto_)
 {
     if (!g.walked || (uint32_t)(now_ms - g.last_walk_ms) > HW_MOTOR_DEADMAN_MS) {
@@ -118,7 +119,7 @@ static void command(uint32_t now_ms, int8_t *x, int8_t *y, int8_t *rot, uint8_t 
             g.deadman_reported = 1;
         }
         *x = *y = *rot = 0;
-        *auto_ = g.mb.auto_;
+        *auto_ = 0;
         return;
     }
     *x = g.mb.x;
@@ -163,6 +164,16 @@ static void stop_on_zero_command(uint32_t now_ms)
     command(now_ms, &x, &y, &rot, &auto_);
     if (x == 0 && y == 0 && rot == 0)
         motion_stop(&g.motion);
+}
+
+/* a zero walk in manual form (the edge's Stop latch, a switch to manual) or the deadman: the one
+ * command that ends a strict rotation; in auto mode the brain sends zeros while it waits for one */
+static uint8_t rotation_stop_wanted(uint32_t now_ms)
+{
+    int8_t x, y, rot;
+    uint8_t auto_;
+    command(now_ms, &x, &y, &rot, &auto_);
+    return (uint8_t)(x == 0 && y == 0 && rot == 0 && !auto_);
 }
 
 static void standup_pose(float h)
@@ -268,6 +279,7 @@ static void ready(uint32_t now_ms)
             g.rotation_cmd = rot;
             g.rotation_left = (float)rot / 100.0f * PI_F;
             g.rotation_steps = 0;
+            g.rotation_stop = 0;
             g.busy = 1;
             g.state = ST_ROTATE;
             rotate_next();
@@ -353,9 +365,22 @@ static void advance(uint32_t now_ms)
         ready(now_ms);
         break;
     case ST_ROTATE:
-        if (!idle)
+        if (!idle) {
+            if (!g.rotation_stop && rotation_stop_wanted(now_ms)) {
+                g.rotation_stop = 1; /* held: a later auto-form zero (a keep-alive) does not undo it */
+                motion_stop(&g.motion);
+            }
             break;
+        }
         account_step();
+        if (g.rotation_stop || rotation_stop_wanted(now_ms)) {
+            debug_log_push(&g.log, "rotation: stopped");
+            g.rotation_stop = 0;
+            g.rotation_left = 0.0f;
+            g.busy = 0;
+            g.state = ST_READY;
+            break;
+        }
         rotate_next();
         break;
     default: /* ST_READY */

@@ -112,7 +112,7 @@ def test_truth_hz_sets_the_truth_rate(tmp_path, monkeypatch):
         session.close()
     assert proc.returncode == 0, err
     assert "at 100 Hz" in err
-    stamps = [schemas.decode_json("sim_truth", p)["stamp_ns"] for p in got]
+    stamps = [payload.decode("sim_truth", p)["stamp_ns"] for p in got]
     late = [s for s in stamps if s >= 1_000_000_000]  # after the first simulated second: the session is up
     gaps = sorted(b - a for a, b in zip(late, late[1:]))
     assert len(late) >= 150

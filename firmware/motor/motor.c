@@ -109,8 +109,7 @@ static void take_mailbox(uint32_t now_ms)
     }
 }
 
-/* the command in force: the mailbox, or zero after the deadman (in manual form: a strict rotation
- * belongs to a live commander in auto mode, so the deadman ends one too) */
+/* the command in force: the mailbox, or zero after the deadman */
 static void command(uint32_t now_ms, int8_t *x, int8_t *y, int8_t *rot, uint8_t *auto_)
 {
     if (!g.walked || (uint32_t)(now_ms - g.last_walk_ms) > HW_MOTOR_DEADMAN_MS) {
@@ -119,7 +118,7 @@ static void command(uint32_t now_ms, int8_t *x, int8_t *y, int8_t *rot, uint8_t 
             g.deadman_reported = 1;
         }
         *x = *y = *rot = 0;
-        *auto_ = 0;
+        *auto_ = g.mb.auto_;
         return;
     }
     *x = g.mb.x;
@@ -166,8 +165,10 @@ static void stop_on_zero_command(uint32_t now_ms)
         motion_stop(&g.motion);
 }
 
-/* a zero walk in manual form (the edge's Stop latch, a switch to manual) or the deadman: the one
- * command that ends a strict rotation; in auto mode the brain sends zeros while it waits for one */
+/* a zero walk in manual form (the edge's Stop latch, a switch to manual, its deadman): the one
+ * command that ends a strict rotation. In auto mode the brain waits one out with zero walks, and a
+ * 2016 central unit sends the turn once and polls the busy flag, so neither those nor the
+ * firmware's own deadman end it. */
 static uint8_t rotation_stop_wanted(uint32_t now_ms)
 {
     int8_t x, y, rot;

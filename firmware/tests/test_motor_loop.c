@@ -307,43 +307,50 @@ static void test_strict_rotation_runs_in_full_with_busy_set(void **state)
     assert_true(motor_busy_rotating());
 }
 
-/* the brain waits out a rotation with zero walks in auto: those never end it; a zero walk in manual
- * form (the edge's Stop latch) or the firmware's deadman does, at the next sub-step boundary */
-static void test_a_strict_rotation_ends_on_a_manual_stop_or_the_deadman_not_on_auto_zeros(void **state)
+/* the brain waits out a rotation with zero walks in auto, a 2016 central unit sends it once and
+ * polls the busy flag: neither ends it, the firmware's deadman neither; a zero walk in manual form
+ * (the edge's Stop latch) does, at the next sub-step boundary, and a later keep-alive in auto form
+ * does not undo that */
+static void test_a_strict_rotation_ends_on_a_manual_stop_only(void **state)
 {
-    float odo[3];
-    int t, how, leg;
-    float feet[18];
+    float odo[3], after[3], feet[18];
+    int t, leg;
     (void)state;
-    for (how = 0; how < 2; how++) {
-        rig_boot();
-        assert_true(rig_run_until_state("ready", 3000));
-        rig.ax12_speed = 1;
-        assert_true(rig_walk(0, 0, 100, 1)); /* turn around: several steps */
-        for (t = 0; t < 600; t += 10) {
-            if (t % 100 == 0 && t > 0)
-                assert_true(rig_walk(0, 0, 0, 1)); /* the brain waiting for busy to clear */
-            rig_run_ms(10);
-        }
-        assert_true(motor_busy_rotating());
-        if (how == 0) {
-            assert_true(rig_walk(0, 0, 0, 0)); /* the Stop latch's frame */
-            rig_run_ms(5);
-            assert_true(rig_walk(0, 0, 0, 1)); /* then a keep-alive in auto form: the stop holds */
-        }
-        for (t = 0; t < (how == 0 ? 300 : (int)HW_MOTOR_DEADMAN_MS + 300) && motor_busy_rotating(); t += 10)
-            rig_run_ms(10);
-        assert_false(motor_busy_rotating());
-        assert_string_equal(motor_state_name(), "ready");
-        motor_odometry(odo);
-        assert_true(odo[2] > 0.05f && odo[2] < 0.9f * PI_F); /* cut short, not finished */
-        motor_foot_targets(feet);
-        for (leg = 0; leg < 6; leg++)
-            assert_true(feet[3 * leg + 2] == HW_GROUNDED_HEIGHT);
-        rig_run_ms(1500);
-        motor_odometry(feet);
-        assert_true(feet[2] == odo[2]); /* and it stays where it stopped */
+    rig_boot();
+    assert_true(rig_run_until_state("ready", 3000));
+    rig.ax12_speed = 1;
+    assert_true(rig_walk(0, 0, 100, 1)); /* turn around: several steps */
+    for (t = 0; t < 600; t += 10) {
+        if (t % 100 == 0 && t > 0)
+            assert_true(rig_walk(0, 0, 0, 1)); /* the brain waiting for busy to clear */
+        rig_run_ms(10);
     }
+    assert_true(motor_busy_rotating());
+    assert_true(rig_walk(0, 0, 0, 0)); /* the Stop latch's frame */
+    rig_run_ms(5);
+    assert_true(rig_walk(0, 0, 0, 1)); /* then a keep-alive in auto form: the stop holds */
+    for (t = 0; t < 300 && motor_busy_rotating(); t += 10)
+        rig_run_ms(10);
+    assert_false(motor_busy_rotating());
+    assert_string_equal(motor_state_name(), "ready");
+    motor_odometry(odo);
+    assert_true(odo[2] > 0.05f && odo[2] < 0.9f * PI_F); /* cut short, not finished */
+    motor_foot_targets(feet);
+    for (leg = 0; leg < 6; leg++)
+        assert_true(feet[3 * leg + 2] == HW_GROUNDED_HEIGHT);
+    rig_run_ms(1500);
+    motor_odometry(after);
+    assert_true(after[2] == odo[2]); /* and it stays where it stopped */
+
+    /* no frame at all after the turn (2016's way), past the deadman: it turns in full */
+    rig_boot();
+    assert_true(rig_run_until_state("ready", 3000));
+    assert_true(rig_walk(0, 0, 100, 1));
+    for (t = 0; t < 10000 && (t < 100 || motor_busy_rotating()); t += 10)
+        rig_run_ms(10);
+    assert_true(t > (int)HW_MOTOR_DEADMAN_MS);
+    motor_odometry(odo);
+    assert_true(fabsf(odo[2] - PI_F) <= HW_GAIT_STRICT_ROTATION_TOLERANCE);
 }
 
 static void test_dead_bus_times_out_and_never_hangs(void **state)
@@ -428,7 +435,7 @@ int main(void)
         cmocka_unit_test(test_the_firmware_deadman_stops_mid_step_the_same_way),
         cmocka_unit_test(test_zero_command_stands_still),
         cmocka_unit_test(test_strict_rotation_runs_in_full_with_busy_set),
-        cmocka_unit_test(test_a_strict_rotation_ends_on_a_manual_stop_or_the_deadman_not_on_auto_zeros),
+        cmocka_unit_test(test_a_strict_rotation_ends_on_a_manual_stop_only),
         cmocka_unit_test(test_dead_bus_times_out_and_never_hangs),
         cmocka_unit_test(test_garbled_replies_are_counted),
         cmocka_unit_test(test_obstacle_gait_lifts_the_feet_higher),

@@ -42,6 +42,7 @@ import time
 from pathlib import Path
 
 from hexwire import schemas
+from hexwire.frame import decode
 
 REPO = Path(__file__).resolve().parent.parent
 MAZE = REPO.parent / "shared" / "mazes" / "corridor.maze"
@@ -51,7 +52,7 @@ TARGET_FRAME_S = 0.55
 TARGET_REST_S = 0.6
 COMMAND_PERIOD_S = 0.1
 TRUTH_HZ = 100
-STOP_BYTES = "7F 7F 7F 00"  # walk x = y = rotation = 0, manual
+STOP_PAYLOAD = bytes.fromhex("7F 7F 7F 00")  # walk x = y = rotation = 0, manual
 AFTER_DEATH_S = 2.0         # watched after the death: deadman, the rest of a step, settling
 CENTRE_X = 1.6              # the corridor's middle: each trial walks towards it
 
@@ -156,7 +157,7 @@ class Observer:
 
     def _on_frame(self, s) -> None:
         m = json.loads(s.payload.to_bytes())
-        if m["direction"] == "mosi" and m["message"] == "walk" and m["bytes"].endswith(STOP_BYTES):
+        if m["direction"] == "mosi" and m["message"] == "walk" and decode(bytes.fromhex(m["bytes"])).payload == STOP_PAYLOAD:
             with self.lock:
                 self.stops.append(m["stamp_ns"])
 

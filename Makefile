@@ -10,6 +10,7 @@ GEN        := $(BUILD)/generated
 SUDO       := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 APT_PKGS   := gcc-avr avr-libc binutils-avr libcmocka-dev pkg-config make gcc
 APT_PKGS   += chromium  # the console's browser test (headless, driven over its DevTools pipe)
+APT_PKGS   += simavr libsimavr-dev  # the AVR images run under simavr (firmware/hil/, the SPI interrupt budget)
 SCHEMAS    := $(wildcard schemas/*.json)
 
 # ---- set-up --------------------------------------------------------------------------------

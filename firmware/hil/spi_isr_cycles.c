@@ -1,0 +1,387 @@
+/* spi_isr_cycles: runs a unit's real AVR image (build/firmware/<unit>.elf) under simavr, acts as
+ * the SPI master at 25 kHz and measures the SPI interrupt in cycles.
+ *
+ *   spi_isr_cycles ELF F_CPU VECTORS [ROUNDS]
+ *
+ * It refuses a missing file and an image that is not for the ATmega1284P (ELF machine AVR,
+ * architecture avr51, __stack at the 1284P's RAMEND 0x40FF), runs the image until the PC first
+ * reaches the unit's main loop (sensor_poll or motor_poll), then clocks in the MOSI bytes of the
+ * vector file's valid frames (a first phase with the 2016-form frames, a second with the v2-form
+ * ones, ROUNDS times each): after each frame one byte for the ACK slot, after a data request
+ * HW_MAX_LENGTH + 5 more to clock the reply out, then 1 ms of quiet. Bytes are back to back at
+ * the byte period of 25 kHz SCK (320 us: 5120 cycles at 16 MHz).
+ *
+ * Per byte: the cycle the byte arrived (SPIF set, the simulator's SPI input), the cycle the SPI
+ * vector was taken (entry), the cycle the interrupt wrote SPDR and the cycle of its RETI. The
+ * budget for the SPDR load is the time from a byte's last SCK edge to the next byte's first
+ * sampling edge, half an SCK period: 20 us, 320 cycles at 16 MHz, 160 at 8 MHz. A late load
+ * (after that edge) would be a write collision on the chip, and the byte the master reads next
+ * would not be the one the engine meant (firmware/common/hw_spi_slave.h: the byte loaded after
+ * byte k goes out on MISO during byte k+1).
+ *
+ * Output, one "key value..." line each (bench/bench_hil.py and tests/test_avr_spi_budget.py read
+ * them): unit, bytes, entry_to_spdr worst/median, arrival_to_spdr worst/median, entry_to_reti
+ * worst/median, margin_min (budget - worst arrival_to_spdr), late (loads after the budget),
+ * missed (bytes that arrived before the previous byte's load), then per transaction of the first
+ * round of each phase "miso NAME HEX..." (what the master read while clocking it).
+ * Exit status 0 when it ran, 2 on bad input. */
+#include <elf.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "avr_spi.h"
+#include "avr_uart.h"
+#include "sim_avr.h"
+#include "sim_elf.h"
+#include "sim_interrupts.h"
+#include "sim_io.h"
+
+#define SCK_HZ 25000u
+#define SPI_VECTOR 19u      /* SPI_STC_vect on the ATmega1284P */
+#define SPDR_ADDR 0x4Eu     /* SPDR in data space */
+#define RAMEND_1284P 0x40FFu
+#define MAX_LENGTH 20u      /* HW_MAX_LENGTH of schemas/messages.json */
+#define MAX_TX 64
+#define MAX_TX_BYTES 64
+#define MAX_SAMPLES 200000
+
+typedef struct {
+    char name[48];
+    uint8_t mosi[MAX_TX_BYTES];
+    unsigned n;
+} tx_t;
+
+static tx_t txs[2][MAX_TX];
+static unsigned ntx[2];
+
+static struct {
+    avr_t *avr;
+    avr_irq_t *spi_in;
+    avr_cycle_count_t period, budget;
+    /* the master's schedule: a flat list of bytes, each with the quiet cycles before it */
+    uint8_t *bytes;
+    avr_cycle_count_t *gap;
+    int *tx_of;                    /* index into names, or -1 */
+    unsigned nbytes, next;
+    /* per byte */
+    avr_cycle_count_t arrival, entry;
+    int in_isr, loaded, pending_load;
+    uint32_t n_entry, n_load;
+    uint32_t *entry_to_spdr, *arrival_to_spdr, *entry_to_reti;
+    uint32_t late, missed;
+    uint8_t *miso;
+    int done;
+} h;
+
+static void die(const char *msg, const char *arg)
+{
+    fprintf(stderr, "spi_isr_cycles: %s%s%s\n", msg, arg ? ": " : "", arg ? arg : "");
+    exit(2);
+}
+
+/* ---- the ELF: machine, architecture and the symbols we need, read with <elf.h> ---------- */
+static uint32_t sym_stack, sym_vector, sym_poll;
+static char poll_name[32];
+
+static void check_elf(const char *path)
+{
+    FILE *f = fopen(path, "rb");
+    long size;
+    uint8_t *b;
+    const Elf32_Ehdr *eh;
+    const Elf32_Shdr *sh;
+    unsigned i;
+    if (!f)
+        die("no such image (run make firmware)", path);
+    fseek(f, 0, SEEK_END);
+    size = ftell(f);
+    rewind(f);
+    b = malloc((size_t)size);
+    if (!b || fread(b, 1, (size_t)size, f) != (size_t)size)
+        die("cannot read", path);
+    fclose(f);
+    eh = (const Elf32_Ehdr *)b;
+    if (size < (long)sizeof *eh || memcmp(eh->e_ident, ELFMAG, SELFMAG) || eh->e_ident[EI_CLASS] != ELFCLASS32)
+        die("not a 32-bit ELF file", path);
+    if (eh->e_machine != EM_AVR)
+        die("not an AVR image", path);
+    if ((eh->e_flags & 0x7Fu) != 51u)
+        die("not built for the avr51 architecture (the ATmega1284P's)", path);
+    sh = (const Elf32_Shdr *)(b + eh->e_shoff);
+    for (i = 0; i < eh->e_shnum; i++) {
+        const Elf32_Sym *s;
+        const char *str;
+        unsigned j, n;
+        if (sh[i].sh_type != SHT_SYMTAB)
+            continue;
+        s = (const Elf32_Sym *)(b + sh[i].sh_offset);
+        str = (const char *)(b + sh[sh[i].sh_link].sh_offset);
+        n = sh[i].sh_size / sizeof *s;
+        for (j = 0; j < n; j++) {
+            const char *nm = str + s[j].st_name;
+            if (!strcmp(nm, "__stack"))
+                sym_stack = s[j].st_value;
+            else if (!strcmp(nm, "__vector_19"))
+                sym_vector = s[j].st_value;
+            else if (!strcmp(nm, "sensor_poll") || !strcmp(nm, "motor_poll")) {
+                sym_poll = s[j].st_value;
+                snprintf(poll_name, sizeof poll_name, "%s", nm);
+            }
+        }
+    }
+    free(b);
+    if ((sym_stack & 0xFFFFu) != RAMEND_1284P)
+        die("not an ATmega1284P image (__stack is not RAMEND 0x40FF)", path);
+    if (!sym_vector)
+        die("the image has no SPI interrupt (__vector_19)", path);
+    if (!sym_poll)
+        die("the image has no sensor_poll or motor_poll", path);
+}
+
+/* ---- the vector file: valid MOSI frames, 2016 form and v2 form ------------------------- */
+static void read_vectors(const char *path)
+{
+    FILE *f = fopen(path, "r");
+    char line[1024];
+    if (!f)
+        die("no such vector file", path);
+    while (fgets(line, sizeof line, f)) {
+        char *col[5], *p = line, *tok;
+        unsigned c = 0, form, skip = 0;
+        tx_t *t;
+        if (line[0] == '#' || line[0] == '\n')
+            continue;
+        while (c < 5 && (col[c] = strsep(&p, "|")) != NULL)
+            c++;
+        if (c < 4)
+            continue;
+        if (!strstr(col[1], "mosi") || strncmp(col[3] + strspn(col[3], " "), "frame ", 6))
+            continue;
+        /* the form: the first byte after the 0x00 garbage bytes */
+        form = 0;
+        {
+            char *q = col[2];
+            unsigned v;
+            int used;
+            while (sscanf(q, "%x%n", &v, &used) == 1) {
+                if (v != 0) {
+                    form = v == 0xE5u;
+                    break;
+                }
+                q += used;
+            }
+        }
+        if (ntx[form] == MAX_TX)
+            die("too many frames in", path);
+        t = &txs[form][ntx[form]++];
+        sscanf(col[0], "%47s", t->name);
+        t->n = 0;
+        for (tok = strtok(col[2], " \t"); tok; tok = strtok(NULL, " \t")) {
+            if (t->n == MAX_TX_BYTES)
+                die("frame too long in", path);
+            t->mosi[t->n++] = (uint8_t)strtoul(tok, NULL, 16);
+        }
+        (void)skip;
+        /* the ACK slot, then for a data request the reply */
+        t->mosi[t->n++] = 0;
+        if (strstr(col[3], "data_request")) {
+            unsigned k;
+            for (k = 0; k < MAX_LENGTH + 5u; k++)
+                t->mosi[t->n++] = 0;
+        }
+    }
+    fclose(f);
+    if (!ntx[0] || !ntx[1])
+        die("no 2016-form or no v2-form MOSI frames in", path);
+}
+
+/* ---- simavr hooks ---------------------------------------------------------------------- */
+static void on_running(avr_irq_t *irq, uint32_t value, void *param)
+{
+    (void)irq;
+    (void)param;
+    if (value) {
+        h.in_isr = 1;
+        h.loaded = 0;
+        h.entry = h.avr->cycle;
+        if (h.pending_load)
+            h.n_entry++;
+    } else if (h.in_isr) {
+        h.in_isr = 0;
+        if (h.pending_load && h.n_entry <= MAX_SAMPLES)
+            h.entry_to_reti[h.n_entry - 1] = (uint32_t)(h.avr->cycle - h.entry);
+        if (h.pending_load && !h.loaded)
+            die("the SPI interrupt returned without loading SPDR", NULL);
+        h.pending_load = 0;
+    }
+}
+
+static void on_spdr_write(avr_t *avr, avr_io_addr_t addr, uint8_t v, void *param)
+{
+    (void)addr;
+    (void)v;
+    (void)param;
+    if (!h.in_isr || !h.pending_load || h.loaded)
+        return;
+    h.loaded = 1;
+    if (h.n_load < MAX_SAMPLES) {
+        uint32_t a = (uint32_t)(avr->cycle - h.arrival);
+        h.entry_to_spdr[h.n_load] = (uint32_t)(avr->cycle - h.entry);
+        h.arrival_to_spdr[h.n_load] = a;
+        if (a > h.budget)
+            h.late++;
+        h.n_load++;
+    }
+}
+
+static void on_miso(avr_irq_t *irq, uint32_t value, void *param)
+{
+    (void)irq;
+    (void)param;
+    if (h.next > 0)
+        h.miso[h.next - 1] = (uint8_t)value;
+}
+
+static avr_cycle_count_t master_byte(avr_t *avr, avr_cycle_count_t when, void *param)
+{
+    (void)param;
+    if (h.next == h.nbytes) {
+        h.done = 1;
+        return 0;
+    }
+    if (h.pending_load)
+        h.missed++;  /* the previous byte's interrupt has not loaded SPDR yet */
+    h.arrival = avr->cycle;
+    h.pending_load = 1;
+    h.next++;
+    avr_raise_irq(h.spi_in, h.bytes[h.next - 1]);
+    if (h.next == h.nbytes)
+        return when + h.period * 4u;  /* let the last interrupt finish */
+    return when + h.period + h.gap[h.next];
+}
+
+/* ---- the master's schedule ------------------------------------------------------------- */
+static void add_byte(uint8_t b, avr_cycle_count_t gap, int tx)
+{
+    h.bytes[h.nbytes] = b;
+    h.gap[h.nbytes] = gap;
+    h.tx_of[h.nbytes] = tx;
+    h.nbytes++;
+}
+
+static int cmp_u32(const void *a, const void *b)
+{
+    uint32_t x = *(const uint32_t *)a, y = *(const uint32_t *)b;
+    return x < y ? -1 : x > y;
+}
+
+static void stats(const char *key, uint32_t *v, uint32_t n)
+{
+    qsort(v, n, sizeof *v, cmp_u32);
+    printf("%s worst %u median %u cycles\n", key, n ? v[n - 1] : 0, n ? v[n / 2] : 0);
+}
+
+int main(int argc, char **argv)
+{
+    elf_firmware_t fw;
+    avr_cycle_count_t quiet;
+    unsigned long f_cpu;
+    unsigned rounds = argc > 4 ? (unsigned)atoi(argv[4]) : 8u, r, form, i, j, total = 0;
+    uint32_t worst;
+    const char *unit;
+    if (argc < 4)
+        die("usage: spi_isr_cycles ELF F_CPU VECTORS [ROUNDS]", NULL);
+    f_cpu = strtoul(argv[2], NULL, 10);
+    if (f_cpu != 8000000ul && f_cpu != 16000000ul)
+        die("F_CPU must be 8000000 or 16000000", argv[2]);
+    check_elf(argv[1]);
+    read_vectors(argv[3]);
+    if (rounds < 1 || rounds > 100)
+        die("ROUNDS must be 1..100", argv[4]);
+
+    for (form = 0; form < 2; form++)
+        for (i = 0; i < ntx[form]; i++)
+            total += txs[form][i].n;
+    total *= rounds;
+    h.bytes = malloc(total);
+    h.miso = calloc(total, 1);
+    h.gap = malloc(total * sizeof *h.gap);
+    h.tx_of = malloc(total * sizeof *h.tx_of);
+    h.entry_to_spdr = malloc(MAX_SAMPLES * sizeof(uint32_t));
+    h.arrival_to_spdr = malloc(MAX_SAMPLES * sizeof(uint32_t));
+    h.entry_to_reti = malloc(MAX_SAMPLES * sizeof(uint32_t));
+    if (!h.bytes || !h.miso || !h.gap || !h.tx_of || !h.entry_to_spdr || !h.arrival_to_spdr || !h.entry_to_reti)
+        die("out of memory", NULL);
+    h.period = (avr_cycle_count_t)(f_cpu / SCK_HZ * 8u);
+    h.budget = (avr_cycle_count_t)(f_cpu / SCK_HZ / 2u);
+    quiet = (avr_cycle_count_t)(f_cpu / 1000u);
+    for (form = 0; form < 2; form++)
+        for (r = 0; r < rounds; r++)
+            for (i = 0; i < ntx[form]; i++)
+                for (j = 0; j < txs[form][i].n; j++)
+                    add_byte(txs[form][i].mosi[j], j == 0 ? quiet : 0,
+                             r == 0 ? (int)(form * MAX_TX + i) : -1);
+
+    memset(&fw, 0, sizeof fw);
+    if (elf_read_firmware(argv[1], &fw) != 0)
+        die("simavr cannot load", argv[1]);
+    fw.frequency = (uint32_t)f_cpu;
+    h.avr = avr_make_mcu_by_name("atmega1284p");
+    if (!h.avr)
+        die("this simavr has no atmega1284p core", NULL);
+    avr_init(h.avr);
+    h.avr->log = LOG_ERROR;
+    avr_load_firmware(h.avr, &fw);
+    {
+        uint32_t flags = 0;
+        avr_ioctl(h.avr, AVR_IOCTL_UART_SET_FLAGS('0'), &flags);  /* no console, no sleeping on polls */
+        avr_ioctl(h.avr, AVR_IOCTL_UART_SET_FLAGS('1'), &flags);
+    }
+    h.spi_in = avr_io_getirq(h.avr, AVR_IOCTL_SPI_GETIRQ(0), SPI_IRQ_INPUT);
+    avr_irq_register_notify(avr_io_getirq(h.avr, AVR_IOCTL_SPI_GETIRQ(0), SPI_IRQ_OUTPUT), on_miso, NULL);
+    avr_irq_register_notify(avr_get_interrupt_irq(h.avr, SPI_VECTOR) + AVR_INT_IRQ_RUNNING, on_running, NULL);
+    avr_register_io_write(h.avr, SPDR_ADDR, on_spdr_write, &h);
+
+    /* boot: until the main loop (at most 2 s of simulated time) */
+    while (h.avr->pc != sym_poll) {
+        int st = avr_run(h.avr);
+        if (st == cpu_Done || st == cpu_Crashed)
+            die("the image stopped before its main loop", argv[1]);
+        if (h.avr->cycle > 2u * f_cpu)
+            die("the image did not reach its main loop within 2 s", poll_name);
+    }
+    printf("main_loop %s at cycle %llu\n", poll_name, (unsigned long long)h.avr->cycle);
+    avr_cycle_timer_register(h.avr, quiet, master_byte, NULL);
+    while (!h.done) {
+        int st = avr_run(h.avr);
+        if (st == cpu_Done || st == cpu_Crashed)
+            die("the image stopped while the master clocked", argv[1]);
+    }
+
+    unit = strstr(argv[1], "motor") ? "motor" : strstr(argv[1], "sensor") ? "sensor" : "unknown";
+    printf("unit %s f_cpu %lu isr 0x%x byte_period %llu budget %llu cycles\n", unit, f_cpu, sym_vector,
+           (unsigned long long)h.period, (unsigned long long)h.budget);
+    printf("bytes %u loads %u\n", h.nbytes, h.n_load);
+    stats("entry_to_spdr", h.entry_to_spdr, h.n_load);
+    stats("arrival_to_spdr", h.arrival_to_spdr, h.n_load);
+    worst = h.n_load ? h.arrival_to_spdr[h.n_load - 1] : 0;
+    stats("entry_to_reti", h.entry_to_reti, h.n_entry < MAX_SAMPLES ? h.n_entry : MAX_SAMPLES);
+    printf("margin_min %ld cycles\n", (long)h.budget - (long)worst);
+    printf("late %u missed %u\n", h.late, h.missed);
+    /* MISO of the first round's transactions: byte k of a transaction is read while the master
+     * clocks MOSI byte k */
+    for (i = 0; i < h.nbytes;) {
+        int t = h.tx_of[i];
+        if (t < 0) {
+            i++;
+            continue;
+        }
+        printf("miso %s", txs[t / MAX_TX][t % MAX_TX].name);
+        for (j = 0; i < h.nbytes && h.tx_of[i] == t && (j == 0 || h.gap[i] == 0); i++, j++)
+            printf(" %02X", h.miso[i]);
+        printf("\n");
+    }
+    return 0;
+}

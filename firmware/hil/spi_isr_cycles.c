@@ -71,6 +71,8 @@ static struct {
     uint32_t n_entry, n_load;
     uint32_t *entry_to_spdr, *arrival_to_spdr, *entry_to_reti;
     uint32_t late, missed;
+    uint32_t worst_entry_to_spdr;
+    unsigned worst_byte;           /* the byte (index into bytes) of that worst case */
     uint8_t *miso;
     int done;
 } h;
@@ -229,6 +231,10 @@ static void on_spdr_write(avr_t *avr, avr_io_addr_t addr, uint8_t v, void *param
     if (h.n_load < MAX_SAMPLES) {
         uint32_t a = (uint32_t)(avr->cycle - h.arrival);
         h.entry_to_spdr[h.n_load] = (uint32_t)(avr->cycle - h.entry);
+        if (h.entry_to_spdr[h.n_load] > h.worst_entry_to_spdr) {
+            h.worst_entry_to_spdr = h.entry_to_spdr[h.n_load];
+            h.worst_byte = h.next - 1u;
+        }
         h.arrival_to_spdr[h.n_load] = a;
         if (a > h.budget)
             h.late++;
@@ -370,6 +376,19 @@ int main(int argc, char **argv)
     stats("entry_to_reti", h.entry_to_reti, h.n_entry < MAX_SAMPLES ? h.n_entry : MAX_SAMPLES);
     printf("margin_min %ld cycles\n", (long)h.budget - (long)worst);
     printf("late %u missed %u\n", h.late, h.missed);
+    {
+        /* the transaction and the position in it of the worst entry_to_spdr */
+        unsigned b = h.worst_byte, first = b;
+        int t;
+        while (first > 0 && h.gap[first] == 0)
+            first--;
+        t = h.tx_of[first];
+        for (i = 0; t < 0 && i < h.nbytes; i++)  /* a later round: find the same bytes in round 0 */
+            if (h.gap[i] && h.tx_of[i] >= 0 && !memcmp(&h.bytes[i], &h.bytes[first], b - first + 1u))
+                t = h.tx_of[i];
+        printf("worst_byte %s byte %u mosi %02X\n", t >= 0 ? txs[t / MAX_TX][t % MAX_TX].name : "?", b - first,
+               h.bytes[b]);
+    }
     /* MISO of the first round's transactions: byte k of a transaction is read while the master
      * clocks MOSI byte k */
     for (i = 0; i < h.nbytes;) {

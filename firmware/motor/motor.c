@@ -401,6 +401,7 @@ void motor_poll(void)
 {
     uint32_t now_us = hal_micros(), now_ms = hal_millis();
     uint8_t seq;
+    spi_link_set_time(now_ms);
     take_mailbox(now_ms);
     if (!ready_for_commands())
         g.pending_neutral = 0; /* the stand-up ends in the standard stance anyway */

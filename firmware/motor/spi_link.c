@@ -5,6 +5,7 @@
 #include "hw_spi_slave.h"
 
 #define REPLY_CAP (HW_MAX_LENGTH + 2u)
+#define UNIT_U8_ZERO 127u  /* the 2016 unit byte of 0 (messages.json: 0 = -1, 127 = 0, 255 = +1) */
 
 typedef struct {
     uint8_t busy[REPLY_CAP], busy_len;
@@ -13,9 +14,22 @@ typedef struct {
     uint8_t debug_sent, debug_sent_seq;
 } replies_t;
 
+/* what the interrupt stores of the commands: the walk axes as their raw unit bytes (0..255), so
+ * the signed divisions of hw_unit_u8_hundredths run in the main loop (spi_link_take) */
+typedef struct {
+    uint8_t x, y, rot, auto_;
+    uint8_t walks, neutrals, speeds;
+    uint16_t speed;
+    uint8_t obstacle;
+} raw_mailbox_t;
+
 static hw_spi_slave_t slave;
-static volatile spi_mailbox_t mailbox;
+static volatile raw_mailbox_t mailbox;
 static volatile replies_t replies;
+/* The time the SPI interrupt gives the engine's stale-frame timer: the main loop's last reading
+ * (spi_link_set_time, under hal_irq_save), so the interrupt does no hal_millis() (32-bit time and
+ * a division by 1000, hundreds of cycles) on every byte. */
+static uint32_t spi_now_ms;
 
 static uint8_t on_frame(void *ctx, uint8_t id, const uint8_t *payload, uint8_t len)
 {
@@ -25,9 +39,9 @@ static uint8_t on_frame(void *ctx, uint8_t id, const uint8_t *payload, uint8_t l
         hw_msg_walk_t w;
         if (hw_unpack_walk(payload, len, &w) != HW_DEC_FRAME)
             return 0;
-        mailbox.x = hw_unit_u8_hundredths(w.x);
-        mailbox.y = hw_unit_u8_hundredths(w.y);
-        mailbox.rot = hw_unit_u8_hundredths(w.rotation);
+        mailbox.x = w.x;
+        mailbox.y = w.y;
+        mailbox.rot = w.rotation;
         mailbox.auto_ = w.auto_;
         mailbox.walks++;
         return 1;
@@ -90,14 +104,22 @@ static uint8_t on_request(void *ctx, uint8_t requested_id, uint8_t *out, uint8_t
 
 static uint8_t on_byte(uint8_t mosi)
 {
-    return hw_spi_slave_byte(&slave, mosi, hal_millis());
+    return hw_spi_slave_byte(&slave, mosi, spi_now_ms);
+}
+
+void spi_link_set_time(uint32_t now_ms)
+{
+    hal_irq_state_t s = hal_irq_save();
+    spi_now_ms = now_ms;
+    hal_irq_restore(s);
 }
 
 void spi_link_init(void)
 {
     hw_spi_handlers_t h = {on_frame, on_request, 0};
     hal_irq_state_t s = hal_irq_save();
-    mailbox.x = mailbox.y = mailbox.rot = 0;
+    mailbox.x = mailbox.y = mailbox.rot = UNIT_U8_ZERO;
+    spi_now_ms = hal_millis();
     mailbox.auto_ = 0;
     mailbox.walks = mailbox.neutrals = mailbox.speeds = 0;
     mailbox.speed = HW_SERVO_SPEED_DEFAULT;
@@ -111,10 +133,11 @@ void spi_link_init(void)
 
 void spi_link_take(spi_mailbox_t *out)
 {
+    uint8_t x, y, rot;
     hal_irq_state_t s = hal_irq_save();
-    out->x = mailbox.x;
-    out->y = mailbox.y;
-    out->rot = mailbox.rot;
+    x = mailbox.x;
+    y = mailbox.y;
+    rot = mailbox.rot;
     out->auto_ = mailbox.auto_;
     out->walks = mailbox.walks;
     out->neutrals = mailbox.neutrals;
@@ -122,6 +145,9 @@ void spi_link_take(spi_mailbox_t *out)
     out->speed = mailbox.speed;
     out->obstacle = mailbox.obstacle;
     hal_irq_restore(s);
+    out->x = hw_unit_u8_hundredths(x);
+    out->y = hw_unit_u8_hundredths(y);
+    out->rot = hw_unit_u8_hundredths(rot);
 }
 
 static void store(volatile uint8_t *dst, volatile uint8_t *dst_len, const uint8_t *src, uint8_t n)

@@ -2,7 +2,8 @@
  * on_frame only copies walk, servo speed, return-to-neutral and obstacle-gait commands into a
  * mailbox (fields checked by the generated unpackers: a bad field is answered FAIL and nothing
  * changes), and on_request only copies one of the reply frames (0x03, 0x22, 0x23) the main loop
- * encoded beforehand. The main loop trades with both under hal_irq_save/restore. */
+ * encoded beforehand. The main loop trades with both under hal_irq_save/restore. The interrupt
+ * reads no clock (spi_link_set_time) and divides nothing: the walk axes are stored raw. */
 #ifndef SPI_LINK_H
 #define SPI_LINK_H
 
@@ -21,7 +22,10 @@ typedef struct {
 
 /* resets the mailbox and the replies, and hands the engine to the SPI HAL */
 void spi_link_init(void);
+/* the mailbox, the walk axes converted to hundredths here in the main loop */
 void spi_link_take(spi_mailbox_t *out);
+/* the main loop's time for the interrupt's stale-frame timer: call it every pass with hal_millis() */
+void spi_link_set_time(uint32_t now_ms);
 /* encodes and publishes the replies; debug is the ring's oldest message (or the empty one) */
 void spi_link_publish(uint8_t busy, const hw_msg_servo_status_t *status, const hw_msg_debug_string_t *debug);
 /* 1 and the sequence number when the master has been sent the published debug message since the

@@ -375,7 +375,7 @@ int main(int argc, char **argv)
     worst = h.n_load ? h.arrival_to_spdr[h.n_load - 1] : 0;
     stats("entry_to_reti", h.entry_to_reti, h.n_entry < MAX_SAMPLES ? h.n_entry : MAX_SAMPLES);
     printf("margin_min %ld cycles\n", (long)h.budget - (long)worst);
-    printf("late %u missed %u\n", h.late, h.missed);
+    printf("late %u\nmissed %u\n", h.late, h.missed);
     {
         /* the transaction and the position in it of the worst entry_to_spdr */
         unsigned b = h.worst_byte, first = b;

@@ -1,0 +1,141 @@
+"""The real AVR images under simavr (firmware/hil/spi_isr_cycles): the SPI interrupt's time from
+its entry to the SPDR load against the budget (half an SCK period at 25 kHz: 320 cycles at 16 MHz,
+160 at 8 MHz), and the MISO bytes each image produces for the vector file's transactions against
+what the host build of the same sources (the simulator's libsensor.so / libmotor.so) produces."""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from hexwire.sim.firmware import MotorUnit, SensorUnit
+
+ROOT = Path(__file__).resolve().parent.parent
+HARNESS = ROOT / "build" / "hil" / "spi_isr_cycles"
+VECTORS = ROOT / "schemas" / "vectors" / "frames.txt"
+F_CPU = {"sensor": 8_000_000, "motor": 16_000_000}
+BUDGET = {"sensor": 160, "motor": 320}
+BYTE_US = 320  # 8 bits at 25 kHz
+QUIET_US = 1000  # the harness's quiet time before each transaction
+MAX_LENGTH = 20
+
+
+@pytest.fixture(scope="module", autouse=True)
+def built():
+    subprocess.run(
+        ["make", "-s", "build/hil/spi_isr_cycles", "build/firmware/sensor.elf", "build/firmware/motor.elf",
+         "host-libs"],
+        cwd=ROOT, check=True, capture_output=True)
+
+
+def run_harness(unit: str, rounds: int) -> tuple[dict[str, list[str]], list[tuple[str, list[int]]]]:
+    out = subprocess.run(
+        [str(HARNESS), str(ROOT / "build" / "firmware" / f"{unit}.elf"), str(F_CPU[unit]), str(VECTORS), str(rounds)],
+        check=True, capture_output=True, text=True, timeout=60).stdout
+    keys: dict[str, list[str]] = {}
+    miso: list[tuple[str, list[int]]] = []
+    for line in out.splitlines():
+        w = line.split()
+        if not w:
+            continue
+        if w[0] == "miso":
+            miso.append((w[1], [int(b, 16) for b in w[2:]]))
+        else:
+            keys[w[0]] = w[1:]
+    return keys, miso
+
+
+def transactions() -> list[tuple[str, list[int], int]]:
+    """the harness's transactions in its order: valid MOSI frames, 2016 form first, then v2 form;
+    each followed by the ACK slot and, for a data request, the reply's clocking bytes; with the
+    index of the ACK slot"""
+    forms: list[list[tuple[str, list[int], int]]] = [[], []]
+    for line in VECTORS.read_text().splitlines():
+        if not line.strip() or line.startswith("#"):
+            continue
+        col = [c.strip() for c in line.split("|")]
+        if "mosi" not in col[1] or not col[3].startswith("frame "):
+            continue
+        b = [int(x, 16) for x in col[2].split()]
+        v2 = next((x for x in b if x != 0), 0) == 0xE5
+        slot = len(b)
+        b.append(0)
+        if "data_request" in col[3]:
+            b += [0] * (MAX_LENGTH + 5)
+        forms[v2].append((col[0], b, slot))
+    return forms[0] + forms[1]
+
+
+def host_miso(unit: str) -> list[tuple[str, list[int]]]:
+    fw = SensorUnit() if unit == "sensor" else MotorUnit()
+    t_us = 10_000
+    fw.init(0)
+    out = []
+    for name, mosi, _ in transactions():
+        t_us += QUIET_US
+        fw.set_time_ns(t_us * 1000)
+        fw.poll()
+        got = []
+        for b in mosi:
+            t_us += BYTE_US
+            fw.set_time_ns(t_us * 1000)
+            got.append(fw.spi_byte(b))
+        out.append((name, got))
+    return out
+
+
+@pytest.mark.parametrize("unit", ["sensor", "motor"])
+def test_avr_image_answers_as_the_host_build(unit):
+    keys, avr = run_harness(unit, rounds=1)
+    assert keys["missed"][0] == "0"
+    host = host_miso(unit)
+    assert [n for n, _ in avr] == [n for n, _ in host]
+    for (name, a), (_, h) in zip(avr, host):
+        assert a == h, f"{unit} {name}: AVR image {bytes(a).hex(' ')} host build {bytes(h).hex(' ')}"
+    # every frame answered in its ACK slot (the byte clocked after it: the one-byte lag)
+    answers = {0x0F, 0x1F, 0xEA, 0xDA, 0x35}  # ACK, FAIL, v2_ack, v2_ack_switched, v2_fail
+    for (name, a), (_, _, slot) in zip(avr, transactions()):
+        assert a[slot] in answers, f"{unit} {name}: ACK slot {a[slot]:02X}"
+    # both units took some of the frames and refused others (the sensor takes data requests only)
+    slots = [a[slot] for (_, a), (_, _, slot) in zip(avr, transactions())]
+    assert 0x0F in slots and 0x1F in slots and 0xDA in slots
+
+
+def test_harness_refuses_what_is_not_an_atmega1284p_image(tmp_path):
+    bad = subprocess.run([str(HARNESS), str(tmp_path / "missing.elf"), "16000000", str(VECTORS)],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "no such image" in bad.stderr
+    host = subprocess.run([str(HARNESS), str(ROOT / "build" / "host" / "libmotor.so"), "16000000", str(VECTORS)],
+                          capture_output=True, text=True)
+    assert host.returncode == 2 and "not a 32-bit ELF" in host.stderr
+
+
+# measured after the motor fix (no hal_millis, no division in the interrupt): worst entry->SPDR
+# sensor 614, motor 795 cycles, both on the last byte of a data request (the reply copy); a
+# regression past these fails here
+CEILING = {"sensor": 650, "motor": 850}
+
+
+@pytest.fixture(scope="module")
+def figures():
+    return {unit: run_harness(unit, rounds=4)[0] for unit in F_CPU}
+
+
+@pytest.mark.parametrize("unit", ["sensor", "motor"])
+def test_spi_interrupt_no_slower_than_measured(unit, figures):
+    keys = figures[unit]
+    assert keys["missed"][0] == "0"
+    assert int(keys["entry_to_spdr"][1]) <= CEILING[unit], keys["worst_byte"]
+
+
+def test_motor_spi_interrupt_median_within_budget(figures):
+    assert int(figures["motor"]["entry_to_spdr"][3]) <= BUDGET["motor"]
+
+
+@pytest.mark.xfail(strict=True, reason="issue 12: the data request's last byte copies the reply in the "
+                   "interrupt, and the sensor unit's per-byte path alone is over 160 cycles at 8 MHz")
+@pytest.mark.parametrize("unit", ["sensor", "motor"])
+def test_spi_interrupt_loads_spdr_within_budget(unit, figures):
+    assert int(figures[unit]["entry_to_spdr"][1]) <= BUDGET[unit], figures[unit]["worst_byte"]

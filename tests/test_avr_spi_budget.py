@@ -113,9 +113,9 @@ def test_harness_refuses_what_is_not_an_atmega1284p_image(tmp_path):
 
 
 # measured after the motor fix (no hal_millis, no division in the interrupt): worst entry->SPDR
-# sensor 614, motor 795 cycles, both on the last byte of a data request (the reply copy); a
+# sensor 614, motor 716 cycles, both on the last byte of a data request (the reply copy); a
 # regression past these fails here
-CEILING = {"sensor": 650, "motor": 850}
+CEILING = {"sensor": 650, "motor": 750}
 
 
 @pytest.fixture(scope="module")

@@ -1,3 +1,5 @@
+#include <string.h>
+
 #include "spi_link.h"
 #include "hal_clock.h"
 #include "hal_critical.h"
@@ -25,7 +27,10 @@ typedef struct {
 
 static hw_spi_slave_t slave;
 static volatile raw_mailbox_t mailbox;
-static volatile replies_t replies;
+/* read by the SPI interrupt, written by the main loop under hal_irq_save (an out-of-line call the
+ * compiler cannot move accesses across), as the sensor unit's snapshot: not volatile, so the
+ * interrupt copies a reply with memcpy */
+static replies_t replies;
 /* The time the SPI interrupt gives the engine's stale-frame timer: the main loop's last reading
  * (spi_link_set_time, under hal_irq_save), so the interrupt does no hal_millis() (32-bit time and
  * a division by 1000, hundreds of cycles) on every byte. */
@@ -73,13 +78,11 @@ static uint8_t on_frame(void *ctx, uint8_t id, const uint8_t *payload, uint8_t l
     }
 }
 
-static uint8_t copy_reply(const volatile uint8_t *src, uint8_t n, uint8_t *out, uint8_t cap)
+static uint8_t copy_reply(const uint8_t *src, uint8_t n, uint8_t *out, uint8_t cap)
 {
-    uint8_t i;
     if (n == 0 || n > cap)
         return 0;
-    for (i = 0; i < n; i++)
-        out[i] = src[i];
+    memcpy(out, src, n);
     return n;
 }
 
@@ -150,11 +153,9 @@ void spi_link_take(spi_mailbox_t *out)
     out->rot = hw_unit_u8_hundredths(rot);
 }
 
-static void store(volatile uint8_t *dst, volatile uint8_t *dst_len, const uint8_t *src, uint8_t n)
+static void store(uint8_t *dst, uint8_t *dst_len, const uint8_t *src, uint8_t n)
 {
-    uint8_t i;
-    for (i = 0; i < n; i++)
-        dst[i] = src[i];
+    memcpy(dst, src, n);
     *dst_len = n;
 }
 

@@ -23,7 +23,9 @@
  * them): unit, bytes, entry_to_spdr worst/median, arrival_to_spdr worst/median, entry_to_reti
  * worst/median, margin_min (budget - worst arrival_to_spdr), late (loads after the budget),
  * missed (bytes that arrived before the previous byte's load), then per transaction of the first
- * round of each phase "miso NAME HEX..." (what the master read while clocking it).
+ * round of each phase "miso NAME HEX..." (what the master read while clocking it). With
+ * HIL_PROFILE=1 also "profile FUNCTION CYCLES": the cycles per byte spent in each function while
+ * the SPI interrupt ran.
  * Exit status 0 when it ran, 2 on bad input. */
 #include <elf.h>
 #include <stdint.h>
@@ -86,6 +88,30 @@ static void die(const char *msg, const char *arg)
 /* ---- the ELF: machine, architecture and the symbols we need, read with <elf.h> ---------- */
 static uint32_t sym_stack, sym_vector, sym_poll;
 static char poll_name[32];
+/* the functions, for the profile (HIL_PROFILE=1: cycles spent in each function while the SPI
+ * interrupt runs, per byte) */
+#define MAX_FUNCS 1024
+static struct func {
+    char name[40];
+    uint32_t addr, size;
+    unsigned long long cycles;
+} funcs[MAX_FUNCS];
+static unsigned nfuncs;
+
+static struct func *func_at(uint32_t pc)
+{
+    unsigned i;
+    for (i = 0; i < nfuncs; i++)
+        if (pc >= funcs[i].addr && pc < funcs[i].addr + funcs[i].size)
+            return &funcs[i];
+    return NULL;
+}
+
+static int cmp_cycles(const void *a, const void *b)
+{
+    const struct func *x = a, *y = b;
+    return x->cycles < y->cycles ? 1 : x->cycles > y->cycles ? -1 : 0;
+}
 
 static void check_elf(const char *path)
 {
@@ -123,6 +149,12 @@ static void check_elf(const char *path)
         n = sh[i].sh_size / sizeof *s;
         for (j = 0; j < n; j++) {
             const char *nm = str + s[j].st_name;
+            if (ELF32_ST_TYPE(s[j].st_info) == STT_FUNC && s[j].st_size && nfuncs < MAX_FUNCS) {
+                snprintf(funcs[nfuncs].name, sizeof funcs[nfuncs].name, "%s", nm);
+                funcs[nfuncs].addr = s[j].st_value;
+                funcs[nfuncs].size = s[j].st_size;
+                nfuncs++;
+            }
             if (!strcmp(nm, "__stack"))
                 sym_stack = s[j].st_value;
             else if (!strcmp(nm, "__vector_19"))
@@ -297,6 +329,7 @@ int main(int argc, char **argv)
     unsigned rounds = argc > 4 ? (unsigned)atoi(argv[4]) : 8u, r, form, i, j, total = 0;
     uint32_t worst;
     const char *unit;
+    int profile;
     if (argc < 4)
         die("usage: spi_isr_cycles ELF F_CPU VECTORS [ROUNDS]", NULL);
     f_cpu = strtoul(argv[2], NULL, 10);
@@ -360,10 +393,18 @@ int main(int argc, char **argv)
     }
     printf("main_loop %s at cycle %llu\n", poll_name, (unsigned long long)h.avr->cycle);
     avr_cycle_timer_register(h.avr, quiet, master_byte, NULL);
+    profile = getenv("HIL_PROFILE") && !strcmp(getenv("HIL_PROFILE"), "1");
     while (!h.done) {
-        int st = avr_run(h.avr);
+        uint32_t pc = h.avr->pc;
+        avr_cycle_count_t c = h.avr->cycle;
+        int in = h.in_isr, st = avr_run(h.avr);
         if (st == cpu_Done || st == cpu_Crashed)
             die("the image stopped while the master clocked", argv[1]);
+        if (profile && in) {
+            struct func *fn = func_at(pc);
+            if (fn)
+                fn->cycles += h.avr->cycle - c;
+        }
     }
 
     unit = strstr(argv[1], "motor") ? "motor" : strstr(argv[1], "sensor") ? "sensor" : "unknown";
@@ -388,6 +429,11 @@ int main(int argc, char **argv)
                 t = h.tx_of[i];
         printf("worst_byte %s byte %u mosi %02X\n", t >= 0 ? txs[t / MAX_TX][t % MAX_TX].name : "?", b - first,
                h.bytes[b]);
+    }
+    if (profile) {
+        qsort(funcs, nfuncs, sizeof *funcs, cmp_cycles);
+        for (i = 0; i < nfuncs && funcs[i].cycles; i++)
+            printf("profile %s %.1f cycles per byte\n", funcs[i].name, (double)funcs[i].cycles / h.nbytes);
     }
     /* MISO of the first round's transactions: byte k of a transaction is read while the master
      * clocks MOSI byte k */

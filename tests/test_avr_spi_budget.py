@@ -112,10 +112,10 @@ def test_harness_refuses_what_is_not_an_atmega1284p_image(tmp_path):
     assert host.returncode == 2 and "not a 32-bit ELF" in host.stderr
 
 
-# measured after the motor fix (no hal_millis, no division in the interrupt): worst entry->SPDR
-# sensor 614, motor 716 cycles, both on the last byte of a data request (the reply copy); a
-# regression past these fails here
-CEILING = {"sensor": 650, "motor": 750}
+# measured after the motor fix (no hal_millis, no division in the interrupt) and the engine's
+# garbage-byte shortcut: worst entry->SPDR sensor 600, motor 702 cycles, both on the last byte of
+# a data request (verdict, reply copy); the harness is deterministic, a regression past these fails
+CEILING = {"sensor": 630, "motor": 730}
 
 
 @pytest.fixture(scope="module")
@@ -130,8 +130,9 @@ def test_spi_interrupt_no_slower_than_measured(unit, figures):
     assert int(keys["entry_to_spdr"][1]) <= CEILING[unit], keys["worst_byte"]
 
 
-def test_motor_spi_interrupt_median_within_budget(figures):
-    assert int(figures["motor"]["entry_to_spdr"][3]) <= BUDGET["motor"]
+@pytest.mark.parametrize("unit", ["sensor", "motor"])
+def test_spi_interrupt_median_within_budget(unit, figures):
+    assert int(figures[unit]["entry_to_spdr"][3]) <= BUDGET[unit]
 
 
 @pytest.mark.xfail(strict=True, reason="issue 12: the data request's last byte copies the reply in the "

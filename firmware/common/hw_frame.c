@@ -1,7 +1,7 @@
 #include "hw_frame.h"
 #include "hw_crc.h"
 
-enum { ST_IDLE, ST_LENGTH, ST_PAYLOAD, ST_SKIP_LENGTH, ST_SKIP, ST_TYPE, ST_CRC_HI, ST_CRC_LO, ST_DISCARD };
+enum { ST_IDLE = HW_DEC_STATE_IDLE, ST_LENGTH, ST_PAYLOAD, ST_SKIP_LENGTH, ST_SKIP, ST_TYPE, ST_CRC_HI, ST_CRC_LO, ST_DISCARD };
 
 static uint8_t ones_parity(uint8_t b)
 {
@@ -30,11 +30,6 @@ void hw_decoder_reset(hw_decoder_t *d)
     d->got = 0;
     d->skip = 0;
     d->ones = 0;
-}
-
-uint8_t hw_decoder_idle(const hw_decoder_t *d)
-{
-    return (uint8_t)(d->state == ST_IDLE);
 }
 
 /* v2: every error discards the rest until reset */

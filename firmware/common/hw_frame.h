@@ -39,8 +39,9 @@ typedef struct {
 void hw_decoder_init(hw_decoder_t *d, uint8_t v2_only);
 void hw_decoder_reset(hw_decoder_t *d);
 hw_verdict_t hw_decoder_feed(hw_decoder_t *d, uint8_t byte);
-/* 1 while waiting for a type byte (nothing half-received) */
-uint8_t hw_decoder_idle(const hw_decoder_t *d);
+/* 1 while waiting for a type byte (nothing half-received); inline, the SPI interrupt asks twice a byte */
+#define HW_DEC_STATE_IDLE 0u
+static inline uint8_t hw_decoder_idle(const hw_decoder_t *d) { return (uint8_t)(d->state == HW_DEC_STATE_IDLE); }
 /* after HW_DEC_FRAME: the frame's ID, payload and its length */
 static inline uint8_t hw_decoder_id(const hw_decoder_t *d) { return (uint8_t)(d->type >> HW_ID_SHIFT); }
 static inline const uint8_t *hw_decoder_payload(const hw_decoder_t *d) { return d->payload; }

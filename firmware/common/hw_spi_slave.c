@@ -94,6 +94,8 @@ uint8_t hw_spi_slave_byte(hw_spi_slave_t *s, uint8_t mosi, uint32_t now_ms)
         if (s->reply_len && mosi == HW_SPI_IDLE_BYTE)
             return reply_byte(s);  /* the master is clocking out the ACK slot or a reply byte */
         s->reply_len = 0;  /* anything else starts a new frame and abandons the reply */
+        if (mosi == HW_GARBAGE_BYTE)
+            return HW_SPI_IDLE_BYTE;  /* what the decoder would make of it, without the call */
     }
     v = hw_decoder_feed(&s->dec, mosi);
     if (v == HW_DEC_MORE)

@@ -123,11 +123,19 @@ def figures():
     return {unit: run_harness(unit, rounds=4)[0] for unit in F_CPU}
 
 
+# from the byte's arrival (SPIF set) to the load, with the wait for a critical section or another
+# interrupt: since hal_millis() no longer divides with interrupts off (before: 1235 and 1286 at 8
+# rounds), sensor 600, motor 806..1041 over 2..12 rounds (it depends on where the bytes fall
+# in the main loop)
+ARRIVAL_CEILING = {"sensor": 630, "motor": 1150}
+
+
 @pytest.mark.parametrize("unit", ["sensor", "motor"])
 def test_spi_interrupt_no_slower_than_measured(unit, figures):
     keys = figures[unit]
     assert keys["missed"][0] == "0"
     assert int(keys["entry_to_spdr"][1]) <= CEILING[unit], keys["worst_byte"]
+    assert int(keys["arrival_to_spdr"][1]) <= ARRIVAL_CEILING[unit]
 
 
 @pytest.mark.parametrize("unit", ["sensor", "motor"])

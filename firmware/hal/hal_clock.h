@@ -7,6 +7,8 @@
 #include <stdint.h>
 
 void hal_clock_init(void);
+/* hal_millis: from the main loop only, never from an interrupt (interrupts take the main loop's
+ * last reading, as the SPI handlers do); hal_micros: from anywhere */
 uint32_t hal_millis(void);
 uint32_t hal_micros(void);
 

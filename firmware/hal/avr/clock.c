@@ -64,17 +64,14 @@ uint32_t hal_micros(void)
     return m;
 }
 
+/* Main loop only (hal_clock.h): its accumulator is the main loop's alone, so the division by 1000
+ * (hundreds of cycles) runs with interrupts on and delays no interrupt; hal_micros() is atomic. */
 uint32_t hal_millis(void)
 {
-    uint32_t now, m;
-    ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
-    {
-        now = hal_micros();
-        rest_us += now - last_us;
-        last_us = now;
-        ms += rest_us / 1000u;
-        rest_us %= 1000u;
-        m = ms;
-    }
-    return m;
+    uint32_t now = hal_micros();
+    rest_us += now - last_us;
+    last_us = now;
+    ms += rest_us / 1000u;
+    rest_us %= 1000u;
+    return ms;
 }

@@ -143,8 +143,8 @@ def test_spi_interrupt_median_within_budget(unit, figures):
     assert int(figures[unit]["entry_to_spdr"][3]) <= BUDGET[unit]
 
 
-@pytest.mark.xfail(strict=True, reason="issue 12: the data request's last byte copies the reply in the "
-                   "interrupt, and the sensor unit's per-byte path alone is over 160 cycles at 8 MHz")
+@pytest.mark.xfail(strict=True, reason="issue 12: on a frame's last byte the interrupt runs the decoder, the "
+                   "verdict and the reply copy before it loads SPDR (sensor 600 of 160, motor 702 of 320 cycles)")
 @pytest.mark.parametrize("unit", ["sensor", "motor"])
 def test_spi_interrupt_loads_spdr_within_budget(unit, figures):
     assert int(figures[unit]["entry_to_spdr"][1]) <= BUDGET[unit], figures[unit]["worst_byte"]

@@ -25,7 +25,7 @@
  * missed (bytes that arrived before the previous byte's load), then per transaction of the first
  * round of each phase "miso NAME HEX..." (what the master read while clocking it). With
  * HIL_PROFILE=1 also "profile FUNCTION CYCLES": the cycles per byte spent in each function while
- * the SPI interrupt ran.
+ * the SPI interrupt ran, and "profile_worst FUNCTION CYCLES": those of the slowest run up to its load.
  * Exit status 0 when it ran, 2 on bad input. */
 #include <elf.h>
 #include <stdint.h>
@@ -95,8 +95,10 @@ static struct func {
     char name[40];
     uint32_t addr, size;
     unsigned long long cycles;
+    uint32_t run, worst_run;  /* this interrupt run's cycles, and those of the slowest run to SPDR */
 } funcs[MAX_FUNCS];
 static unsigned nfuncs;
+static uint32_t profile_best;  /* entry->SPDR of the run kept in worst_run */
 
 static struct func *func_at(uint32_t pc)
 {
@@ -237,6 +239,9 @@ static void on_running(avr_irq_t *irq, uint32_t value, void *param)
     (void)irq;
     (void)param;
     if (value) {
+        unsigned i;
+        for (i = 0; i < nfuncs; i++)
+            funcs[i].run = 0;
         h.in_isr = 1;
         h.loaded = 0;
         h.entry = h.avr->cycle;
@@ -264,8 +269,12 @@ static void on_spdr_write(avr_t *avr, avr_io_addr_t addr, uint8_t v, void *param
         uint32_t a = (uint32_t)(avr->cycle - h.arrival);
         h.entry_to_spdr[h.n_load] = (uint32_t)(avr->cycle - h.entry);
         if (h.entry_to_spdr[h.n_load] > h.worst_entry_to_spdr) {
+            unsigned i;
             h.worst_entry_to_spdr = h.entry_to_spdr[h.n_load];
             h.worst_byte = h.next - 1u;
+            for (i = 0; i < nfuncs; i++)  /* the cycles up to the load, by function */
+                funcs[i].worst_run = funcs[i].run;
+            profile_best = h.worst_entry_to_spdr;
         }
         h.arrival_to_spdr[h.n_load] = a;
         if (a > h.budget)
@@ -402,8 +411,10 @@ int main(int argc, char **argv)
             die("the image stopped while the master clocked", argv[1]);
         if (profile && in) {
             struct func *fn = func_at(pc);
-            if (fn)
+            if (fn) {
                 fn->cycles += h.avr->cycle - c;
+                fn->run += (uint32_t)(h.avr->cycle - c);
+            }
         }
     }
 
@@ -431,6 +442,10 @@ int main(int argc, char **argv)
                h.bytes[b]);
     }
     if (profile) {
+        for (i = 0; i < nfuncs; i++)
+            if (funcs[i].worst_run)
+                printf("profile_worst %s %u cycles (of %u to the load)\n", funcs[i].name, funcs[i].worst_run,
+                       profile_best);
         qsort(funcs, nfuncs, sizeof *funcs, cmp_cycles);
         for (i = 0; i < nfuncs && funcs[i].cycles; i++)
             printf("profile %s %.1f cycles per byte\n", funcs[i].name, (double)funcs[i].cycles / h.nbytes);

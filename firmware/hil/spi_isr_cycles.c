@@ -185,7 +185,7 @@ static void read_vectors(const char *path)
         die("no such vector file", path);
     while (fgets(line, sizeof line, f)) {
         char *col[5], *p = line, *tok;
-        unsigned c = 0, form, skip = 0;
+        unsigned c = 0, form;
         tx_t *t;
         if (line[0] == '#' || line[0] == '\n')
             continue;
@@ -219,7 +219,6 @@ static void read_vectors(const char *path)
                 die("frame too long in", path);
             t->mosi[t->n++] = (uint8_t)strtoul(tok, NULL, 16);
         }
-        (void)skip;
         /* the ACK slot, then for a data request the reply */
         t->mosi[t->n++] = 0;
         if (strstr(col[3], "data_request")) {

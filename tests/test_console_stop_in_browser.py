@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import os
 import re
-import signal
 import subprocess
 import sys
 import time
@@ -20,7 +19,7 @@ from hexwire.zsession import open_session
 
 from console_helpers import MAZES
 from test_console_browser import CHROMIUM, Browser, text
-from test_stop_latch import BOUND_S, STILL_M, Commander, Watcher
+from test_stop_latch import BOUND_S, STILL_M, Commander, Watcher, shut_down
 from zenoh_helpers import free_port, wait_for
 
 URL = re.compile(r"(http://127\.0\.0\.1:\d+/)")
@@ -80,14 +79,7 @@ def test_space_on_the_page_stops_the_brain_driven_robot_and_release_keeps_it_sti
         assert text(browser, "mode-chip") == "MANUAL"
         browser.screenshot(tmp_path / "released.png")
     finally:
-        if brain_like:
-            brain_like.halt.set()
         if browser:
             browser.close()
-        if watcher:
-            watcher.close()
-        if session:
-            session.close()
-        proc.send_signal(signal.SIGTERM)
-        out, err = proc.communicate(timeout=40)
-    assert proc.returncode == 0, err[-3000:]
+        code, err = shut_down(proc, session, watcher, [brain_like] if brain_like else [])
+    assert code == 0, err[-3000:]

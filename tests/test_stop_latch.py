@@ -89,6 +89,20 @@ class Commander(threading.Thread):
             seq += 1
 
 
+def shut_down(proc, session, watcher, commanders=()) -> tuple[int, str]:
+    """The end of a test on a real `hexwire run`: commanders halted, zenoh left, the stack stopped
+    with SIGTERM; returns its exit code and standard error."""
+    for c in commanders:
+        c.halt.set()
+    if watcher:
+        watcher.close()
+    if session:
+        session.close()
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=40)
+    return proc.returncode, err
+
+
 def hexwire(*args: str, env) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "hexwire.cli", *args], capture_output=True, text=True, env=env,
                           timeout=30)
@@ -145,12 +159,5 @@ def test_stop_in_auto_stops_the_robot_and_release_keeps_it_still(tmp_path, monke
         t_walk = time.monotonic()
         wait_for(lambda: watcher.moved_since(t_walk) > 0.01, timeout=10, what="walking on a manual command")
     finally:
-        for c in commanders:
-            c.halt.set()
-        if watcher:
-            watcher.close()
-        if session:
-            session.close()
-        proc.send_signal(signal.SIGTERM)
-        out, err = proc.communicate(timeout=40)
-    assert proc.returncode == 0, err[-3000:]
+        code, err = shut_down(proc, session, watcher, commanders)
+    assert code == 0, err[-3000:]

@@ -57,12 +57,12 @@ test-c: setup host-tests host-libs
 test-py: setup host-libs
 	@$(PY) -m pytest -q
 
-# ---- golden recordings: the simulated robot through the shared mazes, on the virtual clock ------
+# ---- golden recordings: the simulated robot through the mazes of mazes/, on the virtual clock ------
 GOLDEN_MAZES := corridor l-turn training
 .PHONY: recordings
 recordings: setup host-libs
 	@for m in $(GOLDEN_MAZES); do \
-	  $(VENV)/bin/hexwire scenario ../shared/mazes/$$m.maze --seed 0 --record recordings/$$m.mcap || exit 1; \
+	  $(VENV)/bin/hexwire scenario mazes/$$m.maze --seed 0 --record recordings/$$m.mcap || exit 1; \
 	done
 	@ls -l recordings/*.mcap
 

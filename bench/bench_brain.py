@@ -12,13 +12,12 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from hexwire.brain import scenario
 from hexwire.brain.mazegen import generate
-from hexwire.sim.maze import load, parse
+from hexwire.sim.maze import MAZES_DIR, load, parse
 
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "mazes"
+SHARED = MAZES_DIR
 
 
 def mazes(generated: list[str]):

@@ -43,9 +43,10 @@ from pathlib import Path
 
 from hexwire import schemas
 from hexwire.frame import decode
+from hexwire.sim.maze import MAZES_DIR
 
 REPO = Path(__file__).resolve().parent.parent
-MAZE = REPO.parent / "shared" / "mazes" / "corridor.maze"
+MAZE = MAZES_DIR / "corridor.maze"
 HEXWIRE = [sys.executable, "-m", "hexwire.cli"]
 KINDS = ("link_cut", "kill_9", "sigstop")
 TARGET_FRAME_S = 0.55
@@ -295,7 +296,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--trials", type=int, default=100, help="trials, the three kinds in turn (default 100)")
     ap.add_argument("--seed", type=int, default=1, help="seed of the walking times (default 1)")
-    ap.add_argument("--maze", default=str(MAZE), help="maze file (default the shared corridor)")
+    ap.add_argument("--maze", default=str(MAZE), help="maze file (default mazes/corridor.maze)")
     ap.add_argument("--robot", default="hex1")
     ap.add_argument("--token", action="store_true", help="the commander holds the console's liveliness token")
     ap.add_argument("--commander", action="store_true", help=argparse.SUPPRESS)

@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 
 from hexwire.frame import encode_message
 from hexwire.sim import Simulator
+from hexwire.sim.maze import MAZES_DIR
 
-MAZES = Path(__file__).resolve().parents[1].parent / "shared" / "mazes"
+MAZES = MAZES_DIR
 HZ = 25_000
 
 

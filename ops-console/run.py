@@ -29,9 +29,10 @@ from pathlib import Path
 from hexwire import schemas
 from hexwire.stopflag import StopFlag
 from hexwire.usage import fail
+from hexwire.sim.maze import MAZES_DIR
 
 REPO = Path(__file__).resolve().parent.parent
-DEFAULT_MAZE = REPO.parent / "shared" / "mazes" / "training.maze"
+DEFAULT_MAZE = MAZES_DIR / "training.maze"
 DEFAULT_RECORD_DIR = REPO / "recordings" / "live"
 HEXWIRE = [sys.executable, "-m", "hexwire.cli"]
 START_TIMEOUT_S = 40.0

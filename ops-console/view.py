@@ -17,13 +17,13 @@ from pathlib import Path
 from hexwire import payload as hexwire_payload
 from hexwire import schemas
 from hexwire.refusals import Refusals
+from hexwire.sim.maze import MAZES_DIR
 from hexwire.stopflag import StopFlag
 from hexwire.usage import fail
 
 from .recording import RecordingError, load
 from .view_entities import items
 
-MAZES = Path(__file__).resolve().parent.parent.parent / "shared" / "mazes"
 
 
 class ViewError(ValueError):
@@ -46,7 +46,7 @@ def recorded_maze(recording) -> str | None:
     name = recording.metadata.get("hexwire", {}).get("maze")
     if not name:
         return None
-    path = MAZES / f"{name}.maze"
+    path = MAZES_DIR / f"{name}.maze"
     return str(path) if path.is_file() else None
 
 
@@ -221,7 +221,7 @@ def run_view(args) -> int:
         if args.maze:
             maze_segments(args.maze)  # refuse a bad maze before writing anything
         elif maze is None and recording.metadata.get("hexwire", {}).get("maze"):
-            print(f"hexwire view: maze '{recording.metadata['hexwire']['maze']}' not found in {MAZES}: walls not "
+            print(f"hexwire view: maze '{recording.metadata['hexwire']['maze']}' not found in {MAZES_DIR}: walls not "
                   f"drawn (pass --maze FILE)", file=sys.stderr)
         summary = convert(recording, out, maze, args.spawn)
     except (RecordingError, ViewError) as exc:
@@ -240,7 +240,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("file", nargs="?", help="an MCAP recording")
     p.add_argument("--out", metavar="FILE.rrd", help="rerun recording to write (default: next to the input, .rrd)")
     p.add_argument("--maze", metavar="FILE", help="maze file to draw (default: the one the recording names, "
-                   "from ../shared/mazes/)")
+                   "from the repository's mazes/)")
     p.add_argument("--spawn", action="store_true", help="open the rerun viewer and stream to it")
     p.add_argument("--live", action="store_true", help="subscribe to hex/<robot>/** instead of reading a file")
     p.add_argument("--robot", default="hex1", metavar="ID", help="robot id for --live (default hex1)")

@@ -14,6 +14,9 @@ from pathlib import Path
 
 from hexwire import schemas
 
+# the example mazes of the repository (mazes/); the default of `hexwire run` and the test set
+MAZES_DIR = Path(__file__).resolve().parent.parent / "mazes"
+
 HEADINGS = {">": 0.0, "^": math.pi / 2, "<": math.pi, "v": -math.pi / 2}
 # neighbour offsets (row, col) by compass direction; row grows southwards
 STEPS = {"n": (-1, 0), "s": (1, 0), "w": (0, -1), "e": (0, 1)}

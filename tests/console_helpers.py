@@ -8,13 +8,13 @@ import json
 import queue
 import socket
 import time
-from pathlib import Path
 
 from hexwire import schemas
 from hexwire.console.console import Console, ConsoleServer, maze_view
 from hexwire.zsession import open_session
+from hexwire.sim.maze import MAZES_DIR
 
-MAZES = Path(__file__).resolve().parents[2] / "shared" / "mazes"
+MAZES = MAZES_DIR
 
 
 def ranges(seq: int = 0, **values) -> dict:

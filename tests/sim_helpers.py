@@ -11,8 +11,9 @@ import pytest
 
 from hexwire.frame import FrameError, decode, decode_fields, encode_message
 from hexwire.sim.firmware import host_lib_dir
+from hexwire.sim.maze import MAZES_DIR
 
-MAZES = Path(__file__).resolve().parents[1].parent / "shared" / "mazes"
+MAZES = MAZES_DIR
 HZ = 25_000  # the 2016 spidev clock
 ACK = 0x0F
 

@@ -2,7 +2,6 @@
 would see at each tile centre of a real maze file, fed to the real decision code."""
 
 import math
-from pathlib import Path
 
 import pytest
 
@@ -12,8 +11,9 @@ from hexwire.brain.perception import OPEN, UNKNOWN, WALL, Perception, Side
 from hexwire.brain.tilemap import E, N, S, W, TileMap, edge_key, neighbour, plan, relative
 from hexwire.brain.votes import vote
 from hexwire.sim import maze as maze_mod
+from hexwire.sim.maze import MAZES_DIR
 
-MAZES = Path(__file__).resolve().parents[2] / "shared" / "mazes"
+MAZES = MAZES_DIR
 COMPASS = "nesw"                       # clockwise, as tilemap's N, E, S, W
 STEP = {"n": (-1, 0), "e": (0, 1), "s": (1, 0), "w": (0, -1)}
 

@@ -12,9 +12,9 @@ import pytest
 
 from hexwire.brain import scenario
 from hexwire.brain.mazegen import generate
-from hexwire.sim.maze import load, parse
+from hexwire.sim.maze import MAZES_DIR, load, parse
 
-MAZES = Path(__file__).resolve().parents[2] / "shared" / "mazes"
+MAZES = MAZES_DIR
 FULL = os.environ.get("HEXWIRE_SCENARIO_FULL") == "1"
 
 pytestmark = pytest.mark.skipif(not (Path(__file__).resolve().parents[1] / "build" / "host" / "libmotor.so").is_file(),

@@ -3,15 +3,15 @@
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 from hexwire import schemas
 from hexwire.console.recording import load
 from hexwire.zsession import open_session
+from hexwire.sim.maze import MAZES_DIR
 
 from zenoh_helpers import use_private_hub, wait_for
 
-MAZE = Path(__file__).resolve().parents[2] / "shared" / "mazes" / "corridor.maze"
+MAZE = MAZES_DIR / "corridor.maze"
 HEXWIRE = [sys.executable, "-m", "hexwire.cli"]
 
 

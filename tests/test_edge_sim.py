@@ -15,10 +15,11 @@ from hexwire import schemas
 from hexwire.edge.messages import walk_frame
 from hexwire.frame import to_v2
 from hexwire.zsession import open_session
+from hexwire.sim.maze import MAZES_DIR
 
 from zenoh_helpers import free_port
 
-MAZE = Path(__file__).resolve().parents[2] / "shared" / "mazes" / "l-turn.maze"
+MAZE = MAZES_DIR / "l-turn.maze"
 HEXWIRE = [sys.executable, "-m", "hexwire.cli"]
 LIBS = Path(__file__).resolve().parents[1] / "build" / "host"
 STOP = {"2016": walk_frame(0, 0, 0, False), "v2": to_v2(walk_frame(0, 0, 0, False))}

@@ -22,6 +22,7 @@ from hexwire.cli import main
 from hexwire.console import run as run_mod
 from hexwire.console.recording import load
 from hexwire.zsession import open_session
+from hexwire.sim.maze import MAZES_DIR
 
 from sim_helpers import is_stop_frame
 from console_helpers import MAZES, EventStream
@@ -312,8 +313,8 @@ def test_bad_arguments_name_what_is_wrong(capsys, tmp_path):
     assert "is not free on 127.0.0.1" in capsys.readouterr().err
 
 
-def test_the_default_maze_is_the_shared_training_maze():
-    assert run_mod.DEFAULT_MAZE == Path(__file__).resolve().parents[2] / "shared" / "mazes" / "training.maze"
+def test_the_default_maze_is_the_training_maze_of_the_repository():
+    assert run_mod.DEFAULT_MAZE == MAZES_DIR / "training.maze"
     assert run_mod.DEFAULT_MAZE.is_file()
 
 

@@ -1,13 +1,13 @@
 """Maze files: the shared examples, the wall segments, shortest paths and refused files."""
 
 import math
-from pathlib import Path
 
 import pytest
 
 from hexwire.sim import maze
+from hexwire.sim.maze import MAZES_DIR
 
-MAZES = Path(__file__).resolve().parents[1].parent / "shared" / "mazes"
+MAZES = MAZES_DIR
 
 
 @pytest.mark.parametrize("name, rows, cols, start, heading, exits, optimal", [

@@ -1,7 +1,6 @@
 """Sensor models (datasheet curves, ADC, LIDAR pulse timing), ray casts and scoring."""
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,9 +10,10 @@ from hexwire.sim import maze
 from hexwire.sim.geometry import Walls
 from hexwire.sim.scoring import Scorer
 from hexwire.sim.sensors import Adc, IrCurve, Lidar
+from hexwire.sim.maze import MAZES_DIR
 
 ROBOT = schemas.robot()
-MAZES = Path(__file__).resolve().parents[1].parent / "shared" / "mazes"
+MAZES = MAZES_DIR
 
 
 def test_gp2y0a02yk_curve_meets_its_datasheet_figures():

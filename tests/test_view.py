@@ -21,13 +21,13 @@ from hexwire.cli import main
 from hexwire.console.mcap_log import McapLog
 from hexwire.console.recording import load
 from hexwire.console.view_entities import RANGES
-from hexwire.sim.maze import load as load_maze
+from hexwire.sim.maze import MAZES_DIR, load as load_maze
 
 from zenoh_helpers import subprocess_env, use_private_hub
 
 ROOT = Path(__file__).resolve().parent.parent
 CORRIDOR = ROOT / "recordings" / "corridor.mcap"
-CORRIDOR_MAZE = ROOT.parent / "shared" / "mazes" / "corridor.maze"
+CORRIDOR_MAZE = MAZES_DIR / "corridor.maze"
 TOOL = str(Path(sys.executable).parent / "hexwire")
 RERUN = str(Path(sys.executable).parent / "rerun")
 
@@ -82,7 +82,7 @@ def test_corridor_recording_becomes_an_rrd_with_every_series_and_the_maze(tmp_pa
     assert rows["/log/mode"] == len(by_name["mode"])
     assert rows["/edge/frames"] == len(by_name["edge_stats"])
 
-    # the maze the metadata names, from ../shared/mazes/, as static wall strips
+    # the maze the metadata names, from the repository's mazes/, as static wall strips
     assert static["/world/maze"]
     strips = data["/world/maze"][0]["LineStrips3D:strips"]
     segments = load_maze(CORRIDOR_MAZE).segments

@@ -129,10 +129,14 @@ class EdgeCore:
         self.walk = ZERO
         self.walk_dirty = True
 
+    @property
+    def rotating(self) -> bool:
+        """A strict rotation of auto mode under way (the brain waits it out with zero walks, so it
+        is not `moving`)."""
+        return self.auto and self.busy is True
+
     def _in_motion(self) -> bool:
-        """Walking, or carrying out a strict rotation of auto mode (which the brain waits out with
-        zero walks, so it is not `moving`)."""
-        return self.moving or (self.auto and self.busy is True)
+        return self.moving or self.rotating
 
     def _deadman_due(self, now_ns: int) -> bool:
         return (self._in_motion() and not self.halted and self.last_walk_ns is not None
@@ -140,7 +144,7 @@ class EdgeCore:
 
     def _halt(self) -> None:
         """The commander is gone: stop. A strict rotation ends only on a zero walk in manual form."""
-        if self.auto and self.busy is True:
+        if self.rotating:
             self.stop_first = messages.walk_frame(*ZERO, False)
         self._stop()
         self.halted = True

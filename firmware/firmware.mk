@@ -10,7 +10,10 @@ INC         := -Ifirmware/common -I$(GEN) -Ifirmware/hal
 AVR_CC      := avr-gcc
 AVR_MCU     := atmega1284p
 AVR_CFLAGS  := -mmcu=$(AVR_MCU) -Os $(CWARN) -ffunction-sections -fdata-sections $(INC)
-AVR_LDFLAGS := -mmcu=$(AVR_MCU) -Wl,--gc-sections
+# .mmcu: the image's MCU and F_CPU for simavr (firmware/hal/avr/mmcu.c), kept and placed where simavr
+# looks; avr_mcu_section.h is the only header of that folder
+AVR_MMCU_INC := -I/usr/include/simavr/avr
+AVR_LDFLAGS := -mmcu=$(AVR_MCU) -Wl,--gc-sections -Wl,--undefined=_mmcu,--section-start=.mmcu=0x910000
 AVR_OUT     := $(BUILD)/firmware
 HOST_OUT    := $(BUILD)/host
 HOST_CFLAGS := -O2 -g $(CWARN) $(INC) -Ifirmware/hal/host -DHW_FIELD_TABLES -fPIC

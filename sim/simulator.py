@@ -26,6 +26,7 @@ from hexwire import schemas
 from . import kinematics
 from .ax12 import Servo, ServoBus
 from .body import Body
+from .avr import HIL_UART, AvrUnit, adc_millivolts
 from .firmware import MotorUnit, SensorUnit
 from .geometry import Walls
 from .maze import Maze, load
@@ -33,6 +34,8 @@ from .scoring import Scorer
 from .sensors import Adc, IrSensor, Lidar
 
 UNITS = ("motor", "sensor")
+FIRMWARES = ("host", "avr")
+LIDAR_PIN = ("D", 5)  # PD5, PCINT29 (firmware/hal/avr/lidar_capture.c)
 MAX_TRANSFER = 4096
 DEFAULT_ROBOT = schemas.load("keys.json")["default_robot"]
 
@@ -43,7 +46,13 @@ class SimError(ValueError):
 
 class Simulator:
     def __init__(self, maze: Maze | str | Path, seed: int = 0, robot: str = DEFAULT_ROBOT, *, slip: float = 0.0,
-                 faults: dict | None = None, lib_dir: Path | None = None):
+                 faults: dict | None = None, lib_dir: Path | None = None, firmware: str = "host",
+                 spi_gap_ns: int = 0, elf_dir: Path | None = None):
+        if firmware not in FIRMWARES:
+            raise SimError(f"firmware {firmware!r}: must be host (the host builds) or avr (the ELFs under simavr)")
+        if not isinstance(spi_gap_ns, int) or isinstance(spi_gap_ns, bool) or not 0 <= spi_gap_ns <= 1_000_000_000:
+            raise SimError(f"SPI inter-byte gap {spi_gap_ns!r} ns: must be an integer in 0..1000000000")
+        self.firmware, self.spi_gap_ns = firmware, spi_gap_ns
         self.maze = maze if isinstance(maze, Maze) else load(maze)
         if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
             raise SimError(f"seed {seed!r}: must be a non-negative integer")
@@ -77,15 +86,22 @@ class Simulator:
         self.motor_poll_ns = int(simcfg["motor_poll_us"]) * 1000
         self.sensor_poll_ns = int(simcfg["sensor_poll_us"]) * 1000
 
-        self.motor = MotorUnit(lib_dir)
-        self.sensor = SensorUnit(lib_dir)
         self.t_ns = 0
         self._uart: list[tuple[int, int, bytes]] = []  # heap of (arrival, seq, servo answer)
         self._uart_seq = 0
-        for s in self.ir:
-            self.sensor.adc_set(s.port, s.measure(self._ir_distance(s), self.adc))
-        self.motor.init(0)
-        self.sensor.init(0)
+        if firmware == "avr":
+            self.motor = AvrUnit("motor", elf_dir, int(cfg["ax12"]["baud"]))
+            self.sensor = AvrUnit("sensor", elf_dir)
+            for s in self.ir:
+                self._adc_avr(s.port, s.measure(self._ir_distance(s), self.adc))
+            self._run_until = self._run_until_avr
+        else:
+            self.motor = MotorUnit(lib_dir)
+            self.sensor = SensorUnit(lib_dir)
+            for s in self.ir:
+                self.sensor.adc_set(s.port, s.measure(self._ir_distance(s), self.adc))
+            self.motor.init(0)
+            self.sensor.init(0)
         self._next_phys = self.physics_ns
         self._next_ir = min(s.next_ns for s in self.ir)
         self._next_motor = 0
@@ -150,13 +166,20 @@ class Simulator:
         lid = self.lidar
         dist = self._ray(lid.x, lid.y, lid.yaw) if lid.level == 0 else None
         level = lid.edge(t, dist)
+        if self.firmware == "avr":
+            self.sensor.pin(*LIDAR_PIN, level)
+            return
         self.sensor.set_time_ns(t)
         self.sensor.lidar_pin(level)
 
     def _ir_update(self, t: int) -> None:
         for s in self.ir:
             if s.next_ns == t:
-                self.sensor.adc_set(s.port, s.measure(self._ir_distance(s), self.adc))
+                value = s.measure(self._ir_distance(s), self.adc)
+                if self.firmware == "avr":
+                    self._adc_avr(s.port, value)
+                else:
+                    self.sensor.adc_set(s.port, value)
                 s.next_ns = t + s.curve.period_ns
         self._next_ir = min(s.next_ns for s in self.ir)
 
@@ -214,6 +237,43 @@ class Simulator:
                 self._motor_service(t)
         self.t_ns = t_end
 
+    # -- the firmware under simavr -----------------------------------------------------------------
+    def _adc_avr(self, port: int, count: int) -> None:
+        self.sensor.adc_mv(port, adc_millivolts(count, self.adc.vref, self.adc.max))
+
+    def _units_to(self, t: int) -> None:
+        """Both images up to t; each byte the motor unit puts on the AX-12 bus reaches the servos
+        when it has, and their answers are scheduled on its receive line."""
+        m = self.motor
+        while m.run(t) == HIL_UART:
+            for byte, start in m.uart_take():
+                for at, reply in self.bus.transmit(bytes((byte,)), start)[1]:
+                    m.uart_put(at, reply)
+        self.sensor.run(t)
+
+    def _run_until_avr(self, t_end: int) -> None:
+        lidar = self.lidar
+        while True:
+            t = min(self._next_phys, lidar.next_ns, self._next_ir)
+            if t > t_end:
+                break
+            self._units_to(t)
+            self.t_ns = t
+            if t == self._next_phys:
+                self._physics(t)
+            if t == lidar.next_ns:
+                self._lidar_edge(t)
+            if t == self._next_ir:
+                self._ir_update(t)
+        self._units_to(t_end)
+        self.t_ns = t_end
+
+    def firmware_stats(self) -> dict | None:
+        """Under simavr: each unit's measured budgets (firmware/hil/avr_unit.h); None for host builds."""
+        if self.firmware != "avr":
+            return None
+        return {u: getattr(self, u).stats() for u in UNITS}
+
     # -- the interface ----------------------------------------------------------------------------
     @property
     def time_s(self) -> float:
@@ -249,9 +309,12 @@ class Simulator:
         self.check_transfer(unit, hz, len(mosi))
         fw = self.motor if unit == "motor" else self.sensor
         t0 = self.t_ns
+        if self.firmware == "avr":
+            self._run_until(fw.spi_begin(t0, hz, self.spi_gap_ns, mosi))
+            return fw.spi_result(len(mosi))
         out = bytearray(len(mosi))
         for k, b in enumerate(mosi):
-            tk = t0 + ((k + 1) * 8 * 1_000_000_000) // hz
+            tk = t0 + ((k + 1) * 8 * 1_000_000_000) // hz + k * self.spi_gap_ns
             self._run_until(tk)
             fw.set_time_ns(tk)
             out[k] = fw.spi_byte(b)
@@ -261,7 +324,11 @@ class Simulator:
         """Reset a unit (its init again, as after a reset of the chip); the world stays as it is."""
         if unit not in UNITS:
             raise SimError(f"unknown unit {unit!r} (motor or sensor)")
-        (self.motor if unit == "motor" else self.sensor).init(self.t_ns)
+        fw = self.motor if unit == "motor" else self.sensor
+        if self.firmware == "avr":
+            fw.reset(self.t_ns)
+        else:
+            fw.init(self.t_ns)
 
     def feet(self) -> list[tuple[float, float, float]]:
         """The six feet where the servos hold them now, in gait order (LF RF LM RM LB RB): robot

@@ -14,3 +14,11 @@ $(HIL_OUT)/spi_isr_cycles: firmware/hil/spi_isr_cycles.c
 hil-cycles: setup $(HIL_OUT)/spi_isr_cycles $(AVR_OUT)/sensor.elf $(AVR_OUT)/motor.elf
 	@$(HIL_OUT)/spi_isr_cycles $(AVR_OUT)/sensor.elf $(SENSOR_F_CPU:UL=) schemas/vectors/frames.txt | grep -v '^miso'
 	@$(HIL_OUT)/spi_isr_cycles $(AVR_OUT)/motor.elf $(MOTOR_F_CPU:UL=) schemas/vectors/frames.txt | grep -v '^miso'
+
+# the simulator's AVR backend (sim/avr.py): both images under simavr with the board's wires
+$(HIL_OUT)/libhexwire_avr.so: firmware/hil/avr_unit.c firmware/hil/avr_unit.h
+	@mkdir -p $(dir $@)
+	gcc -O2 -g -fPIC -shared $(CWARN) -D_DEFAULT_SOURCE $(SIMAVR_CFLAGS) $< -o $@ $(SIMAVR_LIBS)
+
+.PHONY: hil-lib
+hil-lib: $(HIL_OUT)/libhexwire_avr.so $(FIRMWARE_IMAGES)

@@ -5,7 +5,7 @@ MOTOR_F_CPU    := 16000000UL
 MOTOR_APP      := $(addprefix firmware/motor/,leg_geometry.c ik.c ax12_units.c leg_region.c gait.c swing.c \
                     ax12_packet.c ax12_bus.c servos.c debug_log.c spi_link.c motion.c motor.c)
 MOTOR_HDR      := $(wildcard firmware/motor/*.h) firmware/hal/hal_uart.h firmware/hal/host/hal_host_motor.h
-MOTOR_HAL      := clock critical spi_slave uart_ax12
+MOTOR_HAL      := clock critical spi_slave uart_ax12 mmcu
 MOTOR_HOST_SRC := $(MOTOR_APP) $(patsubst %,firmware/hal/host/%.c,$(MOTOR_HAL)) $(COMMON_SRC)
 MOTOR_AVR_OBJ  := $(patsubst firmware/motor/%.c,$(AVR_OUT)/motor/%.o,$(MOTOR_APP) firmware/motor/main.c) \
                   $(patsubst %,$(AVR_OUT)/motor/hal/%.o,$(MOTOR_HAL))
@@ -24,7 +24,7 @@ $(AVR_OUT)/motor/%.o: firmware/motor/%.c $(MOTOR_HDR) $(COMMON_HDR)
 	$(AVR_CC) $(AVR_CFLAGS) -DF_CPU=$(MOTOR_F_CPU) -c $< -o $@
 $(AVR_OUT)/motor/hal/%.o: firmware/hal/avr/%.c $(MOTOR_HDR) $(COMMON_HDR)
 	@mkdir -p $(dir $@)
-	$(AVR_CC) $(AVR_CFLAGS) -DF_CPU=$(MOTOR_F_CPU) -c $< -o $@
+	$(AVR_CC) $(AVR_CFLAGS) -DF_CPU=$(MOTOR_F_CPU) $(AVR_MMCU_INC) -c $< -o $@
 
 # the budget is checked on the image: flash = text + data, RAM = data + bss
 $(AVR_OUT)/motor.elf: $(MOTOR_AVR_OBJ) $(AVR_OUT)/libhwcommon.a
@@ -34,7 +34,7 @@ $(AVR_OUT)/motor.elf: $(MOTOR_AVR_OBJ) $(AVR_OUT)/libhwcommon.a
 	    printf "motor.elf over budget: flash %d B (max $(MOTOR_FLASH_MAX)), RAM %d B (max $(MOTOR_RAM_MAX))\n", f, r; exit 1 } }'
 	@mv $@.tmp $@
 $(AVR_OUT)/motor.hex: $(AVR_OUT)/motor.elf
-	avr-objcopy -O ihex -R .eeprom $< $@
+	avr-objcopy -O ihex -R .eeprom -R .mmcu $< $@
 
 $(HOST_OUT)/libmotor.so: $(MOTOR_HOST_SRC) $(MOTOR_HDR) $(COMMON_HDR)
 	@mkdir -p $(dir $@)

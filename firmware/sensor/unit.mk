@@ -4,7 +4,7 @@
 SENSOR_F_CPU    := 8000000UL
 SENSOR_APP      := $(addprefix firmware/sensor/,ir_calibration.c ir_filter.c ir_scheduler.c ir_reader.c lidar.c sensor_frames.c sensor.c)
 SENSOR_HDR      := $(wildcard firmware/sensor/*.h)
-SENSOR_HAL      := clock critical spi_slave adc lidar_capture
+SENSOR_HAL      := clock critical spi_slave adc lidar_capture mmcu
 SENSOR_HOST_SRC := $(SENSOR_APP) $(patsubst %,firmware/hal/host/%.c,$(SENSOR_HAL)) $(COMMON_SRC)
 SENSOR_AVR_OBJ  := $(patsubst firmware/sensor/%.c,$(AVR_OUT)/sensor/%.o,$(SENSOR_APP) firmware/sensor/main.c) \
                    $(patsubst %,$(AVR_OUT)/sensor/hal/%.o,$(SENSOR_HAL))
@@ -21,7 +21,7 @@ $(AVR_OUT)/sensor/%.o: firmware/sensor/%.c $(SENSOR_HDR) $(COMMON_HDR)
 	$(AVR_CC) $(AVR_CFLAGS) -DF_CPU=$(SENSOR_F_CPU) -c $< -o $@
 $(AVR_OUT)/sensor/hal/%.o: firmware/hal/avr/%.c $(COMMON_HDR)
 	@mkdir -p $(dir $@)
-	$(AVR_CC) $(AVR_CFLAGS) -DF_CPU=$(SENSOR_F_CPU) -c $< -o $@
+	$(AVR_CC) $(AVR_CFLAGS) -DF_CPU=$(SENSOR_F_CPU) $(AVR_MMCU_INC) -c $< -o $@
 SENSOR_FLASH_MAX := 32768
 SENSOR_RAM_MAX   := 4096
 
@@ -32,7 +32,7 @@ $(AVR_OUT)/sensor.elf: $(SENSOR_AVR_OBJ) $(AVR_OUT)/libhwcommon.a
 	    printf "sensor.elf over budget: flash %d B (max $(SENSOR_FLASH_MAX)), RAM %d B (max $(SENSOR_RAM_MAX))\n", f, r; exit 1 } }'
 	@mv $@.tmp $@
 $(AVR_OUT)/sensor.hex: $(AVR_OUT)/sensor.elf
-	avr-objcopy -O ihex -R .eeprom $< $@
+	avr-objcopy -O ihex -R .eeprom -R .mmcu $< $@
 
 $(HOST_OUT)/libsensor.so: $(SENSOR_HOST_SRC) $(SENSOR_HDR) $(COMMON_HDR)
 	@mkdir -p $(dir $@)

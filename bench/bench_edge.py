@@ -1,9 +1,10 @@
 """Edge daemon figures, printed side by side in one run (a benchmark, not a test):
 
 1. one poll cycle (sensor_data request + busy_rotating request + walk keep-alive): its bus time at
-   25 kHz and at 1 MHz, the edge's own CPU time for it (transactions, core, JSON of every message
-   it publishes; the slave is a replay of recorded answers, so its emulation is not counted), and
-   CPU / bus as a ratio;
+   25 kHz and at 1 MHz (above the units' SPI cap, robot.json spi.max_hz, which the edge refuses: a
+   what-if for a faster SPI interrupt), the edge's own CPU time for it (transactions, core, JSON of
+   every message it publishes; the slave is a replay of recorded answers, so its emulation is not
+   counted), and CPU / bus as a ratio;
 2. the latency from a frame's last byte to its zenoh sample in another session on loopback
    (median and p99), with the edge node live on scripted buses paced in real time.
 
@@ -13,6 +14,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import statistics
 import threading
 import time
@@ -49,9 +51,14 @@ class ReplayBus:
         return self.cache[mosi]
 
 
+def edge_config(hz: int) -> EdgeConfig:
+    """The defaults at hz, past the units' SPI cap check (1 MHz is a what-if, refused live)."""
+    return dataclasses.replace(EdgeConfig.defaults(), spi_hz=hz)
+
+
 def cycle_figures(hz: int, cycles: int) -> tuple[float, float]:
     """(bus seconds, edge CPU seconds) per poll cycle at hz."""
-    cfg = EdgeConfig.defaults(spi_hz=hz)
+    cfg = edge_config(hz)
     clock = ManualClock()
     buses = {u: ReplayBus(b, clock) for u, b in scripted_buses(clock, hz).items()}
     runner = EdgeRunner(buses, clock, cfg)
@@ -79,7 +86,7 @@ def latency(seconds: float, hz: int) -> dict[str, list[float]]:
     with __import__("socket").socket() as s:
         s.bind(("127.0.0.1", 0))
         endpoint = f"tcp/127.0.0.1:{s.getsockname()[1]}"
-    cfg = EdgeConfig.defaults(spi_hz=hz)
+    cfg = edge_config(hz)
     clock = MonotonicClock()
     node = EdgeNode(EdgeRunner(scripted_buses(clock, hz, real_time=True), clock, cfg),
                     zenoh.open(zconfig.load(listen=[endpoint])), node_id="bench")

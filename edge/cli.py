@@ -29,7 +29,8 @@ def register(sub) -> None:
     e.add_argument("--spi-dir", metavar="DIR", help="with --bus sim: where `hexwire sim` serves spi0.0.sock and "
                    "spi1.0.sock (default: the simulator's default)")
     _common(e)
-    e.add_argument("--spi-hz", type=int, metavar="N", help="SPI clock in Hz (default 25000, as in 2016)")
+    e.add_argument("--spi-hz", type=int, metavar="N", help="SPI clock in Hz (default 25000, as in 2016; at most "
+                   "each unit's cap, robot.json spi.max_hz)")
     e.add_argument("--protocol", choices=("v2", "2016"), help="frame form: v2 (CRC-16, negotiated with each unit; "
                    "the default) or 2016 (the 2016 frames, for units without v2 firmware)")
     e.add_argument("--deadman-ms", type=int, metavar="N", help="stop when no walk command came for N ms while moving (default 500)")

@@ -48,6 +48,11 @@ class EdgeConfig:
         schemas.key("mode", self.robot)  # raises on a bad robot id
         if not 1000 <= self.spi_hz <= 32_000_000:
             raise ValueError(f"spi_hz {self.spi_hz}: the SPI clock must be 1000..32000000 Hz")
+        for unit, cap in spi_caps().items():
+            if self.spi_hz > cap:
+                raise ValueError(f"spi_hz {self.spi_hz}: above the {unit} unit's SPI cap of {cap} Hz, the highest clock "
+                                 f"at which its SPI interrupt loads the next byte within half an SCK period "
+                                 f"(robot.json spi.max_hz, measured by bench/bench_hil.py)")
         if self.deadman_ms <= 0:
             raise ValueError(f"deadman_ms {self.deadman_ms}: must be positive")
         for name in ("sensor_hz", "corridor_hz", "busy_hz", "servo_status_hz", "debug_hz"):
@@ -67,6 +72,12 @@ class EdgeConfig:
             raise ValueError(f"protocol {self.protocol!r}: must be one of {', '.join(PROTOCOLS)}")
         if self.stats_period_ms <= 0:
             raise ValueError(f"stats_period_ms {self.stats_period_ms}: must be positive")
+
+
+def spi_caps() -> dict[str, int]:
+    """The highest SPI clock each unit keeps up with, in Hz (robot.json spi.max_hz), in UNITS order."""
+    caps = schemas.robot()["spi"]["max_hz"]
+    return {unit: int(caps[unit]) for unit in UNITS}
 
 
 def spi_device(unit: str) -> tuple[int, int]:

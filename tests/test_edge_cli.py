@@ -50,11 +50,33 @@ def test_sim_bus_without_a_simulator_names_the_socket(tmp_path, capsys):
     (["--deadman-ms", "0"], "deadman_ms 0: must be positive"),
     (["--deadman-ms", "100"], "keepalive_ms 200: must be positive and shorter than deadman_ms 100"),
     (["--spi-hz", "10"], "spi_hz 10"),
+    (["--spi-hz", "30000"], "spi_hz 30000: above the sensor unit's SPI cap of 25000 Hz, the highest clock at which "
+                            "its SPI interrupt loads the next byte within half an SCK period (robot.json spi.max_hz"),
     (["--sensor-hz", "-1"], "sensor_hz -1.0: a rate cannot be negative"),
 ])
 def test_bad_settings_are_refused_by_name(args, message, capsys):
     assert main(["edge", "--bus", "sim", "--spi-dir", "/nonexistent"] + args) == 2
     assert message in capsys.readouterr().err
+
+
+def test_spi_hz_at_the_cap_is_taken(tmp_path, capsys):
+    """25000 Hz passes the settings and the edge goes on to its bus (none here)."""
+    assert main(["edge", "--bus", "sim", "--spi-dir", str(tmp_path), "--spi-hz", "25000"]) == 2
+    err = capsys.readouterr().err
+    assert f"no simulator SPI bus at {tmp_path}/spi0.0.sock" in err and "SPI cap" not in err
+
+
+def test_spi_cap_names_the_unit_it_comes_from(monkeypatch):
+    from hexwire import schemas
+    from hexwire.edge.config import EdgeConfig, spi_caps
+
+    assert spi_caps() == {"sensor": 25000, "motor": 25000}
+    assert EdgeConfig.defaults(spi_hz=25000).spi_hz == 25000
+    real = schemas.robot()
+    monkeypatch.setattr(schemas, "robot", lambda: dict(real, spi={"max_hz": {"sensor": 25000, "motor": 20000}}))
+    with pytest.raises(ValueError, match="spi_hz 25000: above the motor unit's SPI cap of 20000 Hz"):
+        EdgeConfig.defaults()
+    assert EdgeConfig.defaults(spi_hz=20000).spi_hz == 20000
 
 
 class OneSlaveServer:

@@ -14,6 +14,7 @@ from hexwire import schemas
 
 from .firmware import FirmwareError
 from .maze import MazeError, load
+from .options import DEFAULT_FIRMWARE, FIRMWARES, OptionError, sim_options, spi_gap_us_to_ns
 from .simulator import DEFAULT_ROBOT, SimError, Simulator
 
 
@@ -28,6 +29,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="robot id in the zenoh keys (default %(default)s)")
     p.add_argument("--spi-dir", metavar="DIR", help=f"where to serve the sockets (default {default_spi_dir()})")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of every random draw (default 0)")
+    p.add_argument("--firmware", choices=FIRMWARES, default=DEFAULT_FIRMWARE,
+                   help="the units' firmware in the loop: host (its host build, build/host/*.so) or avr "
+                        "(build/firmware/{sensor,motor}.elf under simavr; `make firmware` builds them) "
+                        "(default %(default)s)")
+    p.add_argument("--spi-gap-us", type=float, default=0.0, metavar="US",
+                   help="the modelled SPI master's gap between two bytes of a transfer, in microseconds (default 0)")
     p.add_argument("--rate", type=float, default=1.0, metavar="R", help="simulated seconds per real second (default 1)")
     p.add_argument("--summary", metavar="FILE", help="write the summary JSON here (default: standard output)")
     p.add_argument("--zenoh-config", metavar="FILE", help="a zenoh config file (default: peer on loopback, no multicast)")
@@ -75,8 +82,13 @@ def run(args: argparse.Namespace) -> int:
         print(f"hexwire sim: --summary {args.summary}: its folder does not exist", file=sys.stderr)
         return 2
     try:
+        options = sim_options(args.firmware, spi_gap_us_to_ns(args.spi_gap_us), simulator=Simulator)
+    except OptionError as exc:
+        print(f"hexwire sim: {exc}", file=sys.stderr)
+        return 2
+    try:
         maze = load(args.maze)
-        sim = Simulator(maze, seed=args.seed, robot=args.robot)
+        sim = Simulator(maze, seed=args.seed, robot=args.robot, **options)
         server = SpiServer(sim, args.spi_dir or default_spi_dir(), rate=args.rate)
     except (MazeError, SimError, FirmwareError, ValueError, OSError) as exc:
         print(f"hexwire sim: {exc}", file=sys.stderr)
@@ -92,8 +104,9 @@ def run(args: argparse.Namespace) -> int:
         except Exception as exc:  # zenoh's own error types
             print(f"hexwire sim: zenoh: {exc}", file=sys.stderr)
             return 2
-        print(f"hexwire sim: {maze.name}: motor on {server.paths['motor']}, sensor on {server.paths['sensor']}, "
-              f"truth on {schemas.key('sim_truth', args.robot)} at {truth_hz:g} Hz, {args.rate:g}x real time", file=sys.stderr, flush=True)
+        print(f"hexwire sim: {maze.name}: {args.firmware} firmware, motor on {server.paths['motor']}, sensor on "
+              f"{server.paths['sensor']}, truth on {schemas.key('sim_truth', args.robot)} at {truth_hz:g} Hz, "
+              f"{args.rate:g}x real time", file=sys.stderr, flush=True)
         period_ns = int(1e9 / truth_hz)
         end_ns = int(args.duration * 1e9) if args.duration is not None else None
         next_truth, seq = 0, 0
@@ -109,6 +122,7 @@ def run(args: argparse.Namespace) -> int:
             elif end_ns is not None and sim.t_ns >= end_ns:
                 stop.reason = "duration"
         summary = sim.summary()
+        summary.setdefault("firmware", args.firmware)
         text = json.dumps(summary, indent=2) + "\n"
         if args.summary:
             Path(args.summary).write_text(text, encoding="utf-8")

@@ -15,7 +15,7 @@ from hexwire import payload, schemas
 from sim_helpers import MAZES, SocketClient, need_host_libs
 
 SUMMARY_KEYS = {"maze", "seed", "exited", "sim_time_s", "collisions", "min_wall_clearance_m",
-                "path_length_m", "rms_center_offset_m", "optimal_path_m"}
+                "path_length_m", "rms_center_offset_m", "optimal_path_m", "firmware"}
 
 
 def free_port() -> int:
@@ -75,6 +75,7 @@ def test_runs_until_sigint_then_writes_the_summary_and_publishes_truth(tmp_path,
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert set(summary) == SUMMARY_KEYS
     assert summary["maze"] == "corridor" and summary["seed"] == 0 and summary["exited"] is False
+    assert summary["firmware"] == "host" and "host firmware" in err
     assert summary["optimal_path_m"] == pytest.approx(2.8) and summary["sim_time_s"] >= msgs[-1]["stamp_ns"] * 1e-9
     assert not (spi / "spi0.0.sock").exists()  # the sockets are removed on exit
 
@@ -129,6 +130,12 @@ def test_truth_hz_sets_the_truth_rate(tmp_path, monkeypatch):
     (["--maze", str(MAZES / "corridor.maze"), "--duration", "-1"], "--duration -1.0"),
     (["--maze", str(MAZES / "corridor.maze"), "--robot", "Hex One"], "robot id 'Hex One'"),
     (["--maze", str(MAZES / "corridor.maze"), "--summary", "/nonexistent/dir/s.json"], "its folder does not exist"),
+    (["--maze", str(MAZES / "corridor.maze"), "--firmware", "bogus"], "argument --firmware: invalid choice: 'bogus'"),
+    (["--maze", str(MAZES / "corridor.maze"), "--spi-gap-us", "-1"],
+     "--spi-gap-us -1.0: the SPI master's inter-byte gap must be a non-negative number of microseconds"),
+    (["--maze", str(MAZES / "corridor.maze"), "--spi-gap-us", "nan"], "--spi-gap-us nan: the SPI master's inter-byte gap"),
+    (["--maze", str(MAZES / "corridor.maze"), "--spi-gap-us", "inf"], "--spi-gap-us inf: the SPI master's inter-byte gap"),
+    (["--maze", str(MAZES / "corridor.maze"), "--spi-gap-us", "fast"], "argument --spi-gap-us: invalid float value"),
 ])
 def test_bad_arguments_are_refused(tmp_path, args, words):
     proc = hexwire(*args, "--spi-dir", str(tmp_path / "spi"))

@@ -1,0 +1,86 @@
+"""The simulator options of the command lines (hexwire.sim.options): --firmware and --spi-gap-us
+turned into Simulator(...) keywords, only what differs from the defaults, and `hexwire sim`
+constructing its Simulator with them."""
+
+import math
+
+import pytest
+
+from hexwire.cli import main
+from hexwire.sim import options
+from hexwire.sim.options import OptionError, sim_options, spi_gap_us_to_ns
+from hexwire.sim.simulator import SimError
+from sim_helpers import MAZES
+
+
+class WithBackend:
+    def __init__(self, maze, seed=0, robot="hex1", *, slip=0.0, faults=None, lib_dir=None, firmware="host",
+                 spi_gap_ns=0, elf_dir=None):
+        pass
+
+
+class WithoutBackend:
+    def __init__(self, maze, seed=0, robot="hex1", *, slip=0.0, faults=None, lib_dir=None):
+        pass
+
+
+def test_host_and_no_gap_pass_nothing():
+    assert sim_options() == {}
+    assert sim_options("host", 0, simulator=WithoutBackend) == {}
+
+
+def test_avr_and_a_gap_pass_their_keywords():
+    assert sim_options("avr", simulator=WithBackend) == {"firmware": "avr"}
+    assert sim_options("host", 1500, simulator=WithBackend) == {"spi_gap_ns": 1500}
+    assert sim_options("avr", 40, simulator=WithBackend) == {"firmware": "avr", "spi_gap_ns": 40}
+
+
+def test_a_simulator_without_the_backend_refuses_them_by_flag():
+    with pytest.raises(OptionError, match="--firmware avr: this simulator has no AVR backend yet"):
+        sim_options("avr", simulator=WithoutBackend)
+    with pytest.raises(OptionError, match="--firmware avr and --spi-gap-us: "):
+        sim_options("avr", 10, simulator=WithoutBackend)
+
+
+def test_bad_values_are_refused():
+    with pytest.raises(OptionError, match="--firmware 'bogus': must be one of host, avr"):
+        sim_options("bogus")
+    for bad in (-1, -0.001, math.nan, math.inf):
+        with pytest.raises(OptionError, match=f"--spi-gap-us {bad}: the SPI master's inter-byte gap must be a "
+                                              "non-negative number of microseconds"):
+            spi_gap_us_to_ns(bad)
+    assert spi_gap_us_to_ns(0) == 0 and spi_gap_us_to_ns(1.5) == 1500 and spi_gap_us_to_ns(0.0004) == 0
+
+
+def test_missing_elfs_names_each(tmp_path):
+    assert options.missing_elfs(tmp_path) == [tmp_path / "sensor.elf", tmp_path / "motor.elf"]
+    (tmp_path / "sensor.elf").write_bytes(b"")
+    assert options.missing_elfs(tmp_path) == [tmp_path / "motor.elf"]
+    assert options.default_elf_dir().parts[-2:] == ("build", "firmware")
+
+
+@pytest.fixture
+def constructed(monkeypatch):
+    """hexwire sim's Simulator replaced by one that records its keywords and stops the run."""
+    calls = []
+
+    class Recording(WithBackend):
+        def __init__(self, *args, **kw):
+            calls.append(kw)
+            raise SimError("stop here")
+
+    monkeypatch.setattr("hexwire.sim.cli.Simulator", Recording)
+    return calls
+
+
+@pytest.mark.parametrize("flags, keywords", [
+    ([], {}),
+    (["--firmware", "host"], {}),
+    (["--firmware", "avr"], {"firmware": "avr"}),
+    (["--spi-gap-us", "2.5"], {"spi_gap_ns": 2500}),
+    (["--firmware", "avr", "--spi-gap-us", "0"], {"firmware": "avr"}),
+])
+def test_hexwire_sim_passes_the_options_to_the_simulator(constructed, flags, keywords, tmp_path, capsys):
+    assert main(["sim", "--maze", str(MAZES / "corridor.maze"), "--spi-dir", str(tmp_path), "--seed", "4"] + flags) == 2
+    assert "hexwire sim: stop here" in capsys.readouterr().err
+    assert constructed == [dict(seed=4, robot="hex1", **keywords)]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import signal
 
+from hexwire.sim.options import DEFAULT_FIRMWARE, FIRMWARES
 from hexwire.usage import fail
 
 
@@ -26,6 +27,9 @@ def register(sub) -> None:
                        "when the robot left the maze without a collision, 1 otherwise.")
     s.add_argument("maze", metavar="MAZE", help="maze file (DESIGN.md format)")
     s.add_argument("--seed", type=int, default=0, help="simulator seed (default 0)")
+    s.add_argument("--firmware", choices=FIRMWARES, default=DEFAULT_FIRMWARE,
+                   help="the units' firmware in the simulator: host (its host build) or avr (build/firmware/"
+                   "{sensor,motor}.elf under simavr; `make firmware` builds them) (default host)")
     s.add_argument("--params", metavar="FILE", help="brain parameter file (default: brain/params.json)")
     s.add_argument("--timeout", type=float, default=900.0, metavar="S", help="give up after S simulated seconds (default 900)")
     s.add_argument("--sensor-hz", type=float, default=50.0, metavar="HZ",
@@ -79,19 +83,22 @@ def run_scenario(args) -> int:
         p = params.load(args.params)
         from hexwire.sim.maze import load as load_maze
         maze = load_maze(args.maze)
+        from hexwire.sim.options import sim_options
+        sim_options(args.firmware)  # refused before a --record file is made
     except (ValueError, OSError) as exc:
         return fail(args.command, str(exc))
     recorder = None
     if args.record:
         from hexwire.console.scenario_record import ScenarioRecorder
         try:
-            recorder = ScenarioRecorder(args.record, robot="hex1", maze=maze.name, seed=args.seed, params=p)
+            recorder = ScenarioRecorder(args.record, robot="hex1", maze=maze.name, seed=args.seed, params=p,
+                                        firmware=args.firmware)
         except OSError as exc:
             return fail(args.command, f"--record {args.record}: {exc.strerror}")
     try:
         result = scenario.run(maze, seed=args.seed, params=p, timeout_s=args.timeout, sensor_hz=args.sensor_hz,
-                              on_message=recorder.on_message if recorder else None)
-    except ValueError as exc:   # e.g. a bad seed
+                              on_message=recorder.on_message if recorder else None, firmware=args.firmware)
+    except ValueError as exc:   # e.g. a bad seed; an option the simulator lacks (OptionError)
         return fail(args.command, str(exc))
     finally:
         if recorder:
@@ -101,7 +108,7 @@ def run_scenario(args) -> int:
         print(json.dumps(s, indent=2, sort_keys=True))
     else:
         verdict = "left the maze" if s["exited"] else "did not leave the maze"
-        print(f"{s['maze']} seed {s['seed']}: {verdict} in {s['sim_time_s']:.1f} s simulated, "
+        print(f"{s['maze']} seed {s['seed']}, {s['firmware']} firmware: {verdict} in {s['sim_time_s']:.1f} s simulated, "
               f"{s['collisions']} collisions, path {s['path_length_m']:.2f} m "
               f"(shortest {s['optimal_path_m']:.2f} m), real-time factor {result.real_time_factor:.1f}")
         if result.decisions:

@@ -38,19 +38,22 @@ class Result:
 
 
 def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.0, robot: str = "hex1",
-        sensor_hz: float = SENSOR_HZ, on_message=None) -> Result:
+        sensor_hz: float = SENSOR_HZ, on_message=None, firmware: str = "host") -> Result:
     """Run until the robot has left the maze, the brain has given up, or timeout_s of simulated
     time. sensor_hz: the edge's sensor poll rate (0: as fast as the bus allows, the live
-    default). `on_message(name, msg)`, if given, sees every message published on the way."""
+    default). `on_message(name, msg)`, if given, sees every message published on the way.
+    firmware: "host" (the host build) or "avr" (the ELFs under simavr); the summary's "firmware"."""
     from hexwire.edge.buses import SimBus
     from hexwire.edge.clock import SimClock
     from hexwire.edge.config import UNITS, EdgeConfig
     from hexwire.edge.core import Liveliness, Message, Publish
     from hexwire.edge.runner import EdgeRunner
+    from hexwire.sim.options import sim_options
     from hexwire.sim.simulator import Simulator
 
+    sim_kw = sim_options(firmware, simulator=Simulator)  # only what differs from the simulator's defaults
     started = time.perf_counter()
-    sim = Simulator(maze, seed=seed, robot=robot)
+    sim = Simulator(maze, seed=seed, robot=robot, **sim_kw)
     clock = SimClock(sim)
     cfg = EdgeConfig.defaults(robot=robot, sensor_hz=sensor_hz)
     edge = EdgeRunner({u: SimBus(sim, u, cfg.spi_hz) for u in UNITS}, clock, cfg)
@@ -94,5 +97,6 @@ def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.
         if not pending:
             clock.wait_until(max(edge.next_wake_ns(), now + 1))
     result.summary = sim.summary()
+    result.summary.setdefault("firmware", firmware)
     result.wall_s = time.perf_counter() - started
     return result

@@ -13,10 +13,13 @@ from .record import default_metadata
 
 
 class ScenarioRecorder:
-    def __init__(self, path: str, robot: str, maze: str, seed: int, params: dict):
+    def __init__(self, path: str, robot: str, maze: str, seed: int, params: dict, firmware: str = "host"):
         self._file = open(path, "wb")
-        meta = default_metadata(robot, {"maze": maze, "seed": str(seed), "source": "hexwire scenario",
-                                        "brain_params": json.dumps(params, sort_keys=True)})
+        extra = {"maze": maze, "seed": str(seed), "source": "hexwire scenario",
+                 "brain_params": json.dumps(params, sort_keys=True)}
+        if firmware != "host":  # the host firmware's recordings stay as they were (recordings/ byte for byte)
+            extra["firmware"] = firmware
+        meta = default_metadata(robot, extra)
         meta.pop("git_revision")  # the same run gives the same file, whatever the checkout
         self._log = McapLog(self._file, meta)
         self._robot = robot

@@ -1,0 +1,89 @@
+"""`hexwire scenario` on the command line: --firmware (refused when bad, passed to the Simulator,
+named in the summary and in a --record file's metadata)."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from hexwire.cli import main
+from hexwire.console.recording import load
+from hexwire.sim import simulator as simulator_mod
+from hexwire.sim.maze import MAZES_DIR
+
+CORRIDOR = str(MAZES_DIR / "corridor.maze")
+
+pytestmark = pytest.mark.skipif(not (Path(__file__).resolve().parents[1] / "build" / "host" / "libmotor.so").is_file(),
+                                reason="firmware host libraries not built (make host-libs)")
+
+
+def scenario(*args, timeout=60):
+    return subprocess.run([sys.executable, "-m", "hexwire.cli", "scenario", *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def test_the_json_summary_names_the_host_firmware():
+    proc = scenario(CORRIDOR, "--timeout", "3", "--json")
+    assert proc.returncode == 1, proc.stderr  # not out of the maze within 3 s
+    summary = json.loads(proc.stdout)
+    assert summary["firmware"] == "host" and summary["maze"] == "corridor"
+    assert summary["sim_time_s"] == pytest.approx(3.0, abs=0.1)
+
+
+def test_the_text_summary_names_the_firmware_too():
+    proc = scenario(CORRIDOR, "--timeout", "3", "--firmware", "host")
+    assert proc.returncode == 1 and "corridor seed 0, host firmware: did not leave the maze" in proc.stdout, proc.stderr
+
+
+def test_a_bad_firmware_is_refused_by_flag():
+    proc = scenario(CORRIDOR, "--firmware", "bogus")
+    assert proc.returncode == 2
+    assert "argument --firmware: invalid choice: 'bogus'" in proc.stderr and proc.stdout == ""
+
+
+@pytest.fixture
+def avr_stand_in(monkeypatch):
+    """The real Simulator (host firmware) under a class that takes the AVR backend's keywords and
+    records them, so the plumbing is tested whether or not the backend has landed."""
+    real = simulator_mod.Simulator
+    calls = []
+
+    class StandIn(real):
+        def __init__(self, maze, seed=0, robot="hex1", *, firmware="host", spi_gap_ns=0, elf_dir=None, **kw):
+            calls.append(dict(firmware=firmware, spi_gap_ns=spi_gap_ns))
+            super().__init__(maze, seed, robot, **kw)
+
+    monkeypatch.setattr(simulator_mod, "Simulator", StandIn)
+    return calls
+
+
+def test_avr_reaches_the_simulator_and_the_summary(avr_stand_in, tmp_path, capsys):
+    rec = tmp_path / "avr.mcap"
+    assert main(["scenario", CORRIDOR, "--timeout", "2", "--json", "--firmware", "avr", "--record", str(rec)]) == 1
+    assert avr_stand_in == [{"firmware": "avr", "spi_gap_ns": 0}]
+    assert json.loads(capsys.readouterr().out)["firmware"] == "avr"
+    assert load(str(rec)).metadata["hexwire"]["firmware"] == "avr"
+
+
+def test_host_passes_no_firmware_keyword(avr_stand_in, tmp_path, capsys):
+    rec = tmp_path / "host.mcap"
+    assert main(["scenario", CORRIDOR, "--timeout", "2", "--json", "--record", str(rec)]) == 1
+    assert avr_stand_in == [{"firmware": "host", "spi_gap_ns": 0}]  # the simulator's own default
+    assert json.loads(capsys.readouterr().out)["firmware"] == "host"
+    assert "firmware" not in load(str(rec)).metadata["hexwire"]  # host recordings as they were
+
+
+def test_avr_without_the_backend_is_refused_before_any_file(monkeypatch, tmp_path, capsys):
+    real = simulator_mod.Simulator
+
+    class WithoutBackend(real):
+        def __init__(self, maze, seed=0, robot="hex1", *, slip=0.0, faults=None, lib_dir=None):
+            super().__init__(maze, seed, robot, slip=slip, faults=faults, lib_dir=lib_dir)
+
+    monkeypatch.setattr(simulator_mod, "Simulator", WithoutBackend)
+    rec = tmp_path / "x.mcap"
+    assert main(["scenario", CORRIDOR, "--firmware", "avr", "--record", str(rec)]) == 2
+    assert "hexwire scenario: --firmware avr: this simulator has no AVR backend yet" in capsys.readouterr().err
+    assert not rec.exists()

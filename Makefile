@@ -43,9 +43,12 @@ $(GEN)/hw_messages.c $(GEN)/hw_messages.h $(GEN)/hw_schema.h: $(GEN)/.stamp ;
 include firmware/firmware.mk
 
 # ---- the main job: the simulated robot with edge, brain, recorder and ops console ---------------
+# FIRMWARE=avr: the simulator runs the AVR images (build/firmware/*.elf) under simavr, built first
+FIRMWARE ?= host
+RUN_DEPS := setup host-libs $(if $(filter avr,$(FIRMWARE)),firmware)
 .PHONY: run
-run: setup host-libs
-	@$(VENV)/bin/hexwire run $(RUN_ARGS)
+run: $(RUN_DEPS)
+	@$(VENV)/bin/hexwire run --firmware $(FIRMWARE) $(RUN_ARGS)
 
 # ---- tests -----------------------------------------------------------------------------------
 .PHONY: test test-c test-py
@@ -72,6 +75,7 @@ clean:
 
 help:
 	@echo "make run       the simulated robot, edge, brain, recorder and the ops console (RUN_ARGS=\"--maze FILE\")"
+	@echo "               FIRMWARE=avr: the AVR images under simavr (builds them first)"
 	@echo "make test      every test (C and Python); installs what it needs first"
 	@echo "make firmware  AVR images for the ATmega1284P in build/firmware/, with flash and RAM use"
 	@echo "make setup     apt packages and the .venv (idempotent)"

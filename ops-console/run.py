@@ -30,6 +30,7 @@ from hexwire import schemas
 from hexwire.stopflag import StopFlag
 from hexwire.usage import fail
 from hexwire.sim.maze import MAZES_DIR
+from hexwire.sim.options import DEFAULT_FIRMWARE, FIRMWARES, OptionError, missing_elfs, sim_options
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_MAZE = MAZES_DIR / "training.maze"
@@ -375,6 +376,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--maze", default=None, metavar="FILE", help=f"maze file (default {DEFAULT_MAZE})")
     p.add_argument("--robot", default="hex1", metavar="ID", help="robot id (default hex1)")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="simulator seed (default 0)")
+    p.add_argument("--firmware", choices=FIRMWARES, default=DEFAULT_FIRMWARE,
+                   help="the units' firmware in the simulator, passed to `hexwire sim --firmware`: host (its host "
+                   "build, build/host/*.so) or avr (build/firmware/{sensor,motor}.elf under simavr) (default host)")
     p.add_argument("--port", type=int, default=8470, metavar="N", help="the console's HTTP port (default 8470)")
     p.add_argument("--record-dir", default=None, metavar="DIR",
                    help=f"where the recorder writes its MCAP files (default {DEFAULT_RECORD_DIR})")
@@ -394,10 +398,20 @@ def run(args) -> int:
         schemas.key("alive", args.robot, role="run", id="x")
     except ValueError as exc:
         return fail("run", str(exc))
-    libs = [host_lib_dir() / f"lib{u}.so" for u in ("motor", "sensor")]
-    missing = [str(p) for p in libs if not p.is_file()]
-    if missing:
-        return fail("run", f"{', '.join(missing)} missing: `make host-libs` builds them (`make run` does)")
+    try:
+        sim_options(args.firmware)  # a simulator without the AVR backend refuses avr here, not in its child
+    except OptionError as exc:
+        return fail("run", str(exc))
+    if args.firmware == "avr":
+        missing = [str(p) for p in missing_elfs()]
+        if missing:
+            return fail("run", f"{', '.join(missing)} missing: `make firmware` builds them (`make run FIRMWARE=avr` "
+                        "does)")
+    else:
+        libs = [host_lib_dir() / f"lib{u}.so" for u in ("motor", "sensor")]
+        missing = [str(p) for p in libs if not p.is_file()]
+        if missing:
+            return fail("run", f"{', '.join(missing)} missing: `make host-libs` builds them (`make run` does)")
     if not 0 < args.port < 65536 or not _port_free(args.port):
         return fail("run", f"port {args.port} is not free on 127.0.0.1 (--port N picks another)")
     hub_port = int(hub_endpoint().rsplit(":", 1)[1])
@@ -435,8 +449,7 @@ def run(args) -> int:
     robot = ["--robot", args.robot]
     code = 0
     try:
-        sup.start("sim", HEXWIRE + ["sim", "--maze", str(maze), "--spi-dir", str(spi_dir), "--seed", str(args.seed),
-                                    "--summary", str(summary_file)] + robot)
+        sup.start("sim", HEXWIRE + sim_argv(maze, spi_dir, args.seed, summary_file, args.firmware) + robot)
         sup.start("brain", HEXWIRE + ["brain"] + robot)
         steps = [
             (lambda: (spi_dir / "spi0.0.sock").exists() and (spi_dir / "spi1.0.sock").exists(), "the simulator's SPI sockets"),
@@ -445,7 +458,8 @@ def run(args) -> int:
         if all(sup.wait(ready, what) for ready, what in steps):
             sup.start("edge", HEXWIRE + ["edge", "--bus", "sim", "--spi-dir", str(spi_dir), "--no-button"] + robot)
             sup.start("recorder", HEXWIRE + ["record", "--out", f"{record_dir}{os.sep}", "--meta", f"maze={maze.stem}",
-                                             "--meta", f"seed={args.seed}", "--meta", "started_by=hexwire run",
+                                             "--meta", f"seed={args.seed}", "--meta", f"firmware={args.firmware}",
+                                             "--meta", "started_by=hexwire run",
                                              "--status", str(status_file)] + robot,
                       on_line=recorder_line)
             sup.start("console", HEXWIRE + ["console", "--port", str(args.port), "--maze", str(maze)] + robot)
@@ -459,7 +473,7 @@ def run(args) -> int:
                 probes += [Probe("brain", lambda: _brain_answers(session, args.robot), beats),
                            Probe("console", lambda: _console_answers(args.port), beats),
                            Probe("recorder", lambda: _status_age(status_file), beats)]
-                print(f"hexwire run: {maze.stem} maze, robot {args.robot}; ops console at "
+                print(f"hexwire run: {maze.stem} maze, robot {args.robot}, {args.firmware} firmware; ops console at "
                       f"http://127.0.0.1:{args.port}/ (Ctrl-C stops everything)", flush=True)
                 ended = sup.watch(beats)
                 if isinstance(ended, Stall):
@@ -488,10 +502,17 @@ def run(args) -> int:
                   f"({refused} refused payloads kept raw, {dropped} dropped)", flush=True)
         if summary_file.is_file():
             s = json.loads(summary_file.read_text())
-            print(f"hexwire run: simulator: {s.get('sim_time_s', 0):.1f} s, exited {s.get('exited')}, "
+            print(f"hexwire run: simulator ({s.get('firmware', args.firmware)} firmware): {s.get('sim_time_s', 0):.1f} s, "
+                  f"exited {s.get('exited')}, "
                   f"collisions {s.get('collisions')}, path {s.get('path_length_m', 0):.2f} m", file=sys.stderr, flush=True)
         run_dir.close()
     return code
+
+
+def sim_argv(maze: Path, spi_dir: Path, seed: int, summary_file: Path, firmware: str) -> list[str]:
+    """The `hexwire sim` child's arguments (after HEXWIRE; the robot is appended)."""
+    return ["sim", "--maze", str(maze), "--spi-dir", str(spi_dir), "--seed", str(seed), "--summary", str(summary_file),
+            "--firmware", firmware]
 
 
 def _report_stall(stall: Stall) -> int:

@@ -547,3 +547,53 @@ def test_a_supervisor_held_up_itself_does_not_blame_its_children():
         sup.stopping.set()
         watcher.join(2)
         sup.stop_all()
+
+
+def test_a_bad_firmware_is_refused_by_flag():
+    proc = subprocess.run([sys.executable, "-m", "hexwire.cli", "run", "--firmware", "bogus"], capture_output=True,
+                          text=True, timeout=30)
+    assert proc.returncode == 2 and "argument --firmware: invalid choice: 'bogus'" in proc.stderr, proc.stderr
+
+
+def test_avr_firmware_needs_the_elfs(monkeypatch, tmp_path, capsys):
+    monkeypatch.setattr(run_mod, "sim_options", lambda firmware: {"firmware": firmware})  # as with the AVR backend
+    monkeypatch.setattr(run_mod, "missing_elfs", lambda: [tmp_path / "sensor.elf", tmp_path / "motor.elf"])
+    assert main(["run", "--firmware", "avr", "--port", str(free_port())]) == 2
+    assert (f"hexwire run: {tmp_path / 'sensor.elf'}, {tmp_path / 'motor.elf'} missing: `make firmware` builds them "
+            "(`make run FIRMWARE=avr` does)") in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("flags, firmware", [([], "host"), (["--firmware", "avr"], "avr")])
+def test_the_firmware_is_passed_to_the_simulator_child(monkeypatch, tmp_path, capsys, flags, firmware):
+    """The children are a stand-in that writes down its arguments and exits 5: the simulator's death
+    is reported and the run ends, with the argv it was given."""
+    stand_in = tmp_path / "child.py"
+    stand_in.write_text("import json, sys\n"
+                        f"open({str(tmp_path)!r} + '/' + sys.argv[1] + '.json', 'w').write(json.dumps(sys.argv[1:]))\n"
+                        "sys.exit(5)\n")
+    monkeypatch.setattr(run_mod, "HEXWIRE", [sys.executable, str(stand_in)])
+    monkeypatch.setattr(run_mod, "sim_options", lambda firmware: {"firmware": firmware})  # as with the AVR backend
+    monkeypatch.setattr(run_mod, "missing_elfs", lambda: [])
+    monkeypatch.setattr(run_mod, "run_dirs_parent", lambda: tmp_path / "runs")
+    monkeypatch.setenv("HEXWIRE_ZENOH_PORT", str(free_port()))
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        code = main(["run", "--maze", str(MAZES / "corridor.maze"), "--port", str(free_port()), "--seed", "7"] + flags)
+    finally:
+        for s, h in handlers.items():
+            signal.signal(s, h)
+    assert code == 1
+    assert "exited with code 5" in capsys.readouterr().err
+    argv = json.loads((tmp_path / "sim.json").read_text())
+    assert argv[:2] == ["sim", "--maze"] and argv[argv.index("--seed") + 1] == "7"
+    assert argv[argv.index("--firmware") + 1] == firmware and argv.count("--firmware") == 1
+
+
+def test_avr_firmware_without_the_backend_is_refused_before_any_child(monkeypatch, capsys):
+    class WithoutBackend:
+        def __init__(self, maze, seed=0, robot="hex1", *, slip=0.0, faults=None, lib_dir=None):
+            pass
+
+    monkeypatch.setattr("hexwire.sim.simulator.Simulator", WithoutBackend)
+    assert main(["run", "--firmware", "avr", "--port", str(free_port())]) == 2
+    assert "hexwire run: --firmware avr: this simulator has no AVR backend yet" in capsys.readouterr().err

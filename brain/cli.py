@@ -5,8 +5,10 @@ from __future__ import annotations
 import logging
 import signal
 
-from hexwire.sim.options import DEFAULT_FIRMWARE, FIRMWARES
 from hexwire.usage import fail
+
+# hexwire.sim.options.FIRMWARES, spelled out: importing hexwire.sim would load the simulator into `hexwire brain`
+FIRMWARES = ("host", "avr")
 
 
 def register(sub) -> None:
@@ -27,7 +29,7 @@ def register(sub) -> None:
                        "when the robot left the maze without a collision, 1 otherwise.")
     s.add_argument("maze", metavar="MAZE", help="maze file (DESIGN.md format)")
     s.add_argument("--seed", type=int, default=0, help="simulator seed (default 0)")
-    s.add_argument("--firmware", choices=FIRMWARES, default=DEFAULT_FIRMWARE,
+    s.add_argument("--firmware", choices=FIRMWARES, default=FIRMWARES[0],
                    help="the units' firmware in the simulator: host (its host build) or avr (build/firmware/"
                    "{sensor,motor}.elf under simavr; `make firmware` builds them) (default host)")
     s.add_argument("--params", metavar="FILE", help="brain parameter file (default: brain/params.json)")

@@ -84,3 +84,25 @@ def test_hexwire_sim_passes_the_options_to_the_simulator(constructed, flags, key
     assert main(["sim", "--maze", str(MAZES / "corridor.maze"), "--spi-dir", str(tmp_path), "--seed", "4"] + flags) == 2
     assert "hexwire sim: stop here" in capsys.readouterr().err
     assert constructed == [dict(seed=4, robot="hex1", **keywords)]
+
+
+def test_every_command_offers_the_same_firmwares():
+    from hexwire.brain import cli as brain_cli
+
+    assert brain_cli.FIRMWARES == options.FIRMWARES and options.DEFAULT_FIRMWARE == options.FIRMWARES[0]
+    from hexwire.cli import build_parser
+
+    for command in ("sim", "scenario", "run"):
+        sub = next(a for a in build_parser([command])._actions if a.dest == "command")
+        flag = next(a for a in sub.choices[command]._actions if "--firmware" in a.option_strings)
+        assert tuple(flag.choices) == options.FIRMWARES and flag.default == "host", command
+
+
+def test_brain_does_not_load_the_simulator():
+    import subprocess
+    import sys
+
+    code = ("import sys; from hexwire.cli import build_parser; build_parser(['brain']); "
+            "print([m for m in ('numpy', 'hexwire.sim') if m in sys.modules])")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0 and r.stdout.strip() == "[]", r.stderr

@@ -45,7 +45,7 @@ include firmware/firmware.mk
 # ---- the main job: the simulated robot with edge, brain, recorder and ops console ---------------
 # FIRMWARE=avr: the simulator runs the AVR images (build/firmware/*.elf) under simavr, built first
 FIRMWARE ?= host
-RUN_DEPS := setup host-libs $(if $(filter avr,$(FIRMWARE)),firmware)
+RUN_DEPS := setup host-libs $(if $(filter avr,$(FIRMWARE)),hil-lib)
 .PHONY: run
 run: $(RUN_DEPS)
 	@$(VENV)/bin/hexwire run --firmware $(FIRMWARE) $(RUN_ARGS)
@@ -57,7 +57,7 @@ test: setup test-c test-py
 test-c: setup host-tests host-libs
 	@set -o pipefail; for t in $(HOST_TESTS); do echo "== $$t"; $$t schemas/vectors/frames.txt 2>&1 | grep -vE '^\[ +(RUN|OK) +\]' || exit 1; done
 
-test-py: setup host-libs
+test-py: setup host-libs hil-lib hil-faults
 	@$(PY) -m pytest -q
 
 # ---- golden recordings: the simulated robot through the mazes of mazes/, on the virtual clock ------

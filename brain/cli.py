@@ -100,7 +100,7 @@ def run_scenario(args) -> int:
     try:
         result = scenario.run(maze, seed=args.seed, params=p, timeout_s=args.timeout, sensor_hz=args.sensor_hz,
                               on_message=recorder.on_message if recorder else None, firmware=args.firmware)
-    except ValueError as exc:   # e.g. a bad seed; an option the simulator lacks (OptionError)
+    except (ValueError, RuntimeError) as exc:  # a bad seed; a missing or failing AVR image (FirmwareError, AvrFault)
         return fail(args.command, str(exc))
     finally:
         if recorder:

@@ -51,7 +51,7 @@ def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.
     from hexwire.sim.options import sim_options
     from hexwire.sim.simulator import Simulator
 
-    sim_kw = sim_options(firmware, simulator=Simulator)  # only what differs from the simulator's defaults
+    sim_kw = sim_options(firmware)  # only what differs from the simulator's defaults
     started = time.perf_counter()
     sim = Simulator(maze, seed=seed, robot=robot, **sim_kw)
     clock = SimClock(sim)
@@ -97,6 +97,5 @@ def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.
         if not pending:
             clock.wait_until(max(edge.next_wake_ns(), now + 1))
     result.summary = sim.summary()
-    result.summary.setdefault("firmware", firmware)
     result.wall_s = time.perf_counter() - started
     return result

@@ -398,10 +398,6 @@ def run(args) -> int:
         schemas.key("alive", args.robot, role="run", id="x")
     except ValueError as exc:
         return fail("run", str(exc))
-    try:
-        sim_options(args.firmware)  # a simulator without the AVR backend refuses avr here, not in its child
-    except OptionError as exc:
-        return fail("run", str(exc))
     if args.firmware == "avr":
         missing = [str(p) for p in missing_elfs()]
         if missing:

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from hexwire import schemas
 
+from .avr import AvrFault
 from .firmware import FirmwareError
 from .maze import MazeError, load
 from .options import DEFAULT_FIRMWARE, FIRMWARES, OptionError, sim_options, spi_gap_us_to_ns
@@ -82,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"hexwire sim: --summary {args.summary}: its folder does not exist", file=sys.stderr)
         return 2
     try:
-        options = sim_options(args.firmware, spi_gap_us_to_ns(args.spi_gap_us), simulator=Simulator)
+        options = sim_options(args.firmware, spi_gap_us_to_ns(args.spi_gap_us))
     except OptionError as exc:
         print(f"hexwire sim: {exc}", file=sys.stderr)
         return 2
@@ -110,8 +111,15 @@ def run(args: argparse.Namespace) -> int:
         period_ns = int(1e9 / truth_hz)
         end_ns = int(args.duration * 1e9) if args.duration is not None else None
         next_truth, seq = 0, 0
+        fault = None
         while stop.reason is None:
-            server.step()
+            try:
+                server.step()
+            except AvrFault as exc:  # a dead unit is not served: the bus closes with the simulator
+                fault = str(exc)
+                stop.reason = "a unit's firmware failed"
+                print(f"hexwire sim: {fault}", file=sys.stderr, flush=True)
+                break
             if sim.t_ns >= next_truth:
                 msg = schemas.validate("sim_truth", sim.truth(seq))
                 publisher.put(schemas.canonical_json(msg))
@@ -122,7 +130,8 @@ def run(args: argparse.Namespace) -> int:
             elif end_ns is not None and sim.t_ns >= end_ns:
                 stop.reason = "duration"
         summary = sim.summary()
-        summary.setdefault("firmware", args.firmware)
+        if fault:
+            summary["fault"] = fault
         text = json.dumps(summary, indent=2) + "\n"
         if args.summary:
             Path(args.summary).write_text(text, encoding="utf-8")
@@ -130,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
             sys.stdout.write(text)
             sys.stdout.flush()
         print(f"hexwire sim: stopped ({stop.reason}) at {sim.time_s:.3f} s simulated", file=sys.stderr)
-        return 0
+        return 3 if fault else 0
     finally:
         server.close()
         if session is not None:

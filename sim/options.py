@@ -7,9 +7,10 @@ exactly as before the AVR backend existed."""
 
 from __future__ import annotations
 
-import inspect
 import math
 from pathlib import Path
+
+from .avr import elf_dir as avr_elf_dir
 
 FIRMWARES = ("host", "avr")   # host: the firmware's host build (build/host/*.so); avr: the ELFs under simavr
 DEFAULT_FIRMWARE = "host"
@@ -20,14 +21,9 @@ class OptionError(ValueError):
     """A simulator option that cannot work, with the reason."""
 
 
-def default_elf_dir() -> Path:
-    """build/firmware of the repository, where `make firmware` writes sensor.elf and motor.elf."""
-    return Path(__file__).resolve().parent.parent / "build" / "firmware"
-
-
 def missing_elfs(elf_dir: Path | None = None) -> list[Path]:
     """The AVR images `--firmware avr` needs that are not there."""
-    d = elf_dir or default_elf_dir()
+    d = elf_dir or avr_elf_dir()
     return [d / f"{u}.elf" for u in ELF_UNITS if not (d / f"{u}.elf").is_file()]
 
 
@@ -39,11 +35,9 @@ def spi_gap_us_to_ns(us: float) -> int:
     return round(us * 1000)
 
 
-def sim_options(firmware: str = DEFAULT_FIRMWARE, spi_gap_ns: int = 0, simulator=None) -> dict:
+def sim_options(firmware: str = DEFAULT_FIRMWARE, spi_gap_ns: int = 0) -> dict:
     """The keyword arguments of Simulator(...) for these options: `firmware` only when it is not
-    "host", `spi_gap_ns` only when it is not 0. `simulator` (the class, default
-    hexwire.sim.simulator.Simulator) is checked for the keywords, so a simulator without the AVR
-    backend refuses them by name rather than with a TypeError."""
+    "host", `spi_gap_ns` only when it is not 0."""
     if firmware not in FIRMWARES:
         raise OptionError(f"--firmware {firmware!r}: must be one of {', '.join(FIRMWARES)}")
     if not isinstance(spi_gap_ns, int) or spi_gap_ns < 0:
@@ -53,14 +47,4 @@ def sim_options(firmware: str = DEFAULT_FIRMWARE, spi_gap_ns: int = 0, simulator
         options["firmware"] = firmware
     if spi_gap_ns:
         options["spi_gap_ns"] = spi_gap_ns
-    if options:
-        if simulator is None:
-            from .simulator import Simulator as simulator  # noqa: PLC0415, N813
-        params = inspect.signature(simulator).parameters
-        takes_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
-        flags = {"firmware": f"--firmware {firmware}", "spi_gap_ns": "--spi-gap-us"}
-        lacking = [flags[k] for k in options if k not in params and not takes_any]
-        if lacking:
-            raise OptionError(f"{' and '.join(lacking)}: this simulator has no AVR backend yet "
-                              "(hexwire.sim.simulator.Simulator takes no such keyword)")
     return options

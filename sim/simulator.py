@@ -30,11 +30,11 @@ from .avr import HIL_UART, AvrUnit, adc_millivolts
 from .firmware import MotorUnit, SensorUnit
 from .geometry import Walls
 from .maze import Maze, load
+from .options import FIRMWARES
 from .scoring import Scorer
 from .sensors import Adc, IrSensor, Lidar
 
 UNITS = ("motor", "sensor")
-FIRMWARES = ("host", "avr")
 LIDAR_PIN = ("D", 5)  # PD5, PCINT29 (firmware/hal/avr/lidar_capture.c)
 MAX_TRANSFER = 4096
 DEFAULT_ROBOT = schemas.load("keys.json")["default_robot"]
@@ -80,7 +80,7 @@ class Simulator:
                                                                    key=lambda kv: kv[1]["port"])]
         self.ir_down_z = float(simcfg["ir_down_mount_z"])
         self.lidar = Lidar(cfg["sensors"]["lidar"], rng_lidar)
-        self.spi_max_hz = {u: int(simcfg["spi_max_hz"][u]) for u in UNITS}
+        self.spi_max_hz = {u: int(cfg["spi"]["max_hz"][u]) for u in UNITS}
 
         self.physics_ns = int(simcfg["physics_dt_ms"]) * 1_000_000
         self.motor_poll_ns = int(simcfg["motor_poll_us"]) * 1000
@@ -296,8 +296,9 @@ class Simulator:
         if not isinstance(hz, int) or isinstance(hz, bool) or hz <= 0:
             raise SimError(f"clock rate {hz!r} Hz: must be a positive integer")
         if hz > self.spi_max_hz[unit]:
-            raise SimError(f"clock rate {hz} Hz is above the {unit} unit's SPI slave limit of "
-                           f"{self.spi_max_hz[unit]} Hz (f_osc/4)")
+            raise SimError(f"clock rate {hz} Hz is above the {unit} unit's SPI cap of {self.spi_max_hz[unit]} Hz, "
+                           "the highest clock at which its SPI interrupt loads the next byte within half an SCK "
+                           "period (robot.json spi.max_hz)")
         if not 1 <= length <= MAX_TRANSFER:
             raise SimError(f"transfer length {length}: must be 1..{MAX_TRANSFER} bytes")
 
@@ -365,4 +366,6 @@ class Simulator:
             "path_length_m": sc.path_length,
             "rms_center_offset_m": sc.rms_centre_offset,
             "optimal_path_m": self.maze.optimal_path_m(),
+            "firmware": self.firmware,
+            **({"avr": self.firmware_stats()} if self.firmware == "avr" else {}),
         }

@@ -556,7 +556,6 @@ def test_a_bad_firmware_is_refused_by_flag():
 
 
 def test_avr_firmware_needs_the_elfs(monkeypatch, tmp_path, capsys):
-    monkeypatch.setattr(run_mod, "sim_options", lambda firmware: {"firmware": firmware})  # as with the AVR backend
     monkeypatch.setattr(run_mod, "missing_elfs", lambda: [tmp_path / "sensor.elf", tmp_path / "motor.elf"])
     assert main(["run", "--firmware", "avr", "--port", str(free_port())]) == 2
     assert (f"hexwire run: {tmp_path / 'sensor.elf'}, {tmp_path / 'motor.elf'} missing: `make firmware` builds them "
@@ -572,7 +571,6 @@ def test_the_firmware_is_passed_to_the_simulator_child(monkeypatch, tmp_path, ca
                         f"open({str(tmp_path)!r} + '/' + sys.argv[1] + '.json', 'w').write(json.dumps(sys.argv[1:]))\n"
                         "sys.exit(5)\n")
     monkeypatch.setattr(run_mod, "HEXWIRE", [sys.executable, str(stand_in)])
-    monkeypatch.setattr(run_mod, "sim_options", lambda firmware: {"firmware": firmware})  # as with the AVR backend
     monkeypatch.setattr(run_mod, "missing_elfs", lambda: [])
     monkeypatch.setattr(run_mod, "run_dirs_parent", lambda: tmp_path / "runs")
     monkeypatch.setenv("HEXWIRE_ZENOH_PORT", str(free_port()))
@@ -587,13 +585,3 @@ def test_the_firmware_is_passed_to_the_simulator_child(monkeypatch, tmp_path, ca
     argv = json.loads((tmp_path / "sim.json").read_text())
     assert argv[:2] == ["sim", "--maze"] and argv[argv.index("--seed") + 1] == "7"
     assert argv[argv.index("--firmware") + 1] == firmware and argv.count("--firmware") == 1
-
-
-def test_avr_firmware_without_the_backend_is_refused_before_any_child(monkeypatch, capsys):
-    class WithoutBackend:
-        def __init__(self, maze, seed=0, robot="hex1", *, slip=0.0, faults=None, lib_dir=None):
-            pass
-
-    monkeypatch.setattr("hexwire.sim.simulator.Simulator", WithoutBackend)
-    assert main(["run", "--firmware", "avr", "--port", str(free_port())]) == 2
-    assert "hexwire run: --firmware avr: this simulator has no AVR backend yet" in capsys.readouterr().err

@@ -45,8 +45,7 @@ def test_a_bad_firmware_is_refused_by_flag():
 
 @pytest.fixture
 def avr_stand_in(monkeypatch):
-    """The real Simulator (host firmware) under a class that takes the AVR backend's keywords and
-    records them, so the plumbing is tested whether or not the backend has landed."""
+    """The real Simulator under a class that records the keywords it is given."""
     real = simulator_mod.Simulator
     calls = []
 
@@ -59,11 +58,13 @@ def avr_stand_in(monkeypatch):
     return calls
 
 
-def test_avr_reaches_the_simulator_and_the_summary(avr_stand_in, tmp_path, capsys):
+def test_avr_reaches_the_simulator_and_the_summary(tmp_path, capsys):
     rec = tmp_path / "avr.mcap"
     assert main(["scenario", CORRIDOR, "--timeout", "2", "--json", "--firmware", "avr", "--record", str(rec)]) == 1
-    assert avr_stand_in == [{"firmware": "avr", "spi_gap_ns": 0}]
-    assert json.loads(capsys.readouterr().out)["firmware"] == "avr"
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["firmware"] == "avr" and summary["sim_time_s"] == pytest.approx(2.0, abs=0.1)
+    assert summary["avr"]["motor"]["f_cpu_hz"] == 16_000_000 and summary["avr"]["sensor"]["f_cpu_hz"] == 8_000_000
+    assert summary["avr"]["sensor"]["spi"]["bytes"] > 0  # the edge polled the image under simavr
     assert load(str(rec)).metadata["hexwire"]["firmware"] == "avr"
 
 
@@ -73,17 +74,3 @@ def test_host_passes_no_firmware_keyword(avr_stand_in, tmp_path, capsys):
     assert avr_stand_in == [{"firmware": "host", "spi_gap_ns": 0}]  # the simulator's own default
     assert json.loads(capsys.readouterr().out)["firmware"] == "host"
     assert "firmware" not in load(str(rec)).metadata["hexwire"]  # host recordings as they were
-
-
-def test_avr_without_the_backend_is_refused_before_any_file(monkeypatch, tmp_path, capsys):
-    real = simulator_mod.Simulator
-
-    class WithoutBackend(real):
-        def __init__(self, maze, seed=0, robot="hex1", *, slip=0.0, faults=None, lib_dir=None):
-            super().__init__(maze, seed, robot, slip=slip, faults=faults, lib_dir=lib_dir)
-
-    monkeypatch.setattr(simulator_mod, "Simulator", WithoutBackend)
-    rec = tmp_path / "x.mcap"
-    assert main(["scenario", CORRIDOR, "--firmware", "avr", "--record", str(rec)]) == 2
-    assert "hexwire scenario: --firmware avr: this simulator has no AVR backend yet" in capsys.readouterr().err
-    assert not rec.exists()

@@ -19,27 +19,15 @@ class WithBackend:
         pass
 
 
-class WithoutBackend:
-    def __init__(self, maze, seed=0, robot="hex1", *, slip=0.0, faults=None, lib_dir=None):
-        pass
-
-
 def test_host_and_no_gap_pass_nothing():
     assert sim_options() == {}
-    assert sim_options("host", 0, simulator=WithoutBackend) == {}
+    assert sim_options("host", 0) == {}
 
 
 def test_avr_and_a_gap_pass_their_keywords():
-    assert sim_options("avr", simulator=WithBackend) == {"firmware": "avr"}
-    assert sim_options("host", 1500, simulator=WithBackend) == {"spi_gap_ns": 1500}
-    assert sim_options("avr", 40, simulator=WithBackend) == {"firmware": "avr", "spi_gap_ns": 40}
-
-
-def test_a_simulator_without_the_backend_refuses_them_by_flag():
-    with pytest.raises(OptionError, match="--firmware avr: this simulator has no AVR backend yet"):
-        sim_options("avr", simulator=WithoutBackend)
-    with pytest.raises(OptionError, match="--firmware avr and --spi-gap-us: "):
-        sim_options("avr", 10, simulator=WithoutBackend)
+    assert sim_options("avr") == {"firmware": "avr"}
+    assert sim_options("host", 1500) == {"spi_gap_ns": 1500}
+    assert sim_options("avr", 40) == {"firmware": "avr", "spi_gap_ns": 40}
 
 
 def test_bad_values_are_refused():
@@ -56,7 +44,7 @@ def test_missing_elfs_names_each(tmp_path):
     assert options.missing_elfs(tmp_path) == [tmp_path / "sensor.elf", tmp_path / "motor.elf"]
     (tmp_path / "sensor.elf").write_bytes(b"")
     assert options.missing_elfs(tmp_path) == [tmp_path / "motor.elf"]
-    assert options.default_elf_dir().parts[-2:] == ("build", "firmware")
+    assert options.avr_elf_dir().parts[-2:] == ("build", "firmware")
 
 
 @pytest.fixture

@@ -95,7 +95,7 @@ def closed_by_server(s) -> bool:
     ("spi0.0.sock", HZ.to_bytes(4, "big") + (0).to_bytes(2, "big"), "length 0 (a transfer carries 1..4096 bytes)"),
     ("spi0.0.sock", HZ.to_bytes(4, "big") + (5000).to_bytes(2, "big") + bytes(10), "length 5000"),
     ("spi1.0.sock", (0).to_bytes(4, "big") + (1).to_bytes(2, "big") + b"\x00", "clock rate 0 Hz"),
-    ("spi1.0.sock", (8_000_000).to_bytes(4, "big") + (1).to_bytes(2, "big") + b"\x00", "above the sensor unit's SPI slave limit"),
+    ("spi1.0.sock", (8_000_000).to_bytes(4, "big") + (1).to_bytes(2, "big") + b"\x00", "above the sensor unit's SPI cap"),
 ])
 def test_bad_requests_are_refused_with_the_reason(served, name, request_bytes, words):
     sim, server, spi_dir, logged = served

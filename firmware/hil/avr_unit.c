@@ -167,7 +167,7 @@ static const char *func_at(const avr_unit *u, uint32_t pc)
     for (i = 0; i < u->nfuncs; i++)
         if (pc >= u->funcs[i].addr && pc < u->funcs[i].addr + u->funcs[i].size)
             return u->funcs[i].name;
-    return "?";
+    return "outside any function";
 }
 
 static void set_fault(avr_unit *u, const char *what)
@@ -201,13 +201,22 @@ static void logger(avr_t *avr, const int level, const char *fmt, va_list ap)
             else {
                 char what[240];
                 const char *m = msg;
-                while (*m == '\x1b') {  /* colour codes */
-                    const char *e = strchr(m, 'm');
-                    if (!e)
-                        break;
-                    m = e + 1;
+                char clean[200];
+                size_t k = 0;
+                for (; *m && k + 1 < sizeof clean; m++) {  /* without colour codes and line ends */
+                    if (*m == '\x1b') {
+                        const char *e = strchr(m, 'm');
+                        if (!e)
+                            break;
+                        m = e;
+                    } else if (*m != '\n' && *m != '\r') {
+                        clean[k++] = *m;
+                    }
                 }
-                snprintf(what, sizeof what, "simavr reports \"%s\"", m);
+                while (k && clean[k - 1] == ' ')
+                    k--;
+                clean[k] = 0;
+                snprintf(what, sizeof what, "simavr reports \"%s\"", clean);
                 set_fault(units[i], what);
             }
         }
@@ -224,6 +233,7 @@ static int read_symbols(avr_unit *u, const char *path, char *err, size_t err_len
     unsigned i;
     char poll[24];
     int have_spi = 0;
+    uint32_t stack = 0;
     if (!f) {
         snprintf(err, err_len, "%s: no such image (build it with `make firmware`)", path);
         return -1;
@@ -240,8 +250,12 @@ static int read_symbols(avr_unit *u, const char *path, char *err, size_t err_len
     }
     fclose(f);
     eh = (const Elf32_Ehdr *)b;
-    if (size < (long)sizeof *eh || memcmp(eh->e_ident, ELFMAG, SELFMAG) || eh->e_ident[EI_CLASS] != ELFCLASS32) {
-        snprintf(err, err_len, "%s: not a 32-bit ELF file", path);
+    if (size < (long)sizeof *eh || memcmp(eh->e_ident, ELFMAG, SELFMAG)) {
+        snprintf(err, err_len, "%s: not an ELF file", path);
+        goto bad;
+    }
+    if (eh->e_ident[EI_CLASS] != ELFCLASS32) {
+        snprintf(err, err_len, "%s: a 64-bit ELF file, not an AVR image", path);
         goto bad;
     }
     if (eh->e_machine != EM_AVR) {
@@ -293,9 +307,16 @@ static int read_symbols(avr_unit *u, const char *path, char *err, size_t err_len
                 u->sym_end = s[j].st_value & 0xFFFFu;
             else if (!strcmp(nm, "__vector_19"))
                 have_spi = 1;
+            else if (!strcmp(nm, "__stack"))
+                stack = s[j].st_value & 0xFFFFu;
         }
     }
     free(b);
+    if (stack && stack != RAMEND_1284P) {
+        snprintf(err, err_len, "%s: its stack starts at 0x%04x, not at the ATmega1284P's RAMEND 0x%04x: built for "
+                 "another part", path, (unsigned)stack, RAMEND_1284P);
+        return -1;
+    }
     if (!u->sym_poll) {
         snprintf(err, err_len, "%s: no %s() in its symbols: not the %s unit's image, or stripped", path, poll, u->unit);
         return -1;

@@ -4,10 +4,10 @@
 SENSOR_F_CPU    := 8000000UL
 SENSOR_APP      := $(addprefix firmware/sensor/,ir_calibration.c ir_filter.c ir_scheduler.c ir_reader.c lidar.c sensor_frames.c sensor.c)
 SENSOR_HDR      := $(wildcard firmware/sensor/*.h)
-SENSOR_HAL      := clock critical spi_slave adc lidar_capture mmcu
+SENSOR_HAL      := clock critical spi_slave adc lidar_capture
 SENSOR_HOST_SRC := $(SENSOR_APP) $(patsubst %,firmware/hal/host/%.c,$(SENSOR_HAL)) $(COMMON_SRC)
 SENSOR_AVR_OBJ  := $(patsubst firmware/sensor/%.c,$(AVR_OUT)/sensor/%.o,$(SENSOR_APP) firmware/sensor/main.c) \
-                   $(patsubst %,$(AVR_OUT)/sensor/hal/%.o,$(SENSOR_HAL))
+                   $(patsubst %,$(AVR_OUT)/sensor/hal/%.o,$(SENSOR_HAL) mmcu)
 SENSOR_TESTS    := calibration filter scheduler lidar spi
 PROGRAMMER      ?= avrispmkII
 PORT            ?= usb

@@ -38,11 +38,12 @@ class Result:
 
 
 def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.0, robot: str = "hex1",
-        sensor_hz: float = SENSOR_HZ, on_message=None, firmware: str = "host") -> Result:
+        sensor_hz: float = SENSOR_HZ, on_message=None, firmware: str = "host", spi_hz: int | None = None) -> Result:
     """Run until the robot has left the maze, the brain has given up, or timeout_s of simulated
     time. sensor_hz: the edge's sensor poll rate (0: as fast as the bus allows, the live
     default). `on_message(name, msg)`, if given, sees every message published on the way.
-    firmware: "host" (the host build) or "avr" (the ELFs under simavr); the summary's "firmware"."""
+    firmware: "host" (the host build) or "avr" (the ELFs under simavr); the summary's "firmware".
+    spi_hz: the edge's SPI clock (default: the edge's, within the units' cap)."""
     from hexwire.edge.buses import SimBus
     from hexwire.edge.clock import SimClock
     from hexwire.edge.config import UNITS, EdgeConfig
@@ -55,7 +56,7 @@ def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.
     started = time.perf_counter()
     sim = Simulator(maze, seed=seed, robot=robot, **sim_kw)
     clock = SimClock(sim)
-    cfg = EdgeConfig.defaults(robot=robot, sensor_hz=sensor_hz)
+    cfg = EdgeConfig.defaults(robot=robot, sensor_hz=sensor_hz, **({"spi_hz": spi_hz} if spi_hz else {}))
     edge = EdgeRunner({u: SimBus(sim, u, cfg.spi_hz) for u in UNITS}, clock, cfg)
     brain = core.initial_state(params)
     result = Result(summary={})

@@ -57,6 +57,7 @@ typedef struct {
 struct func {
     char name[40];
     uint32_t addr, size;
+    uint32_t iter, worst_iter;  /* profile: cycles in this main-loop iteration, in the slowest one */
 };
 
 struct vec_stat {
@@ -91,6 +92,7 @@ struct avr_unit {
     struct vec_stat vec[N_VECTORS];
     int nesting;
     struct irq_off cli;
+    int profile;  /* HIL_PROFILE=1: cycles by function in the slowest main-loop iteration */
     /* SPI master */
     struct {
         avr_irq_t *in;
@@ -161,13 +163,31 @@ static uint32_t hist_median(const hist_t *h)
     return 0;
 }
 
+static struct func *func_of(const avr_unit *u, uint32_t pc)
+{
+    unsigned lo = 0, hi = u->nfuncs;  /* funcs sorted by address */
+    while (lo < hi) {
+        unsigned mid = (lo + hi) / 2u;
+        if (pc < u->funcs[mid].addr)
+            hi = mid;
+        else if (pc >= u->funcs[mid].addr + u->funcs[mid].size)
+            lo = mid + 1u;
+        else
+            return &u->funcs[mid];
+    }
+    return NULL;
+}
+
 static const char *func_at(const avr_unit *u, uint32_t pc)
 {
-    unsigned i;
-    for (i = 0; i < u->nfuncs; i++)
-        if (pc >= u->funcs[i].addr && pc < u->funcs[i].addr + u->funcs[i].size)
-            return u->funcs[i].name;
-    return "outside any function";
+    const struct func *f = func_of(u, pc);
+    return f ? f->name : "outside any function";
+}
+
+static int by_addr(const void *a, const void *b)
+{
+    const struct func *x = a, *y = b;
+    return x->addr < y->addr ? -1 : x->addr > y->addr;
 }
 
 static void set_fault(avr_unit *u, const char *what)
@@ -312,6 +332,7 @@ static int read_symbols(avr_unit *u, const char *path, char *err, size_t err_len
         }
     }
     free(b);
+    qsort(u->funcs, u->nfuncs, sizeof *u->funcs, by_addr);
     if (stack && stack != RAMEND_1284P) {
         snprintf(err, err_len, "%s: its stack starts at 0x%04x, not at the ATmega1284P's RAMEND 0x%04x: built for "
                  "another part", path, (unsigned)stack, RAMEND_1284P);
@@ -710,6 +731,7 @@ avr_unit *hil_open(const char *elf_path, const char *unit, uint32_t uart_baud, c
     u->uart.byte_cycles = (avr_cycle_count_t)u->f_cpu * 10u / (uart_baud ? uart_baud : 1000000u);
     u->spi.margin_min = INT64_MAX;
     u->loop.shift = 6;
+    u->profile = getenv("HIL_PROFILE") && !strcmp(getenv("HIL_PROFILE"), "1");
     u->stack_min_free = RAMEND_1284P + 1u;
     wire_up(u);
     paint_stack(u);
@@ -802,12 +824,29 @@ int hil_run(avr_unit *u, uint64_t t_ns)
     if (u->fault[0])
         return HIL_FAULT;
     while (avr->cycle < target) {
+        uint32_t pc0 = avr->pc;
+        avr_cycle_count_t c0 = avr->cycle;
         int st = avr_run(avr);
         uint32_t pc = avr->pc;
+        if (u->profile) {
+            struct func *fn = func_of(u, pc0);
+            if (fn)
+                fn->iter += (uint32_t)(avr->cycle - c0);
+        }
         if (pc == poll) {
             avr_cycle_count_t c = avr->cycle;
-            if (u->booted)
-                hist_add(&u->loop, (uint32_t)(c - u->last_poll));
+            if (u->booted) {
+                uint32_t d = (uint32_t)(c - u->last_poll);
+                if (u->profile) {
+                    unsigned i, slowest = d > u->loop.worst;
+                    for (i = 0; i < u->nfuncs; i++) {
+                        if (slowest)
+                            u->funcs[i].worst_iter = u->funcs[i].iter;
+                        u->funcs[i].iter = 0;
+                    }
+                }
+                hist_add(&u->loop, d);
+            }
             u->booted = 1;
             u->last_poll = c;
         } else if (pc == 0) {
@@ -869,8 +908,20 @@ int hil_stats_json(avr_unit *u, char *buf, size_t len)
         PUT("null");
     else
         PUT("%lld", (long long)u->spi.margin_min);
-    PUT("}, \"main_loop\": {\"iterations\": %llu, \"worst_cycles\": %u, \"median_cycles\": %u}",
+    PUT("}, \"main_loop\": {\"iterations\": %llu, \"worst_cycles\": %u, \"median_cycles\": %u",
         (unsigned long long)u->loop.n, u->loop.worst, hist_median(&u->loop));
+    if (u->profile) {  /* the functions of the slowest iteration, 500 cycles and more */
+        unsigned i;
+        int any = 0;
+        PUT(", \"worst_by_function\": {");
+        for (i = 0; i < u->nfuncs; i++)
+            if (u->funcs[i].worst_iter >= 500u) {
+                PUT("%s\"%s\": %u", any ? ", " : "", u->funcs[i].name, u->funcs[i].worst_iter);
+                any = 1;
+            }
+        PUT("}");
+    }
+    PUT("}");
     PUT(", \"interrupts_off\": {\"worst_cycles\": %u, \"at\": \"%s\"}", u->cli.worst,
         u->cli.worst ? func_at(u, u->cli.worst_pc) : "");
     PUT(", \"stack\": {\"ram_end\": %u, \"bss_end\": %u, \"min_free_bytes\": %u, \"high_water_bytes\": %u}",

@@ -14,3 +14,37 @@ $(HIL_OUT)/spi_isr_cycles: firmware/hil/spi_isr_cycles.c
 hil-cycles: setup $(HIL_OUT)/spi_isr_cycles $(AVR_OUT)/sensor.elf $(AVR_OUT)/motor.elf
 	@$(HIL_OUT)/spi_isr_cycles $(AVR_OUT)/sensor.elf $(SENSOR_F_CPU:UL=) schemas/vectors/frames.txt | grep -v '^miso'
 	@$(HIL_OUT)/spi_isr_cycles $(AVR_OUT)/motor.elf $(MOTOR_F_CPU:UL=) schemas/vectors/frames.txt | grep -v '^miso'
+
+# The twin check of the motor unit's numbers (issue 12): schemas/vectors/motion.txt answered by the
+# host build (build/hil/motion_vectors, the sources as libmotor.so builds them) and by the AVR build
+# (build/firmware/motion_vectors.elf, the motor unit's own avr-gcc objects, under simavr through
+# build/hil/motion_vectors_sim); tests/test_motion_vectors.py compares them line by line.
+# `make motion-vectors` runs both; `make motion-vectors-write` rewrites the expected column from
+# the host build.
+MOTION_MATH    := leg_geometry ik ax12_units leg_region gait swing
+MOTION_VECTORS := schemas/vectors/motion.txt
+MV_HDR         := firmware/hil/motion_vectors.h firmware/hil/vector_columns.h
+
+$(HIL_OUT)/motion_vectors: firmware/hil/motion_vectors_host.c firmware/hil/motion_vectors.c firmware/hil/vector_columns.c \
+                           $(patsubst %,firmware/motor/%.c,$(MOTION_MATH)) $(COMMON_SRC) $(MV_HDR) $(MOTOR_HDR) $(COMMON_HDR)
+	@mkdir -p $(dir $@)
+	gcc $(HOST_CFLAGS) -D_DEFAULT_SOURCE -Ifirmware/motor -Ifirmware/hil $(filter %.c,$^) -o $@ -lm
+
+$(HIL_OUT)/motion_vectors_sim: firmware/hil/motion_vectors_sim.c firmware/hil/vector_columns.c $(MV_HDR)
+	@mkdir -p $(dir $@)
+	gcc -O2 -g $(CWARN) -D_DEFAULT_SOURCE $(SIMAVR_CFLAGS) -Ifirmware/hil $(filter %.c,$^) -o $@ $(SIMAVR_LIBS)
+
+$(AVR_OUT)/hil/%.o: firmware/hil/%.c $(MV_HDR) $(MOTOR_HDR) $(COMMON_HDR)
+	@mkdir -p $(dir $@)
+	$(AVR_CC) $(AVR_CFLAGS) -DF_CPU=$(MOTOR_F_CPU) -Ifirmware/motor -Ifirmware/hil -c $< -o $@
+
+$(AVR_OUT)/motion_vectors.elf: $(AVR_OUT)/hil/motion_vectors_avr.o $(AVR_OUT)/hil/motion_vectors.o \
+                               $(patsubst %,$(AVR_OUT)/motor/%.o,$(MOTION_MATH)) $(AVR_OUT)/libhwcommon.a
+	$(AVR_CC) $(AVR_LDFLAGS) $^ -lm -o $@
+
+.PHONY: motion-vectors motion-vectors-write
+motion-vectors: setup $(HIL_OUT)/motion_vectors $(HIL_OUT)/motion_vectors_sim $(AVR_OUT)/motion_vectors.elf
+	$(HIL_OUT)/motion_vectors $(MOTION_VECTORS) > $(HIL_OUT)/motion_vectors.host.txt
+	$(HIL_OUT)/motion_vectors_sim $(AVR_OUT)/motion_vectors.elf $(MOTION_VECTORS) > $(HIL_OUT)/motion_vectors.avr.txt
+motion-vectors-write: setup $(HIL_OUT)/motion_vectors
+	$(HIL_OUT)/motion_vectors --write $(MOTION_VECTORS)

@@ -197,7 +197,8 @@ uint8_t hw_encode_v2(uint8_t id, const uint8_t *payload, uint8_t len, uint8_t *o
 
 int8_t hw_unit_u8_hundredths(uint8_t b)
 {
-    int16_t num = (int16_t)(200 * (int16_t)b - 25500);
+    /* 200 * b - 25500 without 200 * b, which is beyond a 16-bit int (the AVR's) for b > 163 */
+    int16_t num = (int16_t)(((int16_t)b - 127) * 200 - 100);
     int16_t mag = (int16_t)(((num < 0 ? -(int32_t)num : (int32_t)num) * 2 + 255) / 510);
     return (int8_t)(num < 0 ? -mag : mag);
 }

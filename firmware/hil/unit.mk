@@ -21,7 +21,7 @@ hil-cycles: setup $(HIL_OUT)/spi_isr_cycles $(AVR_OUT)/sensor.elf $(AVR_OUT)/mot
 # build/hil/motion_vectors_sim); tests/test_motion_vectors.py compares them line by line.
 # `make motion-vectors` runs both; `make motion-vectors-write` rewrites the expected column from
 # the host build.
-MOTION_MATH    := leg_geometry ik ax12_units leg_region gait swing
+MOTION_MATH    := fmath leg_geometry ik ax12_units leg_region gait swing
 MOTION_VECTORS := schemas/vectors/motion.txt
 MV_HDR         := firmware/hil/motion_vectors.h firmware/hil/vector_columns.h
 

@@ -1,9 +1,12 @@
 #include <math.h>
 
+#include "fmath.h"
+
 #include "gait.h"
 
 #define BISECTIONS 10u
-#define NEAR_TIE 1.01f  /* the other tripod must carry the body 1 % further to break alternation */
+#define NEAR_TIE 1.01f
+#define NEUTRAL_TIE_M 0.0005f  /* summed distances from neutral this close are a tie */  /* the other tripod must carry the body 1 % further to break alternation */
 
 static body_motion_t motion(float x, float y, float rot)
 {
@@ -32,7 +35,9 @@ uint8_t gait_request_is_zero(body_motion_t m)
 
 vec2_t gait_after_motion(vec2_t q, body_motion_t m)
 {
-    return vec2_rotate_cs(vec2_sub(q, vec2(m.x, m.y)), cosf(m.rot), -sinf(m.rot));
+    float s, c;
+    fm_sincos(m.rot, &s, &c);
+    return vec2_rotate_cs(vec2_sub(q, vec2(m.x, m.y)), c, -s);
 }
 
 static float progress(body_motion_t m)
@@ -44,8 +49,10 @@ static float progress(body_motion_t m)
 static uint8_t targets(const leg_regions_t *reg, const vec2_t feet[LEGS], uint8_t raised,
                        body_motion_t m, vec2_t out[LEGS])
 {
-    float c = cosf(m.rot), s = sinf(m.rot), ch = cosf(0.5f * m.rot), sh = sinf(0.5f * m.rot);
+    float c, s, ch, sh;
     uint8_t leg, ok = 1;
+    fm_sincos(m.rot, &s, &c);
+    fm_sincos(0.5f * m.rot, &sh, &ch);
     for (leg = 0; leg < LEGS; leg++) {
         vec2_t mount = leg_mount(leg), q;
         if (leg_tripod(leg) == raised) {
@@ -163,7 +170,9 @@ static float distance_from_neutral(const vec2_t feet[LEGS], uint8_t tripod, floa
 uint8_t gait_tripod_furthest_from_neutral(const vec2_t feet[LEGS])
 {
     float w0, w1, d0 = distance_from_neutral(feet, 0, &w0), d1 = distance_from_neutral(feet, 1, &w1);
-    return (uint8_t)(d1 > d0 ? 1u : 0u);
+    /* a near-tie (a pure rotation leaves both tripods equally far, to the rounding) is tripod 0's:
+     * the choice never hangs on the last bits of the sums */
+    return (uint8_t)(d1 > d0 + NEUTRAL_TIE_M ? 1u : 0u);
 }
 
 uint8_t gait_tripod_at_neutral(const vec2_t feet[LEGS], uint8_t tripod, float tol)

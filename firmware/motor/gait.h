@@ -35,7 +35,8 @@ uint8_t gait_plan_step(const leg_regions_t *reg, const vec2_t feet[LEGS], body_m
                        uint8_t last_raised, step_plan_t *out);
 /* A step that swings one tripod's feet to neutral while the body stays put. */
 void gait_plan_reposition(const vec2_t feet[LEGS], uint8_t tripod, step_plan_t *out);
-/* the tripod whose feet are furthest from neutral (summed distance) */
+/* the tripod whose feet are furthest from neutral (summed distance); tripod 0 when the sums are
+ * within 0.5 mm of each other */
 uint8_t gait_tripod_furthest_from_neutral(const vec2_t feet[LEGS]);
 /* 1 when every foot of the tripod is within tol metres of neutral */
 uint8_t gait_tripod_at_neutral(const vec2_t feet[LEGS], uint8_t tripod, float tol);

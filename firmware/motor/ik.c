@@ -1,11 +1,14 @@
 #include <math.h>
 
+#include "fmath.h"
+
 #include "ik.h"
 
 #define L1 HW_COXA_M
 #define L2 HW_FEMUR_M
 #define L3 HW_TIBIA_M
 #define PI_F 3.14159265358979f
+#define AXIS_M 1e-4f
 
 static float clamp_unit(float v)
 {
@@ -19,22 +22,25 @@ static uint8_t within_limit(float a)
 
 ik_result_t ik_leg(uint8_t leg, foot3_t foot, joint_angles_t *out)
 {
-    float yaw = leg_mount_yaw(leg), c = cosf(yaw), s = sinf(yaw);
-    float u, v, r, d, coxa, femur, tibia;
+    float c, s, u, v, r, d, coxa, femur, tibia;
     if (!isfinite(foot.x) || !isfinite(foot.y) || !isfinite(foot.h))
         return IK_NOT_FINITE;
+    fm_sincos(leg_mount_yaw(leg), &s, &c);
     /* into the leg's own frame: u outward along the mount yaw, v to its left */
     u = c * foot.x + s * foot.y;
     v = -s * foot.x + c * foot.y;
-    coxa = atan2f(v, u);
     r = sqrtf(u * u + v * v) - L1;
     d = sqrtf(r * r + foot.h * foot.h);
     if (d > L2 + L3)
         return IK_TOO_FAR;
     if (d < L3 - L2)
         return IK_TOO_CLOSE;
-    femur = atan2f(foot.h, r) + acosf(clamp_unit((L2 * L2 + d * d - L3 * L3) / (2.0f * L2 * d)));
-    tibia = acosf(clamp_unit((L2 * L2 + L3 * L3 - d * d) / (2.0f * L2 * L3))) - PI_F;
+    /* on the coxa's axis (within 0.1 mm) the coxa has no direction to turn to */
+    if (u * u + v * v < AXIS_M * AXIS_M)
+        return IK_TOO_CLOSE;
+    coxa = fm_atan2(v, u);
+    femur = fm_atan2(foot.h, r) + fm_acos(clamp_unit((L2 * L2 + d * d - L3 * L3) / (2.0f * L2 * d)));
+    tibia = fm_acos(clamp_unit((L2 * L2 + L3 * L3 - d * d) / (2.0f * L2 * L3))) - PI_F;
     femur += HW_FEMUR_OFFSET_RAD;
     tibia += HW_TIBIA_OFFSET_RAD;
     if (!within_limit(coxa) || !within_limit(femur) || !within_limit(tibia))
@@ -48,12 +54,15 @@ ik_result_t ik_leg(uint8_t leg, foot3_t foot, joint_angles_t *out)
 foot3_t fk_leg(uint8_t leg, const joint_angles_t *a)
 {
     float elev = a->femur - HW_FEMUR_OFFSET_RAD, knee = elev + a->tibia - HW_TIBIA_OFFSET_RAD;
-    float r = L1 + L2 * cosf(elev) + L3 * cosf(knee);
-    float dir = leg_mount_yaw(leg) + a->coxa;
+    float se, ce, sk, ck, sd, cd, r;
     foot3_t f;
-    f.x = r * cosf(dir);
-    f.y = r * sinf(dir);
-    f.h = L2 * sinf(elev) + L3 * sinf(knee);
+    fm_sincos(elev, &se, &ce);
+    fm_sincos(knee, &sk, &ck);
+    fm_sincos(leg_mount_yaw(leg) + a->coxa, &sd, &cd);
+    r = L1 + L2 * ce + L3 * ck;
+    f.x = r * cd;
+    f.y = r * sd;
+    f.h = L2 * se + L3 * sk;
     return f;
 }
 

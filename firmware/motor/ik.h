@@ -19,7 +19,8 @@ typedef enum {
     IK_OK = 0,
     IK_NOT_FINITE,   /* a coordinate is NaN or infinite */
     IK_TOO_FAR,      /* beyond femur + tibia from the femur joint */
-    IK_TOO_CLOSE,    /* nearer the femur joint than tibia - femur: the knee cannot fold that far */
+    IK_TOO_CLOSE,    /* nearer the femur joint than tibia - femur: the knee cannot fold that far;
+                      * or within 0.1 mm of the coxa's axis, where the coxa has no direction */
     IK_JOINT_LIMIT   /* reachable only with a servo beyond HW_JOINT_LIMIT */
 } ik_result_t;
 

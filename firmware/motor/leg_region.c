@@ -1,5 +1,7 @@
 #include <math.h>
 
+#include "fmath.h"
+
 #include "leg_region.h"
 
 static const uint8_t neighbours[HW_GAIT_NEIGHBOUR_COUNT][2] = HW_GAIT_NEIGHBOURS;
@@ -27,9 +29,10 @@ void leg_regions_build(leg_regions_t *r)
     uint8_t leg, i;
     for (leg = 0; leg < LEGS; leg++) {
         leg_region_t *g = &r->leg[leg];
-        float yaw = leg_mount_yaw(leg);
+        float c, s;
+        fm_sincos(leg_mount_yaw(leg), &s, &c);
         g->planes = 0;
-        add_plane(g, vec2(cosf(yaw), sinf(yaw)), HW_GAIT_MIN_OUTWARD);
+        add_plane(g, vec2(c, s), HW_GAIT_MIN_OUTWARD);
         for (i = 0; i < HW_GAIT_NEIGHBOUR_COUNT; i++) {
             if (neighbours[i][0] == leg)
                 add_bisector(g, leg, neighbours[i][1]);

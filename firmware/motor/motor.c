@@ -2,6 +2,7 @@
 
 #include "motor.h"
 #include "debug_log.h"
+#include "fmath.h"
 #include "gait.h"
 #include "hal_clock.h"
 #include "hal_critical.h"
@@ -141,7 +142,8 @@ static void start_step(const step_plan_t *p, state_t next)
 static void account_step(void)
 {
     const step_plan_t *p = &g.motion.plan;
-    float c = cosf(g.odo[2]), s = sinf(g.odo[2]);
+    float c, s;
+    fm_sincos(g.odo[2], &s, &c);
     if (!g.step_in_flight)
         return;
     g.step_in_flight = 0;
@@ -182,9 +184,10 @@ static void standup_pose(float h)
     foot3_t pose[LEGS];
     uint8_t leg;
     for (leg = 0; leg < LEGS; leg++) {
-        float yaw = leg_mount_yaw(leg);
-        pose[leg].x = HW_STANDUP_RADIUS * cosf(yaw);
-        pose[leg].y = HW_STANDUP_RADIUS * sinf(yaw);
+        float c, s;
+        fm_sincos(leg_mount_yaw(leg), &s, &c);
+        pose[leg].x = HW_STANDUP_RADIUS * c;
+        pose[leg].y = HW_STANDUP_RADIUS * s;
         pose[leg].h = h;
     }
     motion_start_pose(&g.motion, pose);

@@ -2,14 +2,14 @@
 # external oscillator (1 Mbaud for the AX-12 bus needs it), its host build build/host/libmotor.so
 # for the simulator (interface: firmware/hal/host/hal_host_motor.h), and the host tests.
 MOTOR_F_CPU    := 16000000UL
-MOTOR_APP      := $(addprefix firmware/motor/,leg_geometry.c ik.c ax12_units.c leg_region.c gait.c swing.c \
+MOTOR_APP      := $(addprefix firmware/motor/,fmath.c leg_geometry.c ik.c ax12_units.c leg_region.c gait.c swing.c \
                     ax12_packet.c ax12_bus.c servos.c debug_log.c spi_link.c motion.c motor.c)
 MOTOR_HDR      := $(wildcard firmware/motor/*.h) firmware/hal/hal_uart.h firmware/hal/host/hal_host_motor.h
 MOTOR_HAL      := clock critical spi_slave uart_ax12
 MOTOR_HOST_SRC := $(MOTOR_APP) $(patsubst %,firmware/hal/host/%.c,$(MOTOR_HAL)) $(COMMON_SRC)
 MOTOR_AVR_OBJ  := $(patsubst firmware/motor/%.c,$(AVR_OUT)/motor/%.o,$(MOTOR_APP) firmware/motor/main.c) \
                   $(patsubst %,$(AVR_OUT)/motor/hal/%.o,$(MOTOR_HAL))
-MOTOR_TESTS    := ik ax12 gait spi loop
+MOTOR_TESTS    := fmath ik ax12 gait spi loop
 MOTOR_FLASH_MAX := 65536
 MOTOR_RAM_MAX   := 8192
 PROGRAMMER     ?= avrispmkII

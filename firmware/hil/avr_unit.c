@@ -23,7 +23,9 @@
 #define A_SPCR 0x4Cu
 #define SPE_BIT 6u
 #define A_SPDR 0x4Eu
+#define A_UCSR0A 0xC0u
 #define A_UCSR0B 0xC1u
+#define TXC_BIT 6u          /* TXC0 in UCSR0A, TXCIE0 in UCSR0B */
 #define RXEN0_BIT 4u
 #define DIR_BIT 2u          /* PD2: the AX-12 buffer's direction, high = receive */
 #define SPI_VECTOR 19u
@@ -112,6 +114,8 @@ struct avr_unit {
     /* USART0 */
     struct {
         avr_irq_t *in;
+        avr_uart_t *port;  /* simavr's USART0, for its TXC vector */
+        uint64_t txc_raised;
         avr_cycle_count_t byte_cycles, line_free;
         uart_item_t tx[UART_Q], rx[UART_Q];
         unsigned tx_head, tx_n, rx_head, rx_n;
@@ -562,6 +566,16 @@ static avr_cycle_count_t tx_done(avr_t *avr, avr_cycle_count_t when, void *param
         u->uart.tx_head = (u->uart.tx_head + 1u) % UART_Q;
         u->uart.tx_n--;
     }
+    /* simavr 1.6's transmitter counts 11 bits a byte (a parity bit always) and ticks on a grid from
+     * its first byte, so a byte written late into an idle transmitter can get TXC at once, before
+     * it has left, and while TXCIE is still off; enabling TXCIE then does not pend it, and the
+     * firmware, which flips the bus direction from the TXC interrupt only, would wait for ever.
+     * When the last byte has really left (10 bits at the baud rate) and TXC is enabled and still
+     * awaited (the direction still faces the bus), the harness raises TXC, as the chip would. */
+    if (!u->uart.tx_n && u->uart.port && (avr->data[A_UCSR0B] & (1u << TXC_BIT)) && facing_bus(u)) {
+        u->uart.txc_raised++;
+        avr_raise_interrupt(avr, &u->uart.port->txc);
+    }
     return u->uart.tx_n ? u->uart.tx[u->uart.tx_head].end : 0;
 }
 
@@ -754,6 +768,12 @@ static void wire_up(avr_unit *u)
     u->spi.in = avr_io_getirq(u->avr, AVR_IOCTL_SPI_GETIRQ(0), SPI_IRQ_INPUT);
     avr_register_io_write(u->avr, A_SPDR, on_spdr_write, u);
     u->uart.in = avr_io_getirq(u->avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);
+    {
+        avr_io_t *port;
+        for (port = u->avr->io_port; port; port = port->next)
+            if (!strcmp(port->kind, "uart") && ((avr_uart_t *)port)->name == '0')
+                u->uart.port = (avr_uart_t *)port;
+    }
     avr_irq_register_notify(avr_io_getirq(u->avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT), on_uart_out, u);
     u->adc = avr_io_getirq(u->avr, AVR_IOCTL_ADC_GETIRQ, 0);
     for (v = 1; v < N_VECTORS; v++) {
@@ -926,9 +946,11 @@ int hil_stats_json(avr_unit *u, char *buf, size_t len)
         u->cli.worst ? func_at(u, u->cli.worst_pc) : "");
     PUT(", \"stack\": {\"ram_end\": %u, \"bss_end\": %u, \"min_free_bytes\": %u, \"high_water_bytes\": %u}",
         RAMEND_1284P, u->sym_end, u->stack_min_free, RAMEND_1284P + 1u - u->sym_end - u->stack_min_free);
-    PUT(", \"uart\": {\"sent\": %llu, \"tx_lost\": %llu, \"received\": %llu, \"rx_lost\": %llu, \"rx_overrun\": %llu}}",
+    PUT(", \"uart\": {\"sent\": %llu, \"tx_lost\": %llu, \"received\": %llu, \"rx_lost\": %llu, \"rx_overrun\": %llu, "
+        "\"txc_raised_by_harness\": %llu}}",
         (unsigned long long)u->uart.sent, (unsigned long long)u->uart.tx_lost, (unsigned long long)u->uart.received,
-        (unsigned long long)u->uart.rx_lost, (unsigned long long)u->uart.overflow);
+        (unsigned long long)u->uart.rx_lost, (unsigned long long)u->uart.overflow,
+        (unsigned long long)u->uart.txc_raised);
 #undef PUT
     return o < len ? (int)o : -1;
 }

@@ -26,6 +26,14 @@
  * round of each phase "miso NAME HEX..." (what the master read while clocking it). With
  * HIL_PROFILE=1 also "profile FUNCTION CYCLES": the cycles per byte spent in each function while
  * the SPI interrupt ran, and "profile_worst FUNCTION CYCLES": those of the slowest run up to its load.
+ *
+ * Interrupt latency, from the main loop on: "irq_off_worst CYCLES cycles pc 0xPC FUNCTION+OFFSET"
+ * is the longest stretch with the global interrupt flag clear outside any interrupt (the main
+ * loop's critical sections), from the instruction that cleared it; "latency CAUSE worst CYCLES
+ * cycles bytes N [at FUNCTION+OFFSET]" splits the SPI bytes by what held their interrupt off longest between
+ * the byte's arrival and the vector's entry (CAUSE: another vector by name, "irq_off" with the
+ * function where that critical section began, or "none": only the response and the instruction
+ * under way), with the worst arrival-to-entry wait among them.
  * Exit status 0 when it ran, 2 on bad input. */
 #include <elf.h>
 #include <stdint.h>
@@ -48,6 +56,10 @@
 #define MAX_TX 64
 #define MAX_TX_BYTES 64
 #define MAX_SAMPLES 200000
+#define N_VECTORS 64
+#define CAUSE_NONE N_VECTORS       /* latency causes: 1..N_VECTORS-1 a vector, then these */
+#define CAUSE_IRQ_OFF (N_VECTORS + 1)
+#define N_CAUSES (N_VECTORS + 2)
 
 typedef struct {
     char name[48];
@@ -77,6 +89,15 @@ static struct {
     unsigned worst_byte;           /* the byte (index into bytes) of that worst case */
     uint8_t *miso;
     int done;
+    /* interrupt latency: the longest main-loop stretch with I clear, and per SPI byte the cycles
+     * between its arrival and the vector's entry by cause */
+    int off_active, waiting;
+    avr_cycle_count_t off_start, off_worst;
+    uint32_t off_pc, off_worst_pc, wait_off_pc;
+    uint32_t off_from, off_worst_from, wait_off_from;  /* hal_irq_save's caller */
+    avr_cycle_count_t wait[N_CAUSES];
+    avr_cycle_count_t cause_worst[N_CAUSES];
+    uint32_t cause_bytes[N_CAUSES], cause_pc[N_CAUSES], cause_from[N_CAUSES];
 } h;
 
 static void die(const char *msg, const char *arg)
@@ -107,6 +128,46 @@ static struct func *func_at(uint32_t pc)
         if (pc >= funcs[i].addr && pc < funcs[i].addr + funcs[i].size)
             return &funcs[i];
     return NULL;
+}
+
+/* pc and, for a critical section opened by hal_irq_save (a leaf that pushes nothing), its caller */
+static void print_func(uint32_t pc, uint32_t from)
+{
+    struct func *fn = func_at(pc);
+    if (fn)
+        printf(" %s+0x%x", fn->name, pc - fn->addr);
+    else
+        printf(" ?");
+    if (from && (fn = func_at(from)) != NULL)
+        printf(" from %s+0x%x", fn->name, from - fn->addr);
+}
+
+/* the return address on top of the stack (2 bytes, word address, high byte first) when pc is in
+ * hal_irq_save, else 0 */
+static uint32_t caller(uint32_t pc)
+{
+    struct func *fn = func_at(pc);
+    uint16_t sp;
+    if (!fn || strcmp(fn->name, "hal_irq_save"))
+        return 0;
+    sp = (uint16_t)(h.avr->data[0x5D] | (h.avr->data[0x5E] << 8));
+    return 2u * (uint32_t)((h.avr->data[sp + 1u] << 8) | h.avr->data[sp + 2u]);
+}
+
+/* the ATmega1284P's vectors the units use, by number */
+static const char *vector_name(unsigned v)
+{
+    static char buf[16];
+    switch (v) {
+    case 7: return "PCINT3";
+    case 15: return "TIMER1_OVF";
+    case 19: return "SPI_STC";
+    case 20: return "USART0_RX";
+    case 21: return "USART0_UDRE";
+    case 22: return "USART0_TX";
+    case 24: return "ADC";
+    default: snprintf(buf, sizeof buf, "vector_%u", v); return buf;
+    }
 }
 
 static int cmp_cycles(const void *a, const void *b)
@@ -246,6 +307,20 @@ static void on_running(avr_irq_t *irq, uint32_t value, void *param)
         h.entry = h.avr->cycle;
         if (h.pending_load)
             h.n_entry++;
+        if (h.waiting) {
+            unsigned c, best = CAUSE_NONE;
+            avr_cycle_count_t total = h.entry - h.arrival;
+            h.waiting = 0;
+            for (c = 1; c < N_CAUSES; c++)
+                if (c != CAUSE_NONE && h.wait[c] > h.wait[best])
+                    best = c;
+            h.cause_bytes[best]++;
+            if (total > h.cause_worst[best]) {
+                h.cause_worst[best] = total;
+                h.cause_pc[best] = h.wait_off_pc;
+                h.cause_from[best] = h.wait_off_from;
+            }
+        }
     } else if (h.in_isr) {
         h.in_isr = 0;
         if (h.pending_load && h.n_entry <= MAX_SAMPLES)
@@ -301,11 +376,49 @@ static avr_cycle_count_t master_byte(avr_t *avr, avr_cycle_count_t when, void *p
         h.missed++;  /* the previous byte's interrupt has not loaded SPDR yet */
     h.arrival = avr->cycle;
     h.pending_load = 1;
+    h.waiting = 1;
+    memset(h.wait, 0, sizeof h.wait);
+    h.wait_off_pc = h.off_active ? h.off_pc : 0;
+    h.wait_off_from = h.off_active ? h.off_from : 0;
     h.next++;
     avr_raise_irq(h.spi_in, h.bytes[h.next - 1]);
     if (h.next == h.nbytes)
         return when + h.period * 4u;  /* let the last interrupt finish */
     return when + h.period + h.gap[h.next];
+}
+
+/* After one instruction (at pc, from cycle c0, in the context depth/off it began in): the main
+ * loop's stretches with I clear, and the cycles an SPI byte waits, by what the CPU was doing. */
+static void irq_watch(uint32_t pc, avr_cycle_count_t c0, int depth, int off)
+{
+    avr_cycle_count_t c1 = h.avr->cycle;
+    int now_off = h.avr->interrupts.running_ptr == 0 && !h.avr->sreg[S_I];
+    if (h.waiting) {
+        unsigned cause = depth ? h.avr->interrupts.running[depth - 1]->vector
+                               : off ? CAUSE_IRQ_OFF : CAUSE_NONE;
+        avr_cycle_count_t from = c0 > h.arrival ? c0 : h.arrival;
+        if (cause >= N_CAUSES)
+            cause = CAUSE_NONE;
+        if (c1 > from)
+            h.wait[cause] += c1 - from;
+    }
+    if (now_off && !h.off_active) {
+        h.off_active = 1;
+        h.off_start = c0;
+        h.off_pc = pc;
+        h.off_from = caller(pc);
+        if (h.waiting && !h.wait_off_pc) {
+            h.wait_off_pc = pc;
+            h.wait_off_from = h.off_from;
+        }
+    } else if (!now_off && h.off_active && h.avr->interrupts.running_ptr == 0) {
+        h.off_active = 0;
+        if (c1 - h.off_start > h.off_worst) {
+            h.off_worst = c1 - h.off_start;
+            h.off_worst_pc = h.off_pc;
+            h.off_worst_from = h.off_from;
+        }
+    }
 }
 
 /* ---- the master's schedule ------------------------------------------------------------- */
@@ -337,7 +450,7 @@ int main(int argc, char **argv)
     unsigned rounds = argc > 4 ? (unsigned)atoi(argv[4]) : 8u, r, form, i, j, total = 0;
     uint32_t worst;
     const char *unit;
-    int profile;
+    int profile, st_depth, st_off;
     if (argc < 4)
         die("usage: spi_isr_cycles ELF F_CPU VECTORS [ROUNDS]", NULL);
     f_cpu = strtoul(argv[2], NULL, 10);
@@ -402,6 +515,8 @@ int main(int argc, char **argv)
     printf("main_loop %s at cycle %llu\n", poll_name, (unsigned long long)h.avr->cycle);
     avr_cycle_timer_register(h.avr, quiet, master_byte, NULL);
     profile = getenv("HIL_PROFILE") && !strcmp(getenv("HIL_PROFILE"), "1");
+    st_depth = h.avr->interrupts.running_ptr;
+    st_off = !h.avr->sreg[S_I];
     while (!h.done) {
         uint32_t pc = h.avr->pc;
         avr_cycle_count_t c = h.avr->cycle;
@@ -415,7 +530,12 @@ int main(int argc, char **argv)
                 fn->run += (uint32_t)(h.avr->cycle - c);
             }
         }
+        irq_watch(pc, c, st_depth, st_off);
+        st_depth = h.avr->interrupts.running_ptr;
+        st_off = !h.avr->sreg[S_I];
     }
+    if (h.off_active)
+        irq_watch(0, h.avr->cycle, 0, 0);
 
     unit = strstr(argv[1], "motor") ? "motor" : strstr(argv[1], "sensor") ? "sensor" : "unknown";
     printf("unit %s f_cpu %lu isr 0x%x byte_period %llu budget %llu cycles\n", unit, f_cpu, sym_vector,
@@ -427,6 +547,20 @@ int main(int argc, char **argv)
     stats("entry_to_reti", h.entry_to_reti, h.n_entry < MAX_SAMPLES ? h.n_entry : MAX_SAMPLES);
     printf("margin_min %ld cycles\n", (long)h.budget - (long)worst);
     printf("late %u\nmissed %u\n", h.late, h.missed);
+    printf("irq_off_worst %llu cycles pc 0x%x", (unsigned long long)h.off_worst, h.off_worst_pc);
+    print_func(h.off_worst_pc, h.off_worst_from);
+    printf("\n");
+    for (i = 1; i < N_CAUSES; i++) {
+        if (!h.cause_bytes[i])
+            continue;
+        printf("latency %s worst %llu cycles bytes %u", i == CAUSE_NONE ? "none" : i == CAUSE_IRQ_OFF ? "irq_off" : vector_name(i),
+               (unsigned long long)h.cause_worst[i], h.cause_bytes[i]);
+        if (i == CAUSE_IRQ_OFF) {
+            printf(" at");
+            print_func(h.cause_pc[i], h.cause_from[i]);
+        }
+        printf("\n");
+    }
     {
         /* the transaction and the position in it of the worst entry_to_spdr */
         unsigned b = h.worst_byte, first = b;

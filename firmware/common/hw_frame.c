@@ -1,15 +1,13 @@
 #include "hw_frame.h"
 #include "hw_crc.h"
 
-enum { ST_IDLE = HW_DEC_STATE_IDLE, ST_LENGTH, ST_PAYLOAD, ST_SKIP_LENGTH, ST_SKIP, ST_TYPE, ST_CRC_HI, ST_CRC_LO, ST_DISCARD };
+enum {
+    ST_IDLE = HW_DEC_STATE_IDLE, ST_LENGTH = HW_DEC_STATE_LENGTH, ST_PAYLOAD = HW_DEC_STATE_PAYLOAD,
+    ST_SKIP_LENGTH = HW_DEC_STATE_SKIP_LENGTH, ST_SKIP = HW_DEC_STATE_SKIP, ST_TYPE = HW_DEC_STATE_TYPE,
+    ST_CRC_HI = HW_DEC_STATE_CRC_HI, ST_CRC_LO = HW_DEC_STATE_CRC_LO, ST_DISCARD = HW_DEC_STATE_DISCARD
+};
 
-static uint8_t ones_parity(uint8_t b)
-{
-    b ^= (uint8_t)(b >> 4);
-    b ^= (uint8_t)(b >> 2);
-    b ^= (uint8_t)(b >> 1);
-    return (uint8_t)(b & 1u);
-}
+#define ones_parity hw_ones_parity
 
 uint8_t hw_is_multi(uint8_t id)
 {

@@ -39,8 +39,20 @@ typedef struct {
 void hw_decoder_init(hw_decoder_t *d, uint8_t v2_only);
 void hw_decoder_reset(hw_decoder_t *d);
 hw_verdict_t hw_decoder_feed(hw_decoder_t *d, uint8_t byte);
+/* The decoder's states (hw_decoder_t.state): what the next byte is to it. The SPI slave engine
+ * reads them to work out, before it feeds a byte, what the decoder will make of it. */
+enum {
+    HW_DEC_STATE_IDLE = 0,     /* waiting for a type byte (or the v2 start byte) */
+    HW_DEC_STATE_LENGTH,       /* the length byte of a multi-byte frame */
+    HW_DEC_STATE_PAYLOAD,      /* payload byte `got` of `len` */
+    HW_DEC_STATE_SKIP_LENGTH,  /* 2016 error: the length byte of the frame being swallowed */
+    HW_DEC_STATE_SKIP,         /* 2016 error: `skip` bytes still to swallow */
+    HW_DEC_STATE_TYPE,         /* v2: the type byte after the start byte */
+    HW_DEC_STATE_CRC_HI,       /* v2: the CRC's first byte */
+    HW_DEC_STATE_CRC_LO,       /* v2: the CRC's second byte */
+    HW_DEC_STATE_DISCARD       /* v2 error: everything until hw_decoder_reset() */
+};
 /* 1 while waiting for a type byte (nothing half-received); inline, the SPI interrupt asks twice a byte */
-#define HW_DEC_STATE_IDLE 0u
 static inline uint8_t hw_decoder_idle(const hw_decoder_t *d) { return (uint8_t)(d->state == HW_DEC_STATE_IDLE); }
 /* after HW_DEC_FRAME: the frame's ID, payload and its length */
 static inline uint8_t hw_decoder_id(const hw_decoder_t *d) { return (uint8_t)(d->type >> HW_ID_SHIFT); }
@@ -50,6 +62,20 @@ static inline uint8_t hw_decoder_len(const hw_decoder_t *d) { return d->len; }
 static inline uint8_t hw_decoder_was_v2(const hw_decoder_t *d) { return d->v2; }
 
 uint8_t hw_is_multi(uint8_t id);
+/* inline even where the compiler would rather call (the SPI interrupt's answer path) */
+#if defined(__GNUC__)
+#define HW_ALWAYS_INLINE __attribute__((always_inline))
+#else
+#define HW_ALWAYS_INLINE
+#endif
+/* even parity of a byte: 1 when it has an odd number of ones */
+static inline HW_ALWAYS_INLINE uint8_t hw_ones_parity(uint8_t b)
+{
+    b ^= (uint8_t)(b >> 4);
+    b ^= (uint8_t)(b >> 2);
+    b ^= (uint8_t)(b >> 1);
+    return (uint8_t)(b & 1u);
+}
 uint8_t hw_type_byte(uint8_t id, const uint8_t *payload, uint8_t len);
 /* Writes type byte [+ length byte] + payload to out (no garbage byte). Returns the number of bytes
  * written, or 0 if the frame would not fit in cap, the ID is 0 or above 63, a single-byte message

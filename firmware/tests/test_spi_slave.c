@@ -38,9 +38,19 @@ static uint8_t on_request(void *ctx, uint8_t requested_id, uint8_t *out, uint8_t
     return hw_encode(HW_ID_SENSOR_DATA, sensor_payload, sizeof sensor_payload, out, cap);
 }
 
+/* on_frame's and on_request's answers without their side effects */
+static uint8_t accepts(void *ctx, uint8_t id, const uint8_t *payload, uint8_t len)
+{
+    (void)ctx;
+    (void)len;
+    if (id == HW_ID_DATA_REQUEST)
+        return payload[0] == HW_ID_SENSOR_DATA;
+    return id != HW_ID_SET_OBSTACLE_GAIT;
+}
+
 static int setup(void **state)
 {
-    hw_spi_handlers_t h = {on_frame, on_request, &rig};
+    hw_spi_handlers_t h = {on_frame, on_request, accepts, &rig, 0};
     memset(&rig, 0, sizeof rig);
     hw_spi_slave_init(&rig.slave, &h);
     *state = &rig;
@@ -54,6 +64,7 @@ static void xfer(const uint8_t *mosi, uint8_t *miso, size_t n)
     for (i = 0; i < n; i++) {
         miso[i] = rig.loaded;
         rig.loaded = hw_spi_slave_byte(&rig.slave, mosi[i], rig.now_ms);
+        assert_int_equal(rig.slave.plan_misses, 0); /* the interrupt's planned answer is the decoder's */
     }
 }
 
@@ -223,7 +234,7 @@ static void test_v2_request_switches_the_unit_and_gets_a_v2_reply(void **state)
 static void test_locked_unit_refuses_2016_frames_until_reset(void **state)
 {
     uint8_t miso[16], i;
-    hw_spi_handlers_t h = {on_frame, on_request, &rig};
+    hw_spi_handlers_t h = {on_frame, on_request, accepts, &rig, 0};
     (void)state;
     xfer(V2_WALK_FWD, miso, sizeof V2_WALK_FWD);
     assert_int_equal(read1(), HW_RAW_V2_ACK_SWITCHED);

@@ -19,3 +19,7 @@ void hal_irq_enable(void)
 {
     sei();
 }
+
+void hal_irq_fence(void)
+{
+}

@@ -24,3 +24,7 @@ uint8_t hal_host_irq_enabled(void)
 {
     return enabled;
 }
+
+void hal_irq_fence(void)
+{
+}

@@ -112,22 +112,18 @@ def test_harness_refuses_what_is_not_an_atmega1284p_image(tmp_path):
     assert host.returncode == 2 and "not a 32-bit ELF" in host.stderr
 
 
-# measured after the motor fix (no hal_millis, no division in the interrupt) and the engine's
-# garbage-byte shortcut: worst entry->SPDR sensor 600, motor 702 cycles, both on the last byte of
-# a data request (verdict, reply copy); the harness is deterministic, a regression past these fails
-CEILING = {"sensor": 630, "motor": 730}
+# measured with the engine answering first (issue 12: the plan for the next byte, the load, then
+# the decoder, the verdict and the handlers): worst entry->SPDR sensor 99 cycles (a type byte),
+# motor 207 (the last byte of a 2016 walk, whose fields the unit checks before the ACK); the
+# harness is deterministic, a regression past these fails
+CEILING = {"sensor": 110, "motor": 230}
+# 12 rounds: long enough for the motor unit's boot, servo scan and stand-up traffic on the UART
+ROUNDS = 12
 
 
 @pytest.fixture(scope="module")
 def figures():
-    return {unit: run_harness(unit, rounds=4)[0] for unit in F_CPU}
-
-
-# from the byte's arrival (SPIF set) to the load, with the wait for a critical section or another
-# interrupt: since hal_millis() no longer divides with interrupts off (before: 1235 and 1286 at 8
-# rounds), sensor 600, motor 806..1041 over 2..12 rounds (it depends on where the bytes fall
-# in the main loop)
-ARRIVAL_CEILING = {"sensor": 630, "motor": 1150}
+    return {unit: run_harness(unit, rounds=ROUNDS)[0] for unit in F_CPU}
 
 
 @pytest.mark.parametrize("unit", ["sensor", "motor"])
@@ -135,7 +131,6 @@ def test_spi_interrupt_no_slower_than_measured(unit, figures):
     keys = figures[unit]
     assert keys["missed"][0] == "0"
     assert int(keys["entry_to_spdr"][1]) <= CEILING[unit], keys["worst_byte"]
-    assert int(keys["arrival_to_spdr"][1]) <= ARRIVAL_CEILING[unit]
 
 
 @pytest.mark.parametrize("unit", ["sensor", "motor"])
@@ -143,8 +138,23 @@ def test_spi_interrupt_median_within_budget(unit, figures):
     assert int(figures[unit]["entry_to_spdr"][3]) <= BUDGET[unit]
 
 
-@pytest.mark.xfail(strict=True, reason="issue 12: on a frame's last byte the interrupt runs the decoder, the "
-                   "verdict and the reply copy before it loads SPDR (sensor 600 of 160, motor 702 of 320 cycles)")
+# from the byte's arrival (SPIF set) to the load, with the wait for a critical section or another
+# interrupt, on every byte of every vector transaction in both forms: within the budget
+# (measured at 12 rounds: sensor 125 of 160, motor 207 of 320; 253 at 30 rounds)
 @pytest.mark.parametrize("unit", ["sensor", "motor"])
 def test_spi_interrupt_loads_spdr_within_budget(unit, figures):
-    assert int(figures[unit]["entry_to_spdr"][1]) <= BUDGET[unit], figures[unit]["worst_byte"]
+    keys = figures[unit]
+    assert int(keys["arrival_to_spdr"][1]) <= BUDGET[unit], keys["worst_byte"]
+    assert int(keys["margin_min"][0]) >= 0
+    assert keys["late"][0] == "0"
+
+
+# the main loop's longest stretch with interrupts off (measured: sensor 25 cycles in lidar_poll,
+# motor 46 in spi_link_take; before, motor 449 while spi_link_publish copied the replies)
+IRQ_OFF_CEILING = {"sensor": 40, "motor": 64}
+
+
+@pytest.mark.parametrize("unit", ["sensor", "motor"])
+def test_main_loop_critical_sections_are_short(unit, figures):
+    keys = figures[unit]
+    assert int(keys["irq_off_worst"][0]) <= IRQ_OFF_CEILING[unit], " ".join(keys["irq_off_worst"])

@@ -106,17 +106,27 @@ static inline uint8_t hw_spi_slave_v2(const hw_spi_slave_t *s) { return s->dec.v
 uint8_t hw_spi_slave_time(hw_spi_slave_t *s, uint32_t now_ms);
 void hw_spi_slave_stale(hw_spi_slave_t *s);
 
-/* a type byte of a known ID with good header parity */
+/* a type byte of a known ID with good header parity: 1, else 0 */
 static inline HW_ALWAYS_INLINE uint8_t hw_spi_slave_type_ok(const hw_spi_slave_t *s, uint8_t b)
 {
-    return (uint8_t)(hw_ones_parity(b) == 0u && s->id_known[b >> HW_ID_SHIFT]);
+    if (hw_ones_parity(b))
+        return 0;
+    return s->id_known[b >> HW_ID_SHIFT];
 }
 
-/* In the interrupt, first: the byte to load for this MOSI byte, from the plan. */
+/* In the interrupt, first: the byte to load for this MOSI byte, from the plan. An if chain (a
+ * switch's table jump costs more than it saves here), the dearest plans first: the worst case
+ * sets the budget, the cheap ones can afford the tests before them. */
 static inline uint8_t hw_spi_slave_answer(hw_spi_slave_t *s, uint8_t mosi)
 {
-    switch (s->plan) {
-    case HW_SPI_PLAN_IDLE:
+    uint8_t plan = s->plan;
+    if (plan == HW_SPI_PLAN_ASK) {
+        if (hw_ones_parity(mosi) != s->plan_expect || !s->h.accepts)
+            return HW_RAW_FAIL;
+        s->dec.payload[s->dec.got] = mosi;  /* where the decoder puts it too */
+        return s->h.accepts(s->h.ctx, hw_decoder_id(&s->dec), s->dec.payload, s->dec.len) ? HW_RAW_ACK : HW_RAW_FAIL;
+    }
+    if (plan == HW_SPI_PLAN_IDLE) {
         if (mosi == HW_GARBAGE_BYTE)
             return s->plan_zero;
         if (mosi == HW_V2_START_BYTE)
@@ -124,27 +134,22 @@ static inline uint8_t hw_spi_slave_answer(hw_spi_slave_t *s, uint8_t mosi)
         if (s->dec.v2_only)
             return HW_RAW_V2_FAIL;
         return hw_spi_slave_type_ok(s, mosi) ? HW_SPI_IDLE_BYTE : HW_RAW_FAIL;
-    case HW_SPI_PLAN_TYPE:
+    }
+    if (plan == HW_SPI_PLAN_TYPE)
         return hw_spi_slave_type_ok(s, mosi) ? s->plan_hold : HW_RAW_V2_FAIL;
-    case HW_SPI_PLAN_LENGTH:
+    if (plan == HW_SPI_PLAN_LAST)
+        return hw_ones_parity(mosi) == s->plan_expect ? s->plan_ok : s->plan_bad;
+    if (plan == HW_SPI_PLAN_REQUEST)
+        return (mosi == s->plan_ids[0] || mosi == s->plan_ids[1] || mosi == s->plan_ids[2] || mosi == s->plan_ids[3])
+                   ? HW_RAW_ACK : HW_RAW_FAIL;
+    if (plan == HW_SPI_PLAN_LENGTH) {
         if (mosi == 0u)
             return s->plan_ok;
         return (mosi < s->plan_lo || mosi > s->plan_hi) ? s->plan_bad : s->plan_hold;
-    case HW_SPI_PLAN_LAST:
-        return hw_ones_parity(mosi) == s->plan_expect ? s->plan_ok : s->plan_bad;
-    case HW_SPI_PLAN_ASK:
-        if (hw_ones_parity(mosi) != s->plan_expect || !s->h.accepts)
-            return HW_RAW_FAIL;
-        s->dec.payload[s->dec.got] = mosi;  /* where the decoder puts it too */
-        return s->h.accepts(s->h.ctx, hw_decoder_id(&s->dec), s->dec.payload, s->dec.len) ? HW_RAW_ACK : HW_RAW_FAIL;
-    case HW_SPI_PLAN_CRC_LO:
-        return mosi == s->plan_expect ? s->plan_ok : HW_RAW_V2_FAIL;
-    case HW_SPI_PLAN_REQUEST:
-        return (mosi == s->plan_ids[0] || mosi == s->plan_ids[1] || mosi == s->plan_ids[2] || mosi == s->plan_ids[3])
-                   ? HW_RAW_ACK : HW_RAW_FAIL;
-    default:
-        return s->plan_hold;
     }
+    if (plan == HW_SPI_PLAN_CRC_LO)
+        return mosi == s->plan_expect ? s->plan_ok : HW_RAW_V2_FAIL;
+    return s->plan_hold;  /* HW_SPI_PLAN_HOLD */
 }
 
 /* In the interrupt, after the load: the byte itself (decoder, verdict, handlers) and the plan

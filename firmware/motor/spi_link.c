@@ -38,7 +38,8 @@ static volatile uint8_t debug_sent, debug_sent_seq;
  * under hal_irq_save), so the interrupt does no hal_millis() (32-bit time and a division by 1000,
  * hundreds of cycles) on every byte. */
 
-/* a command frame: 1 if its fields are good; store it in the mailbox when store is set */
+/* a command frame: 1 if its fields are good (the test accepts makes), then stored in the mailbox
+ * when store is set */
 static uint8_t command(uint8_t id, const uint8_t *payload, uint8_t len, uint8_t store)
 {
     switch (id) {
@@ -135,11 +136,23 @@ static uint8_t accepts(void *ctx, uint8_t id, const uint8_t *payload, uint8_t le
     case HW_ID_DATA_REQUEST:
         return (uint8_t)(reply_for(&replies[current], payload[0], &n) && n != 0u && n <= REPLY_CAP);
     case HW_ID_WALK: {
-        hw_msg_walk_t w;
-        return (uint8_t)(hw_unpack_walk(payload, len, &w) == HW_DEC_FRAME);
+        hw_msg_walk_t m;
+        return (uint8_t)(hw_unpack_walk(payload, len, &m) == HW_DEC_FRAME);
+    }
+    case HW_ID_SET_SERVO_SPEED: {
+        hw_msg_set_servo_speed_t m;
+        return (uint8_t)(hw_unpack_set_servo_speed(payload, len, &m) == HW_DEC_FRAME);
+    }
+    case HW_ID_RETURN_TO_NEUTRAL: {
+        hw_msg_return_to_neutral_t m;
+        return (uint8_t)(hw_unpack_return_to_neutral(payload, len, &m) == HW_DEC_FRAME);
+    }
+    case HW_ID_SET_OBSTACLE_GAIT: {
+        hw_msg_set_obstacle_gait_t m;
+        return (uint8_t)(hw_unpack_set_obstacle_gait(payload, len, &m) == HW_DEC_FRAME);
     }
     default:
-        return command(id, payload, len, 0);
+        return 0;
     }
 }
 

@@ -1,9 +1,11 @@
 /* The motor unit's side of the SPI protocol, on firmware/common/hw_spi_slave. In the interrupt,
- * on_frame only copies walk, servo speed, return-to-neutral and obstacle-gait commands into a
- * mailbox (fields checked by the generated unpackers: a bad field is answered FAIL and nothing
- * changes), and on_request only copies one of the reply frames (0x03, 0x22, 0x23) the main loop
- * encoded beforehand. The main loop trades with both under hal_irq_save/restore. The interrupt
- * reads no clock (spi_link_set_time) and divides nothing: the walk axes are stored raw. */
+ * accepts checks a command's fields with the generated unpackers before the ACK slot is loaded (a
+ * bad field is answered FAIL and nothing changes), on_frame then copies walk, servo speed,
+ * return-to-neutral and obstacle-gait commands into a mailbox, and on_request copies one of the
+ * reply frames (0x03, 0x22, 0x23) the main loop encoded beforehand into the spare of two reply
+ * buffers and handed over with one byte store. The main loop takes the mailbox under a short
+ * hal_irq_save/restore. The interrupt reads no clock (spi_link_set_time) and divides nothing:
+ * the walk axes are stored raw. */
 #ifndef SPI_LINK_H
 #define SPI_LINK_H
 

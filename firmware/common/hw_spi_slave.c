@@ -161,11 +161,11 @@ static uint8_t step(hw_spi_slave_t *s, uint8_t mosi)
 }
 
 /* a 2016 data request's last byte: the requested IDs of the message table with the parity the
- * frame needs that accepts() takes, padded with a byte of the other parity (answered FAIL
- * anyway); 0 if more than HW_SPI_PLAN_IDS are taken */
+ * frame needs that accepts() takes, the list padded with its first; 0 if more than
+ * HW_SPI_PLAN_IDS are taken (ask then), 2 if none is (FAIL whatever comes) */
 static uint8_t plan_request(hw_spi_slave_t *s)
 {
-    uint8_t i, id, n = 0, pad = (uint8_t)(s->plan_expect ^ 1u);  /* 0x00 or 0x01: the wrong parity */
+    uint8_t i, id, n = 0;
     if (s->n_ids == 0xFFu)
         return 0;
     if (s->h.accepts)
@@ -177,8 +177,10 @@ static uint8_t plan_request(hw_spi_slave_t *s)
                 return 0;
             s->plan_ids[n++] = id;
         }
-    while (n < HW_SPI_PLAN_IDS)
-        s->plan_ids[n++] = pad;
+    if (n == 0u)
+        return 2;
+    for (i = n; i < HW_SPI_PLAN_IDS; i++)
+        s->plan_ids[i] = s->plan_ids[0];
     return 1;
 }
 
@@ -186,7 +188,7 @@ static uint8_t plan_request(hw_spi_slave_t *s)
 static void plan(hw_spi_slave_t *s)
 {
     const hw_decoder_t *d = &s->dec;
-    uint8_t lo = 0, hi = 0, id = hw_decoder_id(d), parity_bit = (uint8_t)((d->type & HW_PAYLOAD_PARITY_MASK) ? 1u : 0u);
+    uint8_t k, lo = 0, hi = 0, id = hw_decoder_id(d), parity_bit = (uint8_t)((d->type & HW_PAYLOAD_PARITY_MASK) ? 1u : 0u);
     s->plan_hold = s->fail_hold ? s->fail_hold : HW_SPI_IDLE_BYTE;
     switch (d->state) {
     case HW_DEC_STATE_IDLE:
@@ -229,8 +231,9 @@ static void plan(hw_spi_slave_t *s)
         } else if (d->v2) {
             s->plan = HW_SPI_PLAN_LAST;  /* the CRC follows */
             s->plan_ok = s->plan_hold;
-        } else if (id == HW_ID_DATA_REQUEST && plan_request(s)) {
-            s->plan = HW_SPI_PLAN_REQUEST;
+        } else if (id == HW_ID_DATA_REQUEST && (k = plan_request(s)) != 0u) {
+            s->plan = k == 1u ? HW_SPI_PLAN_REQUEST : HW_SPI_PLAN_LAST;
+            s->plan_ok = HW_RAW_FAIL;  /* HW_SPI_PLAN_LAST: no reply to any ID with that parity */
         } else if (id != HW_ID_DATA_REQUEST && (!s->h.accepts || (s->h.takes_id && !s->h.takes_id(s->h.ctx, id)))) {
             s->plan = HW_SPI_PLAN_LAST;  /* a command this unit never takes */
             s->plan_ok = HW_RAW_FAIL;

@@ -287,6 +287,71 @@ static void test_v2_refused_frame_gets_v2_fail_and_does_not_switch(void **state)
     assert_int_equal(read1(), HW_RAW_ACK);
 }
 
+/* The interrupt's plan against the decoder: valid frames of both forms, the same with bits
+ * flipped, random bytes, pauses past the stale time and resets, in a fixed pseudo-random order;
+ * xfer checks after every byte that the planned answer was the decoder's (plan_misses 0). */
+static uint32_t fuzz_state = 12345u;
+static uint8_t fuzz(void)
+{
+    fuzz_state = fuzz_state * 1103515245u + 12345u;
+    return (uint8_t)(fuzz_state >> 16);
+}
+
+static void test_planned_answer_is_the_decoders_on_any_bytes(void **state)
+{
+    static const uint8_t req_2016[] = {0x00, 0x09, 0x24};
+    static const uint8_t req_2016_unknown[] = {0x00, 0x09, 0x22};
+    static const uint8_t obstacle_2016[] = {0x00, 0x1B, 0x01};
+    static const uint8_t speed_2016[] = {0x00, 0x81, 0x02, 0xC8, 0x00};
+    static const struct { const uint8_t *b; uint8_t n; } pool[] = {
+        {V2_REQ_SENSOR, sizeof V2_REQ_SENSOR}, {V2_WALK_FWD, sizeof V2_WALK_FWD}, {WALK_2016, sizeof WALK_2016},
+        {req_2016, sizeof req_2016}, {req_2016_unknown, sizeof req_2016_unknown},
+        {obstacle_2016, sizeof obstacle_2016}, {speed_2016, sizeof speed_2016},
+    };
+    hw_spi_handlers_t h = {on_frame, on_request, accepts, &rig, 0};
+    uint8_t buf[64], miso[64];
+    unsigned round, i, n;
+    unsigned long ok = 0, failed = 0;
+    (void)state;
+    for (round = 0; round < 60000u; round++) {
+        uint8_t what = fuzz();
+        if (what < 8u) {
+            ok += rig.slave.frames_ok;
+            failed += rig.slave.frames_failed;
+            hw_spi_slave_init(&rig.slave, &h);  /* a reset: 2016 form again */
+            continue;
+        }
+        if (what < 24u)
+            rig.now_ms += HW_SPI_STALE_MS + 1u;  /* a pause: the engine resynchronises */
+        else
+            rig.now_ms += fuzz() & 3u;
+        if (what < 64u) {  /* random bytes, often zeros */
+            n = 1u + (fuzz() & 15u);
+            for (i = 0; i < n; i++)
+                buf[i] = (fuzz() & 1u) ? 0u : fuzz();
+        } else if (what < 80u) {  /* a v2 start byte and random bytes: lengths, CRCs */
+            n = 2u + (fuzz() & 31u);
+            buf[0] = HW_V2_START_BYTE;
+            for (i = 1; i < n; i++)
+                buf[i] = (fuzz() & 3u) ? fuzz() : (uint8_t)(fuzz() & 7u);
+        } else {  /* a frame of the pool, its ACK slot and a reply's worth of zeros, bits flipped at times */
+            unsigned k = fuzz() % (sizeof pool / sizeof pool[0]);
+            memcpy(buf, pool[k].b, pool[k].n);
+            n = pool[k].n;
+            if (what > 192u)
+                buf[fuzz() % n] ^= (uint8_t)(1u << (fuzz() & 7u));
+            if (what > 240u)
+                buf[fuzz() % n] ^= (uint8_t)(1u << (fuzz() & 7u));
+            for (i = 0; i < 1u + (fuzz() % 26u); i++)
+                buf[n++] = 0;
+        }
+        xfer(buf, miso, n);
+    }
+    assert_int_equal(rig.slave.plan_misses, 0);
+    assert_true(ok > 1000u); /* both verdicts well exercised */
+    assert_true(failed > 1000u);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -303,6 +368,7 @@ int main(void)
         cmocka_unit_test_setup(test_stale_half_frame_is_dropped, setup),
         cmocka_unit_test_setup(test_new_frame_abandons_an_unread_reply, setup),
         cmocka_unit_test_setup(test_millisecond_wrap_does_not_look_stale, setup),
+        cmocka_unit_test_setup(test_planned_answer_is_the_decoders_on_any_bytes, setup),
     };
     return cmocka_run_group_tests_name("spi_slave", tests, NULL, NULL);
 }

@@ -34,6 +34,9 @@
  * the byte's arrival and the vector's entry (CAUSE: another vector by name, "irq_off" with the
  * function where that critical section began, or "none": only the response and the instruction
  * under way), with the worst arrival-to-entry wait among them.
+ * With HIL_LIDAR_US=W the harness also drives the LIDAR's PWM line (PD5) from the main loop on: a
+ * pulse of W us every 10 ms (a distance of W/10 cm), so the sensor unit's pin-change interrupt
+ * runs as on the robot (the replies then carry that distance: not the host build's MISO).
  * Exit status 0 when it ran, 2 on bad input. */
 #include <elf.h>
 #include <stdint.h>
@@ -41,6 +44,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "avr_ioport.h"
 #include "avr_spi.h"
 #include "avr_uart.h"
 #include "sim_avr.h"
@@ -421,6 +425,20 @@ static void irq_watch(uint32_t pc, avr_cycle_count_t c0, int depth, int off)
     }
 }
 
+/* the LIDAR's PWM output on PD5: high for lidar_high cycles, low for the rest of 10 ms */
+static avr_irq_t *lidar_pin;
+static avr_cycle_count_t lidar_high, lidar_period;
+static int lidar_level;
+
+static avr_cycle_count_t lidar_edge(avr_t *avr, avr_cycle_count_t when, void *param)
+{
+    (void)avr;
+    (void)param;
+    lidar_level = !lidar_level;
+    avr_raise_irq(lidar_pin, (uint32_t)lidar_level);
+    return when + (lidar_level ? lidar_high : lidar_period - lidar_high);
+}
+
 /* ---- the master's schedule ------------------------------------------------------------- */
 static void add_byte(uint8_t b, avr_cycle_count_t gap, int tx)
 {
@@ -514,6 +532,15 @@ int main(int argc, char **argv)
     }
     printf("main_loop %s at cycle %llu\n", poll_name, (unsigned long long)h.avr->cycle);
     avr_cycle_timer_register(h.avr, quiet, master_byte, NULL);
+    if (getenv("HIL_LIDAR_US")) {
+        unsigned long w = strtoul(getenv("HIL_LIDAR_US"), NULL, 10);
+        if (w < 10 || w > 9000)
+            die("HIL_LIDAR_US must be 10..9000", getenv("HIL_LIDAR_US"));
+        lidar_pin = avr_io_getirq(h.avr, AVR_IOCTL_IOPORT_GETIRQ('D'), 5);
+        lidar_high = (avr_cycle_count_t)(w * (f_cpu / 1000000ul));
+        lidar_period = (avr_cycle_count_t)(f_cpu / 100u);
+        avr_cycle_timer_register(h.avr, 997, lidar_edge, NULL);  /* out of step with the bytes */
+    }
     profile = getenv("HIL_PROFILE") && !strcmp(getenv("HIL_PROFILE"), "1");
     st_depth = h.avr->interrupts.running_ptr;
     st_off = !h.avr->sreg[S_I];

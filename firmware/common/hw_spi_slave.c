@@ -56,17 +56,6 @@ uint8_t hw_spi_slave_time(hw_spi_slave_t *s, uint32_t now_ms)
     return (uint8_t)((uint32_t)(now_ms - s->last_ms) > HW_SPI_STALE_MS && !s->stale);
 }
 
-void hw_spi_slave_stale(hw_spi_slave_t *s)
-{
-    if (s->bytes != s->bytes_seen)
-        return;  /* a byte came since: it had the clock before this one; the next pass decides */
-    /* the next byte finds a reset engine: plan for it */
-    s->stale = 1;
-    s->plan = HW_SPI_PLAN_IDLE;
-    s->plan_zero = HW_SPI_IDLE_BYTE;
-    s->plan_hold = HW_SPI_IDLE_BYTE;
-}
-
 static uint8_t accepts(hw_spi_slave_t *s)
 {
     const hw_decoder_t *d = &s->dec;

@@ -104,7 +104,17 @@ static inline uint8_t hw_spi_slave_v2(const hw_spi_slave_t *s) { return s->dec.v
  * this time. Returns 1 when the bus has been quiet for over HW_SPI_STALE_MS: then call
  * hw_spi_slave_stale with interrupts off (a few stores), and the next byte finds the engine reset. */
 uint8_t hw_spi_slave_time(hw_spi_slave_t *s, uint32_t now_ms);
-void hw_spi_slave_stale(hw_spi_slave_t *s);
+/* (inline: it runs with interrupts off) */
+static inline void hw_spi_slave_stale(hw_spi_slave_t *s)
+{
+    if (s->bytes != s->bytes_seen)
+        return;  /* a byte came since: it had the clock before this one; the next pass decides */
+    /* the next byte finds a reset engine: plan for it */
+    s->stale = 1;
+    s->plan = HW_SPI_PLAN_IDLE;
+    s->plan_zero = HW_SPI_IDLE_BYTE;
+    s->plan_hold = HW_SPI_IDLE_BYTE;
+}
 
 /* a type byte of a known ID with good header parity: 1, else 0 */
 static inline HW_ALWAYS_INLINE uint8_t hw_spi_slave_type_ok(const hw_spi_slave_t *s, uint8_t b)

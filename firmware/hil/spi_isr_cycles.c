@@ -34,7 +34,9 @@
  * the byte's arrival and the vector's entry (CAUSE: another vector by name, "irq_off" with the
  * function where that critical section began, or "none": only the response and the instruction
  * under way), with the worst arrival-to-entry wait among them.
- * With HIL_LIDAR_US=W the harness also drives the LIDAR's PWM line (PD5) from the main loop on: a
+ * With HIL_WARMUP_MS=N the image runs N ms of main loop before the master starts (the motor unit
+ * past its boot delay, servo scan and stand-up, so its walk commands step; the MISO then differs
+ * from the host build's in its boot state). With HIL_LIDAR_US=W the harness also drives the LIDAR's PWM line (PD5) from the main loop on: a
  * pulse of W us every 10 ms (a distance of W/10 cm), so the sensor unit's pin-change interrupt
  * runs as on the robot (the replies then carry that distance: not the host build's MISO).
  * Exit status 0 when it ran, 2 on bad input. */
@@ -531,6 +533,14 @@ int main(int argc, char **argv)
             die("the image did not reach its main loop within 2 s", poll_name);
     }
     printf("main_loop %s at cycle %llu\n", poll_name, (unsigned long long)h.avr->cycle);
+    if (getenv("HIL_WARMUP_MS")) {
+        avr_cycle_count_t until = h.avr->cycle + (avr_cycle_count_t)strtoul(getenv("HIL_WARMUP_MS"), NULL, 10) * (f_cpu / 1000u);
+        while (h.avr->cycle < until) {
+            int st = avr_run(h.avr);
+            if (st == cpu_Done || st == cpu_Crashed)
+                die("the image stopped in its warm-up", argv[1]);
+        }
+    }
     avr_cycle_timer_register(h.avr, quiet, master_byte, NULL);
     if (getenv("HIL_LIDAR_US")) {
         unsigned long w = strtoul(getenv("HIL_LIDAR_US"), NULL, 10);

@@ -22,6 +22,7 @@ typedef struct {
     uint8_t walks, neutrals, speeds;
     uint16_t speed;
     uint8_t obstacle;
+    uint8_t stores;  /* counted by the interrupt after every store, so the main loop reads without a critical section */
 } raw_mailbox_t;
 
 static hw_spi_slave_t slave;
@@ -54,6 +55,7 @@ static uint8_t command(uint8_t id, const uint8_t *payload, uint8_t len, uint8_t 
         mailbox.rot = w.rotation;
         mailbox.auto_ = w.auto_;
         mailbox.walks++;
+        mailbox.stores++;
         return 1;
     }
     case HW_ID_SET_SERVO_SPEED: {
@@ -64,22 +66,27 @@ static uint8_t command(uint8_t id, const uint8_t *payload, uint8_t len, uint8_t 
             return 1;
         mailbox.speed = m.speed;
         mailbox.speeds++;
+        mailbox.stores++;
         return 1;
     }
     case HW_ID_RETURN_TO_NEUTRAL: {
         hw_msg_return_to_neutral_t m;
         if (hw_unpack_return_to_neutral(payload, len, &m) != HW_DEC_FRAME)
             return 0;
-        if (store)
+        if (store) {
             mailbox.neutrals++;
+            mailbox.stores++;
+        }
         return 1;
     }
     case HW_ID_SET_OBSTACLE_GAIT: {
         hw_msg_set_obstacle_gait_t m;
         if (hw_unpack_set_obstacle_gait(payload, len, &m) != HW_DEC_FRAME)
             return 0;
-        if (store)
+        if (store) {
             mailbox.obstacle = m.enabled;
+            mailbox.stores++;
+        }
         return 1;
     }
     default:
@@ -192,6 +199,7 @@ void spi_link_init(void)
     mailbox.walks = mailbox.neutrals = mailbox.speeds = 0;
     mailbox.speed = HW_SERVO_SPEED_DEFAULT;
     mailbox.obstacle = 0;
+    mailbox.stores = 0;
     memset(replies, 0, sizeof replies);
     current = 0;
     debug_sent = debug_sent_seq = 0;
@@ -204,18 +212,21 @@ void spi_link_init(void)
 
 void spi_link_take(spi_mailbox_t *out)
 {
-    uint8_t x, y, rot;
-    hal_irq_state_t s = hal_irq_save();
-    x = mailbox.x;
-    y = mailbox.y;
-    rot = mailbox.rot;
-    out->auto_ = mailbox.auto_;
-    out->walks = mailbox.walks;
-    out->neutrals = mailbox.neutrals;
-    out->speeds = mailbox.speeds;
-    out->speed = mailbox.speed;
-    out->obstacle = mailbox.obstacle;
-    hal_irq_restore(s);
+    uint8_t x, y, rot, stores;
+    /* no critical section (the SPI interrupt's budget): the interrupt stores a command whole and
+     * then counts it, so a count that did not move across the copy means the copy is one state */
+    do {
+        stores = mailbox.stores;
+        x = mailbox.x;
+        y = mailbox.y;
+        rot = mailbox.rot;
+        out->auto_ = mailbox.auto_;
+        out->walks = mailbox.walks;
+        out->neutrals = mailbox.neutrals;
+        out->speeds = mailbox.speeds;
+        out->speed = mailbox.speed;
+        out->obstacle = mailbox.obstacle;
+    } while (stores != mailbox.stores);
     out->x = hw_unit_u8_hundredths(x);
     out->y = hw_unit_u8_hundredths(y);
     out->rot = hw_unit_u8_hundredths(rot);

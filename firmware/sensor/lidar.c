@@ -42,15 +42,22 @@ uint8_t lidar_poll(lidar_t *l, uint32_t now_ms, uint32_t now_us)
     uint16_t before = l->cm;
     uint32_t width;
     uint8_t pulses;
-    hal_irq_state_t s = hal_irq_save();
+    /* The latest pulse without a critical section (the SPI interrupt's budget is 160 cycles):
+     * lidar_edge writes the width before it counts the pulse, so a count that did not move
+     * across the read of the width means the width is that pulse's, whole. */
+    do {
+        pulses = l->pulses;
+        width = l->width_us;
+    } while (pulses != l->pulses);
     /* A line high for longer than any valid pulse is stuck: forget its rise, so a falling edge
      * after the us clock wrapped (71.6 min) cannot pass for a short pulse. Signed, because an
-     * edge may have come after now_us was read. */
-    if (l->high && (int32_t)(now_us - l->rise_us) > (int32_t)LONGEST_US)
-        l->high = 0;
-    width = l->width_us;
-    pulses = l->pulses;
-    hal_irq_restore(s);
+     * edge may have come after now_us was read. Read as a hint, then decided with interrupts off. */
+    if (l->high && (int32_t)(now_us - l->rise_us) > (int32_t)LONGEST_US) {
+        hal_irq_state_t s = hal_irq_save();
+        if (l->high && (int32_t)(now_us - l->rise_us) > (int32_t)LONGEST_US)
+            l->high = 0;
+        hal_irq_restore(s);
+    }
     if (pulses != l->pulses_seen) {
         l->pulses_seen = pulses;
         l->cm = cm_from_width(width);

@@ -1,8 +1,10 @@
 /* LIDAR PWM line on PD5 (PCINT29, the 2016 wiring): a pin-change interrupt stamps every edge with
- * hal_micros(), with interrupts off, then hands it to the handler with them on and this one
- * masked, so the SPI interrupt waits for the stamp only. An edge that arrives while another
- * interrupt holds interrupts off (the SPI interrupt's load, Timer1 overflow) is stamped late by
- * that time; see the README's sensor section. */
+ * hal_micros(). It runs with interrupts on from its first instruction (ISR_NOBLOCK) and masks
+ * itself at once, so the SPI interrupt, whose budget is 160 cycles at 8 MHz, never waits for it.
+ * An edge is stamped late by what runs before its stamp: the SPI interrupt's load (under 100
+ * cycles) when the edge comes during it, Timer1's overflow, and in the rare case that an SPI byte
+ * arrives within the few dozen cycles of this handler's entry, that SPI byte's whole handler;
+ * see the README's sensor section. */
 #include <avr/interrupt.h>
 #include <avr/io.h>
 
@@ -12,19 +14,21 @@
 static hal_lidar_edge_fn handler;
 static uint8_t last_level;
 
-ISR(PCINT3_vect)
+ISR(PCINT3_vect, ISR_NOBLOCK)
 {
-    uint32_t t = hal_micros();
-    uint8_t level = (PIND & (1 << PD5)) ? 1u : 0u;
-    PCICR &= (uint8_t)~(1 << PCIE3); /* an edge meanwhile waits (PCIF3) for the unmask */
-    sei();
+    uint32_t t;
+    uint8_t level;
+    PCICR &= (uint8_t)~(1 << PCIE3); /* no second edge into this one: it waits (PCIF3) for the unmask */
+    t = hal_micros();
+    level = (PIND & (1 << PD5)) ? 1u : 0u;
     /* other port D pins share this vector; report only real changes of PD5 */
     if (level != last_level) {
         last_level = level;
         if (handler)
             handler(level, t);
     }
-    cli();
+    /* unmasked with interrupts on (the SPI interrupt must not wait for this epilogue): an edge
+     * that came meanwhile enters now, over the few pops left of this one */
     PCICR |= (1 << PCIE3);
 }
 

@@ -5,6 +5,7 @@ what the host build of the same sources (the simulator's libsensor.so / libmotor
 
 from __future__ import annotations
 
+import os
 import subprocess
 from pathlib import Path
 
@@ -30,10 +31,11 @@ def built():
         cwd=ROOT, check=True, capture_output=True)
 
 
-def run_harness(unit: str, rounds: int) -> tuple[dict[str, list[str]], list[tuple[str, list[int]]]]:
+def run_harness(unit: str, rounds: int, **env: str) -> tuple[dict[str, list[str]], list[tuple[str, list[int]]]]:
     out = subprocess.run(
         [str(HARNESS), str(ROOT / "build" / "firmware" / f"{unit}.elf"), str(F_CPU[unit]), str(VECTORS), str(rounds)],
-        check=True, capture_output=True, text=True, timeout=60).stdout
+        check=True, capture_output=True, text=True, timeout=120,
+        env={**{k: v for k, v in os.environ.items() if not k.startswith("HIL_")}, **env}).stdout
     keys: dict[str, list[str]] = {}
     miso: list[tuple[str, list[int]]] = []
     for line in out.splitlines():
@@ -140,7 +142,7 @@ def test_spi_interrupt_median_within_budget(unit, figures):
 
 # from the byte's arrival (SPIF set) to the load, with the wait for a critical section or another
 # interrupt, on every byte of every vector transaction in both forms: within the budget
-# (measured at 12 rounds: sensor 125 of 160, motor 207 of 320; 253 at 30 rounds)
+# (measured at 12 rounds: sensor 111 of 160, motor 207 of 320; motor 235 at 30 rounds)
 @pytest.mark.parametrize("unit", ["sensor", "motor"])
 def test_spi_interrupt_loads_spdr_within_budget(unit, figures):
     keys = figures[unit]
@@ -149,9 +151,29 @@ def test_spi_interrupt_loads_spdr_within_budget(unit, figures):
     assert keys["late"][0] == "0"
 
 
-# the main loop's longest stretch with interrupts off (measured: sensor 25 cycles in lidar_poll,
-# motor 46 in spi_link_take; before, motor 449 while spi_link_publish copied the replies)
-IRQ_OFF_CEILING = {"sensor": 40, "motor": 64}
+# the same with the units at their normal work: the sensor unit with the LIDAR's PWM line driven
+# (its pin-change interrupt stamping both edges, 33.3 cm and 123.4 cm), the motor unit 4 s after
+# boot (stood up, walking on the vectors' walk frames, servo traffic on the UART)
+@pytest.mark.parametrize("unit,env", [
+    ("sensor", {"HIL_LIDAR_US": "333"}),
+    ("sensor", {"HIL_LIDAR_US": "1234"}),
+    ("motor", {"HIL_WARMUP_MS": "4000"}),
+])
+def test_spi_budget_holds_at_work(unit, env):
+    keys, miso = run_harness(unit, ROUNDS, **env)
+    assert keys["missed"][0] == "0"
+    assert keys["late"][0] == "0"
+    assert int(keys["arrival_to_spdr"][1]) <= BUDGET[unit], keys["worst_byte"]
+    if "HIL_LIDAR_US" in env:  # the replies carry the distance the line was driven with
+        cm = round(int(env["HIL_LIDAR_US"]) / 10)
+        reply = dict(miso)["v2_request_sensor_data"]  # the v2 round comes after the first pulses
+        assert reply[7:10] == [0xE5, 0x93, 0x07] and (reply[15] << 8 | reply[16]) == cm, bytes(reply).hex(" ")
+
+
+# the main loop's longest stretch with interrupts off (measured: sensor 13 cycles in hal_micros,
+# motor 19 in spi_link_debug_sent, 24 for the stale-bus reset; before, motor 449 while
+# spi_link_publish copied the replies)
+IRQ_OFF_CEILING = {"sensor": 24, "motor": 40}
 
 
 @pytest.mark.parametrize("unit", ["sensor", "motor"])

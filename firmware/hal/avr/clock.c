@@ -32,6 +32,7 @@ ISR(TIMER1_OVF_vect)
 #else
     overflows++;
 #endif
+    sei(); /* counted: the epilogue's pops need not hold the SPI interrupt off */
 }
 
 void hal_clock_init(void)

@@ -70,14 +70,19 @@ uint8_t hal_uart_send(const uint8_t *buf, uint8_t n)
     return 1;
 }
 
+/* Each of these handlers, its work done, turns interrupts on for its epilogue, so the SPI
+ * interrupt waits for no register restores (an interrupt that comes then nests over the pops). */
 ISR(USART0_UDRE_vect)
 {
-    UDR0 = tx_buf[tx_pos++];
-    if (tx_pos >= tx_len) {
+    uint8_t pos = tx_pos;
+    UDR0 = tx_buf[pos++];
+    tx_pos = pos;
+    if (pos >= tx_len) {
         /* last byte is in UDR: TXC can only set again once it has left, so clear a stale one now */
         UCSR0A = (uint8_t)((UCSR0A & (1 << U2X0)) | (1 << TXC0));
         UCSR0B = (uint8_t)((UCSR0B & (uint8_t)~(1 << UDRIE0)) | (1 << TXCIE0));
     }
+    sei();
 }
 
 ISR(USART0_TX_vect)
@@ -85,6 +90,7 @@ ISR(USART0_TX_vect)
     direction_receive();
     UCSR0B = (uint8_t)((UCSR0B & (uint8_t)~(1 << TXCIE0)) | (1 << RXEN0) | (1 << RXCIE0));
     tx_busy = 0;
+    sei();
 }
 
 ISR(USART0_RX_vect)
@@ -93,17 +99,20 @@ ISR(USART0_RX_vect)
     if (status & ((1 << DOR0) | (1 << FE0))) {
         if (rx_lost != 0xFFFFu)
             rx_lost++;
-        if (status & (1 << FE0))
+        if (status & (1 << FE0)) {
+            sei();
             return;
+        }
     }
     next = (uint8_t)((rx_head + 1u) & (HAL_UART_RX_CAP - 1u));
     if (next == rx_tail) {
         if (rx_lost != 0xFFFFu)
             rx_lost++;
-        return;
+    } else {
+        rx_buf[rx_head] = b;
+        rx_head = next;
     }
-    rx_buf[rx_head] = b;
-    rx_head = next;
+    sei();
 }
 
 uint8_t hal_uart_tx_done(void)

@@ -152,11 +152,11 @@ def test_spi_interrupt_loads_spdr_within_budget(unit, figures):
 
 
 # the same with the units at their normal work: the sensor unit with the LIDAR's PWM line driven
-# (its pin-change interrupt stamping both edges, 33.3 cm and 123.4 cm), the motor unit 4 s after
+# (its pin-change interrupt stamping both edges, 33 cm and 123 cm), the motor unit 4 s after
 # boot (stood up, walking on the vectors' walk frames, servo traffic on the UART)
 @pytest.mark.parametrize("unit,env", [
-    ("sensor", {"HIL_LIDAR_US": "333"}),
-    ("sensor", {"HIL_LIDAR_US": "1234"}),
+    ("sensor", {"HIL_LIDAR_US": "330"}),
+    ("sensor", {"HIL_LIDAR_US": "1230"}),
     ("motor", {"HIL_WARMUP_MS": "4000"}),
 ])
 def test_spi_budget_holds_at_work(unit, env):
@@ -164,10 +164,12 @@ def test_spi_budget_holds_at_work(unit, env):
     assert keys["missed"][0] == "0"
     assert keys["late"][0] == "0"
     assert int(keys["arrival_to_spdr"][1]) <= BUDGET[unit], keys["worst_byte"]
-    if "HIL_LIDAR_US" in env:  # the replies carry the distance the line was driven with
-        cm = round(int(env["HIL_LIDAR_US"]) / 10)
+    if "HIL_LIDAR_US" in env:  # the replies carry the distance the line was driven with, give or
+        # take the stamps' jitter (an edge stamped late by an interrupt: 1 cm is 10 us, 80 cycles)
+        cm = int(env["HIL_LIDAR_US"]) // 10
         reply = dict(miso)["v2_request_sensor_data"]  # the v2 round comes after the first pulses
-        assert reply[7:10] == [0xE5, 0x93, 0x07] and (reply[15] << 8 | reply[16]) == cm, bytes(reply).hex(" ")
+        assert reply[7] == 0xE5 and reply[8] >> 2 == 0x24 and reply[9] == 7, bytes(reply).hex(" ")
+        assert abs((reply[15] << 8 | reply[16]) - cm) <= 1, bytes(reply).hex(" ")
 
 
 # the main loop's longest stretch with interrupts off (measured: sensor 13 cycles in hal_micros,

@@ -142,7 +142,7 @@ def test_spi_interrupt_median_within_budget(unit, figures):
 
 # from the byte's arrival (SPIF set) to the load, with the wait for a critical section or another
 # interrupt, on every byte of every vector transaction in both forms: within the budget
-# (measured at 12 rounds: sensor 111 of 160, motor 207 of 320; motor 235 at 30 rounds)
+# (measured at 12 rounds: sensor 113 of 160, motor 207 of 320)
 @pytest.mark.parametrize("unit", ["sensor", "motor"])
 def test_spi_interrupt_loads_spdr_within_budget(unit, figures):
     keys = figures[unit]

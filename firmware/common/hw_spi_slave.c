@@ -47,7 +47,10 @@ void hw_spi_slave_init(hw_spi_slave_t *s, const hw_spi_handlers_t *handlers)
  * previous pass and had that pass's clock. */
 uint8_t hw_spi_slave_time(hw_spi_slave_t *s, uint32_t now_ms)
 {
-    uint8_t b = s->bytes;
+    uint16_t b;
+    do  /* 16 bits the interrupt may count between the two halves of a read: read until it holds */
+        b = s->bytes;
+    while (b != s->bytes);
     if (b != s->bytes_seen) {
         s->bytes_seen = b;
         s->last_ms = s->now_ms;
@@ -131,7 +134,7 @@ static uint8_t step(hw_spi_slave_t *s, uint8_t mosi)
         s->reply_len = 0;
         s->fail_hold = 0;
     }
-    s->bytes = (uint8_t)(s->bytes + 1u);
+    s->bytes = (uint16_t)(s->bytes + 1u);
     if (hw_decoder_idle(&s->dec)) {
         s->fail_hold = 0;
         if (s->reply_len && mosi == HW_SPI_IDLE_BYTE)

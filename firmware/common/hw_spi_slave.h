@@ -81,8 +81,8 @@ typedef struct {
     uint16_t reply_crc;  /* v2: CRC of the reply bytes loaded so far */
     uint8_t fail_hold;   /* a frame failed early: the FAIL byte kept loaded while its rest is skipped, 0 = none */
     uint8_t stale;       /* hw_spi_slave_stale found the bus quiet: the next byte resets first */
-    volatile uint8_t bytes;  /* bytes taken by the interrupt (wraps), for the main loop's timer */
-    uint8_t bytes_seen;  /* main loop: bytes at its last hw_spi_slave_time */
+    volatile uint16_t bytes;  /* bytes taken by the interrupt (wraps), for the main loop's timer */
+    uint16_t bytes_seen;  /* main loop: bytes at its last hw_spi_slave_time */
     uint32_t now_ms;     /* main loop: the clock of its last hw_spi_slave_time */
     uint32_t last_ms;    /* main loop: the clock the last byte found (the pass before it came) */
     /* the plan for the next byte (hw_spi_slave_answer) */
@@ -107,7 +107,7 @@ uint8_t hw_spi_slave_time(hw_spi_slave_t *s, uint32_t now_ms);
 /* (inline: it runs with interrupts off) */
 static inline void hw_spi_slave_stale(hw_spi_slave_t *s)
 {
-    if (s->bytes != s->bytes_seen)
+    if (s->bytes != s->bytes_seen)  /* interrupts are off: one read */
         return;  /* a byte came since: it had the clock before this one; the next pass decides */
     /* the next byte finds a reset engine: plan for it */
     s->stale = 1;

@@ -1,6 +1,8 @@
 /* LIDAR PWM line on PD5 (PCINT29, the 2016 wiring): a pin-change interrupt stamps every edge with
  * hal_micros(). It runs with interrupts on from its first instruction (ISR_NOBLOCK) and masks
- * itself at once, so the SPI interrupt, whose budget is 160 cycles at 8 MHz, never waits for it.
+ * itself as its body begins (an edge in the few dozen cycles before would nest: the LIDAR's
+ * pulses are far longer), so the SPI interrupt, whose budget is 160 cycles at 8 MHz, never waits
+ * for it.
  * An edge is stamped late by what runs before its stamp: the SPI interrupt's load (under 100
  * cycles) when the edge comes during it, Timer1's overflow, and in the rare case that an SPI byte
  * arrives within the few dozen cycles of this handler's entry, that SPI byte's whole handler;

@@ -1,6 +1,7 @@
 """End to end against the simulator: `hexwire sim` (both firmwares in the loop, real time) and
 `hexwire edge --bus sim` as processes, over real zenoh sessions on a private loopback hub; the edge
-in v2 form (the default) and in 2016 form, so the 2016 frames stay tested end to end."""
+in v2 form (the default) and in 2016 form, so the 2016 frames stay tested end to end, and in v2
+form against the AVR images under simavr (`hexwire sim --firmware avr`), live at real time."""
 
 import json
 import os
@@ -49,24 +50,26 @@ class Watcher:
         self.session.put(schemas.key(name, "hex1"), schemas.canonical_json({"stamp_ns": time.monotonic_ns(), "seq": 0, **body}))
 
 
-@pytest.fixture(scope="module", params=["v2", "2016"])
+@pytest.fixture(scope="module", params=["v2", "2016", "v2-avr"])
 def robot(request, tmp_path_factory):
+    protocol, _, firmware = request.param.partition("-")
     if not (LIBS / "libsensor.so").exists() or not (LIBS / "libmotor.so").exists():
         pytest.fail("the firmware host libraries are missing: run `make host-libs` first")
     spi_dir = tmp_path_factory.mktemp("spi")
     old = os.environ.get("HEXWIRE_ZENOH_PORT")
     os.environ["HEXWIRE_ZENOH_PORT"] = str(free_port())
     watcher = Watcher()  # the first session: the hub the others join
-    procs = [subprocess.Popen(HEXWIRE + ["sim", "--maze", str(MAZE), "--spi-dir", str(spi_dir), "--duration", "60"],
+    procs = [subprocess.Popen(HEXWIRE + ["sim", "--maze", str(MAZE), "--spi-dir", str(spi_dir), "--duration", "60",
+                                         "--firmware", firmware or "host"],
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)]
     deadline = time.monotonic() + 20
     while not (spi_dir / "spi1.0.sock").exists():
         assert time.monotonic() < deadline and procs[0].poll() is None, procs[0].stderr.read()
         time.sleep(0.05)
     procs.append(subprocess.Popen(HEXWIRE + ["edge", "--bus", "sim", "--spi-dir", str(spi_dir), "--no-button",
-                                             "--node-id", "sim-test", "--protocol", request.param],
+                                             "--node-id", "sim-test", "--protocol", protocol],
                                   stderr=subprocess.PIPE, text=True))
-    watcher.protocol = request.param
+    watcher.protocol = protocol
     watcher.wait_for("sensor/ranges", timeout=20)
     yield watcher
     for p in reversed(procs):

@@ -9,6 +9,7 @@
 #include <util/atomic.h>
 
 #include "hal_clock.h"
+#include "clock_avr.h"
 
 #if F_CPU != 8000000UL && F_CPU != 16000000UL
 #error "hal/avr/clock.c supports F_CPU of 8 MHz or 16 MHz"
@@ -49,7 +50,9 @@ void hal_clock_init(void)
     TIMSK1 |= (1 << TOIE1);
 }
 
-uint32_t hal_micros(void)
+/* micros when TCNT1 read `then`, at most one overflow period (32 ms at 16 MHz) ago: the count now,
+ * wound back to `then` */
+uint32_t hal_avr_micros_at(uint16_t then)
 {
     uint16_t hi, lo;
 #if TICKS_PER_US == 2
@@ -72,12 +75,25 @@ uint32_t hal_micros(void)
 #endif
         }
     }
+    if (then > lo) { /* the counter wrapped since then: that overflow is not then's */
+#if TICKS_PER_US == 2
+        if (hi-- == 0u)
+            top--;
+#else
+        hi--;
+#endif
+    }
 #if TICKS_PER_US == 2
     /* ticks of 0.5 us: the 49-bit tick count halved, its low 32 bits */
-    return ((uint32_t)top << 31) | ((uint32_t)hi << 15) | (uint16_t)(lo >> 1);
+    return ((uint32_t)(top & 1u) << 31) | ((uint32_t)hi << 15) | (uint16_t)(then >> 1);
 #else
-    return ((uint32_t)hi << 16) | lo;  /* ticks of 1 us */
+    return ((uint32_t)hi << 16) | then;  /* ticks of 1 us */
 #endif
+}
+
+uint32_t hal_micros(void)
+{
+    return hal_avr_micros_at(TCNT1);
 }
 
 /* Main loop only (hal_clock.h): its accumulator is the main loop's alone, so the division by 1000

@@ -12,6 +12,8 @@ from pathlib import Path
 import pytest
 
 from hexwire.sim.firmware import MotorUnit, SensorUnit
+from hexwire.sim.simulator import Simulator
+from sim_helpers import MAZES
 
 ROOT = Path(__file__).resolve().parent.parent
 HARNESS = ROOT / "build" / "hil" / "spi_isr_cycles"
@@ -182,3 +184,22 @@ IRQ_OFF_CEILING = {"sensor": 24, "motor": 40}
 def test_main_loop_critical_sections_are_short(unit, figures):
     keys = figures[unit]
     assert int(keys["irq_off_worst"][0]) <= IRQ_OFF_CEILING[unit], " ".join(keys["irq_off_worst"])
+
+
+@pytest.mark.parametrize("unit", ["sensor", "motor"])
+def test_the_simulators_wire_answers_as_the_host_build(unit):
+    """The same transactions through the simulator in both builds, at 25 kHz back to back: the AVR
+    images under simavr with the SPI master at the wire's clock (MISO sampled at each byte's first
+    edge, a late load goes out wrong) give byte for byte what the host builds give, once both have
+    booted (the AVR image takes real time to, so the first LIDAR pulses come before it listens)."""
+    sims = {fw: Simulator(MAZES / "corridor.maze", firmware=fw) for fw in ("host", "avr")}
+    got: dict[str, list[bytes]] = {fw: [] for fw in sims}
+    for fw, sim in sims.items():
+        sim.advance(0.2)
+        for _, mosi, _ in transactions():
+            sim.advance(QUIET_US * 1e-6)
+            got[fw].append(sim.spi_transfer(unit, 25_000, bytes(mosi)))
+    for (name, _, _), h, a in zip(transactions(), got["host"], got["avr"]):
+        assert a == h, f"{unit} {name}: AVR image {a.hex(' ')} host build {h.hex(' ')}"
+    spi = sims["avr"].firmware_stats()[unit]["spi"]
+    assert spi["late"] == 0 and spi["collisions"] == 0 and spi["bytes"] == sum(len(m) for _, m, _ in transactions())

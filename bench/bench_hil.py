@@ -44,7 +44,8 @@ def report(title: str, res: scenario.Result, hz: int) -> dict:
     print(f"\n== {title}: SPI {hz} Hz, {s['maze']}: {'left the maze' if s['exited'] else 'did not leave'} in "
           f"{s['sim_time_s']:.1f} s simulated, {s['collisions']} collisions; real-time factor "
           f"{res.real_time_factor:.2f} (edge, brain and both units on one core)")
-    print(f"{'unit':7} {'vector':13} {'entries':>8} {'worst':>7} {'median':>7}   cycles per entry (entry to RETI)")
+    print(f"{'unit':7} {'vector':13} {'entries':>8} {'worst':>7} {'median':>7}   cycles per entry, entry to RETI "
+          "(with the interrupts that nest into it)")
     for unit, st in s["avr"].items():
         for name, v in st["vectors"].items():
             print(f"{unit:7} {name:13} {v['entries']:8} {v['worst_cycles']:7} {v['median_cycles']:7}")

@@ -50,7 +50,7 @@ def test_sim_bus_without_a_simulator_names_the_socket(tmp_path, capsys):
     (["--deadman-ms", "0"], "deadman_ms 0: must be positive"),
     (["--deadman-ms", "100"], "keepalive_ms 200: must be positive and shorter than deadman_ms 100"),
     (["--spi-hz", "10"], "spi_hz 10"),
-    (["--spi-hz", "30000"], "spi_hz 30000: above the sensor unit's SPI cap of 25000 Hz, the highest clock at which "
+    (["--spi-hz", "30001"], "spi_hz 30001: above the sensor unit's SPI cap of 30000 Hz, the highest clock at which "
                             "its SPI interrupt loads the next byte within half an SCK period (robot.json spi.max_hz"),
     (["--sensor-hz", "-1"], "sensor_hz -1.0: a rate cannot be negative"),
 ])
@@ -70,8 +70,8 @@ def test_spi_cap_names_the_unit_it_comes_from(monkeypatch):
     from hexwire import schemas
     from hexwire.edge.config import EdgeConfig, spi_caps
 
-    assert spi_caps() == {"sensor": 25000, "motor": 25000}
-    assert EdgeConfig.defaults(spi_hz=25000).spi_hz == 25000
+    assert spi_caps() == {"sensor": 30000, "motor": 30000}
+    assert EdgeConfig.defaults(spi_hz=30000).spi_hz == 30000
     real = schemas.robot()
     monkeypatch.setattr(schemas, "robot", lambda: dict(real, spi={"max_hz": {"sensor": 25000, "motor": 20000}}))
     with pytest.raises(ValueError, match="spi_hz 25000: above the motor unit's SPI cap of 20000 Hz"):

@@ -136,8 +136,8 @@ def test_silent_and_duplicate_servos_show_in_the_servo_status():
 @pytest.mark.parametrize("unit, hz, mosi, words", [
     ("gyro", HZ, b"\x00", "unknown unit"),
     ("motor", 0, b"\x00", "positive"),
-    ("sensor", 10_000_000, b"\x00", "above the sensor unit's SPI cap of 25000 Hz"),
-    ("motor", 25_001, b"\x00", "above the motor unit's SPI cap"),
+    ("sensor", 10_000_000, b"\x00", "above the sensor unit's SPI cap of 30000 Hz"),
+    ("motor", 30_001, b"\x00", "above the motor unit's SPI cap"),
     ("motor", HZ, b"", "1..4096"),
     ("motor", HZ, bytes(4097), "1..4096"),
 ])

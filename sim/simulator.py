@@ -214,6 +214,15 @@ class Simulator:
         self.sensor.poll()
         self._next_sensor = t + self.sensor_poll_ns
 
+    def _world_at(self, t: int) -> None:
+        """The world's events due at t, in their order: the physics step, a LIDAR edge, IR outputs."""
+        if t == self._next_phys:
+            self._physics(t)
+        if t == self.lidar.next_ns:
+            self._lidar_edge(t)
+        if t == self._next_ir:
+            self._ir_update(t)
+
     def _run_until(self, t_end: int) -> None:
         inf = math.inf
         lidar = self.lidar
@@ -223,12 +232,7 @@ class Simulator:
             if t > t_end:
                 break
             self.t_ns = t
-            if t == self._next_phys:
-                self._physics(t)
-            if t == lidar.next_ns:
-                self._lidar_edge(t)
-            if t == self._next_ir:
-                self._ir_update(t)
+            self._world_at(t)
             if t == t_uart:
                 self._uart_event(t)
             if t == self._next_sensor:
@@ -259,12 +263,7 @@ class Simulator:
                 break
             self._units_to(t)
             self.t_ns = t
-            if t == self._next_phys:
-                self._physics(t)
-            if t == lidar.next_ns:
-                self._lidar_edge(t)
-            if t == self._next_ir:
-                self._ir_update(t)
+            self._world_at(t)
         self._units_to(t_end)
         self.t_ns = t_end
 

@@ -448,26 +448,19 @@ static avr_cycle_count_t spi_event(avr_t *avr, avr_cycle_count_t when, void *par
         /* the received byte stays in the shift register: unless SPDR is written before the next
          * byte starts, it goes back out */
         u->spi.bytes++;
-        if (!(avr->data[A_SPCR] & (1u << SPE_BIT))) {
+        if (avr->data[A_SPCR] & (1u << SPE_BIT)) {
+            u->spi.shift_out = b;
+            u->spi.arrival = avr->cycle;
+            u->spi.awaiting = 1;
+            u->spi.nominal = avr->cycle + u->spi.budget_cycles;
+            u->spi.deadline = k + 1u < u->spi.n ? cycle_at(u, first_sample_ns(u, k + 1u)) : (avr_cycle_count_t)-1;
+            avr_raise_irq(u->spi.in, b);
+        } else {
             /* the SPI is not on yet (the unit is booting): nothing answers, MISO floats */
             u->spi.unanswered++;
             u->spi.shift_out = 0xFFu;
             u->spi.awaiting = 0;
-            u->spi.k++;
-            u->spi.phase = 0;
-            if (u->spi.k == u->spi.n) {
-                u->spi.active = 0;
-                return 0;
-            }
-            spi_schedule(u);
-            return 0;
         }
-        u->spi.shift_out = b;
-        u->spi.arrival = avr->cycle;
-        u->spi.awaiting = 1;
-        u->spi.nominal = avr->cycle + u->spi.budget_cycles;
-        u->spi.deadline = k + 1u < u->spi.n ? cycle_at(u, first_sample_ns(u, k + 1u)) : (avr_cycle_count_t)-1;
-        avr_raise_irq(u->spi.in, b);
         u->spi.k++;
         u->spi.phase = 0;
         if (u->spi.k == u->spi.n) {

@@ -34,6 +34,9 @@ def socket_name(unit: str) -> str:
     return f"spi{bus}.{cs}.sock"
 
 
+LAG_WARN_S = 0.5  # behind the paced target by more than this (real seconds): say so
+
+
 class _Conn:
     def __init__(self, sock: socket.socket, unit: str, name: str):
         self.sock, self.unit, self.name = sock, unit, name
@@ -73,6 +76,8 @@ class SpiServer:
         self._conns: list[_Conn] = []
         self._wall0 = time.monotonic()
         self._sim0 = sim.t_ns
+        self.behind_s = 0.0       # the largest lag behind the paced target seen
+        self._behind_logged = -1e9
 
     # -- pacing ---------------------------------------------------------------------------------
     def target_ns(self) -> int:
@@ -83,6 +88,7 @@ class SpiServer:
         sockets have (waiting up to max_wait_s when the simulator is ahead)."""
         target = self.target_ns()
         sim = self.sim
+        self._note_lag((target - sim.t_ns) * 1e-9 / self.rate)
         if sim.t_ns < target:
             sim.advance_to_ns(min(target, sim.t_ns + SLICE_NS))
             wait = 0.0
@@ -100,6 +106,17 @@ class SpiServer:
             else:
                 self._read(obj)
         self._flush_due()
+
+    def _note_lag(self, lag_s: float) -> None:
+        """Say so, at most every 5 s, when the simulator falls behind its pace by more than half a
+        second of real time (the CPU cannot keep up, e.g. --firmware avr on a busy machine):
+        clients see slow transfers and time-outs, and should know why."""
+        self.behind_s = max(self.behind_s, lag_s)
+        now = time.monotonic()
+        if lag_s > LAG_WARN_S and now - self._behind_logged >= 5.0:
+            self._behind_logged = now
+            self.log(f"{lag_s:.1f} s behind real time x {self.rate:g} (the CPU cannot keep up; "
+                     "transfers are answered late)")
 
     def _flush_due(self) -> None:
         now = self.target_ns()

@@ -20,8 +20,12 @@ RATE = 5.0
 def served(tmp_path):
     need_host_libs()
     sim = Simulator(MAZES / "corridor.maze", seed=1)
-    logged = []
-    server = SpiServer(sim, tmp_path / "spi", rate=RATE, log=logged.append)
+    logged = []  # what the server logs, but for its notices of running behind a busy CPU
+
+    def log(msg):
+        if "behind real time" not in msg:
+            logged.append(msg)
+    server = SpiServer(sim, tmp_path / "spi", rate=RATE, log=log)
     finish = serve_in_background(server)
     yield sim, server, tmp_path / "spi", logged
     finish()
@@ -135,3 +139,18 @@ def test_a_transfer_takes_its_bus_time(served):
     assert len(client.xfer("sensor", bytes(n))) == n
     assert time.monotonic() - t0 >= n * 8 / HZ / RATE * 0.9
     client.close()
+
+
+def test_a_simulator_that_falls_behind_its_pace_says_so(tmp_path):
+    """at 1000x real time the simulator cannot keep up: it says how far behind it is, once per 5 s"""
+    said = []
+    server = SpiServer(Simulator(MAZES / "corridor.maze"), tmp_path, rate=1000.0, log=said.append)
+    try:
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            server.step()
+    finally:
+        server.close()
+    behind = [m for m in said if "behind real time x 1000" in m]
+    assert len(behind) == 1 and "the CPU cannot keep up" in behind[0], said
+    assert server.behind_s > 0.5

@@ -16,11 +16,11 @@ def register(sub) -> None:
                        description="Subscribes hex/<r>/sensor/ranges, motor/status and mode; publishes cmd/walk, "
                        "brain/decision and brain/regulation; answers hex/<r>/params/brain (get: the parameters "
                        "in force; a query with a payload, or a put: change them).")
-    b.add_argument("--robot", default="hex1", help="robot id (default hex1)")
+    b.add_argument("--robot", metavar="ID", default="hex1", help="robot id (default hex1)")
     b.add_argument("--params", metavar="FILE", help="parameter file (default: brain/params.json)")
     b.add_argument("--zenoh-config", metavar="FILE", help="a zenoh config file (default: peer mode, multicast "
                    "scouting off, loopback only: the hexwire hub on tcp/127.0.0.1:7447, see hexwire/zsession.py)")
-    b.add_argument("--node-id", help="id in the liveliness token hex/<r>/alive/brain/<id> (default: the zenoh session id)")
+    b.add_argument("--node-id", metavar="ID", help="id in the liveliness token hex/<r>/alive/brain/<id> (default: the zenoh session id)")
     b.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (default: until SIGINT/SIGTERM)")
     b.set_defaults(run=run_brain)
     s = sub.add_parser("scenario", help="simulator, edge logic and brain in one process on a virtual clock",
@@ -28,7 +28,7 @@ def register(sub) -> None:
                        "in one process, as fast as the CPU allows; prints the simulator's summary. Exit code 0 "
                        "when the robot left the maze without a collision, 1 otherwise.")
     s.add_argument("maze", metavar="MAZE", help="maze file (DESIGN.md format)")
-    s.add_argument("--seed", type=int, default=0, help="simulator seed (default 0)")
+    s.add_argument("--seed", metavar="N", type=int, default=0, help="simulator seed (default 0)")
     s.add_argument("--firmware", choices=FIRMWARES, default=FIRMWARES[0],
                    help="the units' firmware in the simulator: host (its host build) or avr (build/firmware/"
                    "{sensor,motor}.elf under simavr; `make firmware` builds them) (default host)")

@@ -15,7 +15,7 @@ from .config import EdgeConfig
 
 
 def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--robot", default=None, help="robot id (default hex1)")
+    p.add_argument("--robot", metavar="ID", default=None, help="robot id (default hex1)")
     p.add_argument("--zenoh-config", metavar="FILE", help="a standard zenoh config file (default: peer mode, "
                    "loopback only, multicast scouting off)")
 
@@ -35,7 +35,7 @@ def register(sub) -> None:
                    "the default) or 2016 (the 2016 frames, for units without v2 firmware)")
     e.add_argument("--deadman-ms", type=int, metavar="N", help="stop when no walk command came for N ms while moving (default 500)")
     e.add_argument("--sensor-hz", type=float, metavar="HZ", help="sensor poll rate (default 0 = as fast as the bus allows)")
-    e.add_argument("--node-id", help="id in the liveliness token hex/<r>/alive/edge/<id> (default: the zenoh session id)")
+    e.add_argument("--node-id", metavar="ID", help="id in the liveliness token hex/<r>/alive/edge/<id> (default: the zenoh session id)")
     e.add_argument("--no-button", action="store_true", help="do not watch the start button on GPIO pin 37")
     e.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (default: run until SIGINT/SIGTERM)")
     e.add_argument("--record", metavar="DIR", help="record every message the edge sends and takes to MCAP files in "

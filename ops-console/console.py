@@ -641,11 +641,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "sends walk, mode, neutral and servo-speed commands (source \"console\").")
     p.add_argument("--robot", default="hex1", metavar="ID", help="robot id (default hex1)")
     p.add_argument("--port", type=int, default=8470, metavar="N", help="HTTP port (default 8470; 0 = any free one)")
-    p.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1; the page has no "
+    p.add_argument("--host", metavar="ADDR", default="127.0.0.1", help="address to serve on (default 127.0.0.1; the page has no "
                    "login, so anyone who reaches it can drive the robot)")
     p.add_argument("--maze", metavar="FILE", help="maze file to draw under the simulator's truth pose")
     p.add_argument("--zenoh-config", metavar="FILE", help="a zenoh config file (default: peer mode, loopback only)")
-    p.add_argument("--node-id", help="id in the liveliness token hex/<r>/alive/console/<id> (default: the process id)")
+    p.add_argument("--node-id", metavar="ID", help="id in the liveliness token hex/<r>/alive/console/<id> (default: the process id)")
     p.set_defaults(run=run_console)
 
 

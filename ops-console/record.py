@@ -304,13 +304,14 @@ def run_record(args) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("record", help="record zenoh messages to MCAP")
-    p.add_argument("--out", default="recordings/live/", help="FILE or DIR/ (default recordings/live/)")
-    p.add_argument("--keys", default="hex/**", help="key expression to record (default hex/**)")
-    p.add_argument("--rotate-mb", type=float, help="start a new file after this many MB")
-    p.add_argument("--rotate-s", type=float, help="start a new file after this many seconds")
-    p.add_argument("--robot", default="hex1", help="robot id for the liveliness token and metadata")
-    p.add_argument("--zenoh-config", help="a zenoh config file (default: loopback only)")
+    p = sub.add_parser("record", help="record zenoh messages to MCAP",
+        description="Subscribes to a key expression (default hex/**) and writes every message to MCAP: one channel per key, its JSON schema, refused payloads kept raw; a side journal fsynced every second so a crash loses at most a second (--recover merges it).")
+    p.add_argument("--out", metavar="PATH", default="recordings/live/", help="FILE or DIR/ (default recordings/live/)")
+    p.add_argument("--keys", metavar="KEYEXPR", default="hex/**", help="key expression to record (default hex/**)")
+    p.add_argument("--rotate-mb", metavar="MB", type=float, help="start a new file after this many MB")
+    p.add_argument("--rotate-s", metavar="S", type=float, help="start a new file after this many seconds")
+    p.add_argument("--robot", metavar="ID", default="hex1", help="robot id for the liveliness token and metadata")
+    p.add_argument("--zenoh-config", metavar="FILE", help="a zenoh config file (default: loopback only)")
     p.add_argument("--meta", action="append", default=[], metavar="KEY=VALUE", help="extra metadata, e.g. maze=l-turn")
     p.add_argument("--status", metavar="FILE", help="rewrite FILE every second with the summary so far "
                    "(messages, refused payloads by key and reason, dropped, files): `hexwire run` watches it")

@@ -136,12 +136,13 @@ def run_replay(args) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("replay", help="replay a recording through the brain and compare its outputs")
+    p = sub.add_parser("replay", help="replay a recording through the brain and compare its outputs",
+        description="Feeds a recording's brain inputs through the brain core on the recorded clock and compares every output with the recorded one, byte for byte; --check exits 1 on a divergence, --bless rewrites the expected outputs.")
     p.add_argument("file", help="an MCAP recording")
     p.add_argument("--check", action="store_true", help="exit 1 on any divergence")
     p.add_argument("--bless", action="store_true", help="rewrite the expected outputs, keeping the inputs")
-    p.add_argument("--params", help="replay with the brain parameters of this file")
-    p.add_argument("--report", help="write the report as JSON to this file")
+    p.add_argument("--params", metavar="FILE", help="replay with the brain parameters of this file")
+    p.add_argument("--report", metavar="FILE", help="write the report as JSON to this file")
     p.add_argument("--publish", action="store_true", help="also re-publish at recorded pace as robot <r>-replay")
-    p.add_argument("--zenoh-config", help="zenoh config file for --publish")
+    p.add_argument("--zenoh-config", metavar="FILE", help="zenoh config file for --publish")
     p.set_defaults(run=run_replay)

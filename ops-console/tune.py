@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import copy
 import json
+import sys
 import time
 
 from hexwire import payload as hexwire_payload
@@ -86,9 +88,11 @@ def run_analyse(args) -> int:
         params, model = _params(args), _model(args)
     except ModelError as exc:
         return fail(COMMAND, str(exc))
-    print_model(model)
     figures = tune_loop.analyse(params, model)
-    print_figures(f"closed loops with the gains of {args.params or 'brain/params.json'}:", figures)
+    # with --json standard output holds the one JSON document; the table goes to stderr
+    with contextlib.redirect_stdout(sys.stderr) if args.json else contextlib.nullcontext():
+        print_model(model)
+        print_figures(f"closed loops with the gains of {args.params or 'brain/params.json'}:", figures)
     if args.json:
         print(json.dumps({k: f.as_dict() for k, f in figures.items()}, indent=2))
     return 0 if all(f.stable for f in figures.values()) else 1
@@ -186,36 +190,40 @@ def run_suggest(args) -> int:
 
 
 def _model_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--params", help="brain parameters (default brain/params.json)")
-    p.add_argument("--model", help="a model file from `hexwire tune model FILE --out MODEL`")
+    p.add_argument("--params", metavar="FILE", help="brain parameters (default brain/params.json)")
+    p.add_argument("--model", metavar="FILE", help="a model file from `hexwire tune model FILE --out MODEL`")
     p.add_argument("--from-recording", metavar="FILE",
                    help="fit the model from this recording (default recordings/corridor.mcap)")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(COMMAND, help="identify the corridor loop, analyse and tune the brain's PID (python-control)")
+    p = sub.add_parser(COMMAND, help="identify the corridor loop, analyse and tune the brain's PID (python-control)",
+        description="Fits the corridor model to a recording's regulation messages (model), gives both closed loops' step responses and margins with python-control (analyse), and searches gains that meet limits (suggest).")
     tsub = p.add_subparsers(dest="tune_command", required=True, metavar="STEP")
 
-    m = tsub.add_parser("model", help="fit the corridor model to a recording's brain/regulation messages")
+    m = tsub.add_parser("model", help="fit the corridor model to a recording's brain/regulation messages",
+        description="Fits offset and heading rates with command delays to a recording's walking brain/regulation samples; prints the model and its fit, or writes it with --out.")
     m.add_argument("file", help="an MCAP recording")
-    m.add_argument("--horizon", type=float, default=tune_model.DEFAULT_HORIZON_S, help="regression horizon, s")
-    m.add_argument("--max-delay", type=float, default=tune_model.DEFAULT_MAX_DELAY_S, help="longest command delay tried, s")
-    m.add_argument("--out", help="write the model as JSON to this file")
+    m.add_argument("--horizon", metavar="S", type=float, default=tune_model.DEFAULT_HORIZON_S, help="regression horizon, s")
+    m.add_argument("--max-delay", metavar="S", type=float, default=tune_model.DEFAULT_MAX_DELAY_S, help="longest command delay tried, s")
+    m.add_argument("--out", metavar="FILE", help="write the model as JSON to this file")
     m.set_defaults(run=run_model)
 
-    a = tsub.add_parser("analyse", help="step response and margins of both loops; exit 1 if one is unstable")
+    a = tsub.add_parser("analyse", help="step response and margins of both loops; exit 1 if one is unstable",
+        description="Closes both corridor loops with the brain's gains on the model: rise, overshoot, settling, steady-state error, gain and phase margins; exit 1 if a loop is unstable. --json prints only the figures, as one JSON document.")
     _model_args(a)
     a.add_argument("--json", action="store_true", help="also print the figures as JSON")
     a.set_defaults(run=run_analyse)
 
-    s = tsub.add_parser("suggest", help="search PID gains on the model and print them as a params fragment")
+    s = tsub.add_parser("suggest", help="search PID gains on the model and print them as a params fragment",
+        description="Searches PID gains on the model for the fastest loops within the overshoot and margin limits; prints them as a brain params fragment (--out writes it, --apply puts it to the running brain).")
     _model_args(s)
-    s.add_argument("--max-overshoot", type=float, default=10.0, help="percent (default 10)")
-    s.add_argument("--min-phase-margin", type=float, default=30.0, help="degrees (default 30)")
-    s.add_argument("--min-gain-margin", type=float, default=2.0, help="factor (default 2, 6 dB)")
-    s.add_argument("--out", help="write the params fragment to this file")
+    s.add_argument("--max-overshoot", metavar="PERCENT", type=float, default=10.0, help="percent (default 10)")
+    s.add_argument("--min-phase-margin", metavar="DEG", type=float, default=30.0, help="degrees (default 30)")
+    s.add_argument("--min-gain-margin", metavar="FACTOR", type=float, default=2.0, help="factor (default 2, 6 dB)")
+    s.add_argument("--out", metavar="FILE", help="write the params fragment to this file")
     s.add_argument("--apply", action="store_true", help="put the gains live on hex/<robot>/params/brain")
-    s.add_argument("--robot", default="hex1", help="robot id for --apply (default hex1)")
-    s.add_argument("--zenoh-config", help="zenoh config file for --apply")
+    s.add_argument("--robot", metavar="ID", default="hex1", help="robot id for --apply (default hex1)")
+    s.add_argument("--zenoh-config", metavar="FILE", help="zenoh config file for --apply")
     s.add_argument("--check-replay", metavar="FILE", help="replay this recording with current and suggested gains")
     s.set_defaults(run=run_suggest)

@@ -96,18 +96,21 @@ def cmd_list(args) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("frame", help="decode and encode SPI frames")
+    p = sub.add_parser("frame", help="decode and encode SPI frames",
+        description="The SPI frame codec of schemas/messages.json on the command line: decode hex bytes (either form), encode a message, list the table.")
     fs = p.add_subparsers(dest="frame_command", required=True, metavar="ACTION")
     d = fs.add_parser("decode", help="print a frame given as hex bytes as JSON; exit 1 if it is bad",
                       description="Decodes one frame, in 2016 or v2 form (told apart by the v2 start byte 0xE5).")
     d.add_argument("bytes", nargs="+", help="hex bytes, e.g. 00 87 04 FF 7F 81 01")
     d.add_argument("--v2-only", action="store_true", help="refuse a 2016-form frame, as a unit locked in v2 form does")
     d.set_defaults(run=cmd_decode)
-    e = fs.add_parser("encode", help="print the bytes of a message as hex (garbage byte first for master frames)")
+    e = fs.add_parser("encode", help="print the bytes of a message as hex (garbage byte first for master frames)",
+        description="Encodes a message of the table from FIELD=VALUE pairs and prints its bytes as hex, the garbage byte first for a master frame; --v2 in v2 form.")
     e.add_argument("message", choices=[m.name for m in MESSAGES], metavar="MESSAGE",
                    help="one of: " + ", ".join(m.name for m in MESSAGES))
     e.add_argument("fields", nargs="*", help="FIELD=VALUE, e.g. x=1 y=0 rotation=0 auto=1")
     e.add_argument("--v2", action="store_true", help="in v2 form: start byte, the frame, CRC-16")
     e.set_defaults(run=cmd_encode)
-    ls = fs.add_parser("list", help="list the message table")
+    ls = fs.add_parser("list", help="list the message table",
+        description="Prints the message table of schemas/messages.json: IDs, names, directions, lengths and fields.")
     ls.set_defaults(run=cmd_list)

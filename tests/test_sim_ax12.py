@@ -3,14 +3,21 @@ levels, timing, motion and the injected faults."""
 
 import pytest
 
+from ax12_vectors import by_name
 from hexwire import schemas
 from hexwire.sim import ax12
 
 US = 1000  # ns
 
 
-def h(s: str) -> bytes:
-    return bytes.fromhex(s.replace(" ", ""))
+def ins(name: str) -> bytes:
+    """An instruction packet of schemas/vectors/ax12.txt."""
+    return by_name("instruction", name).data
+
+
+def status(name: str) -> bytes:
+    """A status packet of schemas/vectors/ax12.txt."""
+    return by_name("status", name).data
 
 
 def bus_of(*ids, position=511, **kw):
@@ -26,37 +33,35 @@ def only_reply(bus, packet, t_ns=0):
 
 def test_manual_read_internal_temperature_of_id_1():
     bus, _ = bus_of(1)
-    start, reply = only_reply(bus, h("FF FF 01 04 02 2B 01 CC"))
-    assert reply == h("FF FF 01 03 00 20 DB")  # 32 degrees C
+    start, reply = only_reply(bus, ins("manual_read_temperature_id1"))
+    assert reply == status("manual_status_temperature_32_id1")  # 32 degrees C
     # 8 bytes at 1 Mbaud (10 us each), then the return delay: 250 * 2 us by default
     assert start == 8 * 10 * US + 500 * US
 
 
 def test_manual_ping():
     bus, _ = bus_of(1)
-    assert only_reply(bus, h("FF FF 01 02 01 FB"))[1] == h("FF FF 01 02 00 FC")
+    assert only_reply(bus, ins("manual_ping_id1"))[1] == status("status_ping_ok_id1")
 
 
 def test_manual_broadcast_set_id_gets_no_answer():
     bus, servos = bus_of(7)
-    _, replies = bus.transmit(h("FF FF FE 04 03 03 01 F6"), 0)
+    _, replies = bus.transmit(ins("manual_broadcast_write_id_1"), 0)
     assert replies == [] and servos[0].servo_id == 1
 
 
 def test_manual_sync_write_sets_goal_and_speed_of_four_servos():
     bus, servos = bus_of(0, 1, 2, 3)
-    _, replies = bus.transmit(h("FF FF FE 18 83 1E 04 00 10 00 50 01 01 20 02 60 03 02 30 00 70 01 03 20 02 80 03 12"), 0)
+    _, replies = bus.transmit(ins("manual_sync_write_goal_speed_ids_0_3"), 0)
     assert replies == []
     assert [(s.word(30), s.word(32)) for s in servos] == [(0x010, 0x150), (0x220, 0x360), (0x030, 0x170), (0x220, 0x380)]
 
 
 def test_reg_write_waits_for_action():
     bus, servos = bus_of(1)
-    packet = ax12.instruction_packet(1, ax12.REG_WRITE, bytes([30, 0xF4, 0x01]))
-    assert packet == h("FF FF 01 05 04 1E F4 01 E2")
-    assert only_reply(bus, packet)[1] == h("FF FF 01 02 00 FC")
+    assert only_reply(bus, ins("reg_write_goal_500_id1"))[1] == status("status_ping_ok_id1")
     assert servos[0].word(30) == 511 and servos[0].table[ax12.A_REGISTERED] == 1
-    _, replies = bus.transmit(h("FF FF FE 02 05 FA"), 10**6)
+    _, replies = bus.transmit(ins("action_broadcast"), 10**6)
     assert replies == [] and servos[0].word(30) == 500 and servos[0].table[ax12.A_REGISTERED] == 0
 
 
@@ -68,8 +73,8 @@ def test_action_without_reg_write_is_an_instruction_error():
 
 def test_bad_checksum_answers_checksum_error_and_does_nothing():
     bus, servos = bus_of(1)
-    reply = only_reply(bus, h("FF FF 01 05 03 1E 00 02 00"))[1]
-    assert reply == ax12.status_packet(1, ax12.ERR_CHECKSUM)
+    reply = only_reply(bus, ins("bad_checksum_write_goal_512"))[1]
+    assert reply == status("status_checksum_error_id1")
     assert servos[0].word(30) == 511
 
 

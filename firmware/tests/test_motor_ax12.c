@@ -1,9 +1,12 @@
-/* AX-12 packets against the examples of the AX-12 manual, the status parser, the bus
+/* AX-12 packets against schemas/vectors/ax12.txt (the builders and the status parser), the bus
  * transaction with its timeout over the host UART, and the init writes. */
+#include <ctype.h>
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 #include <cmocka.h>
 
@@ -15,89 +18,244 @@
 
 static uint8_t pkt[HAL_UART_TX_CAP];
 
-static void test_read_temperature_of_id1_is_the_manual_example(void **state)
+/* ---- schemas/vectors/ax12.txt (format in its header), shared with tests/test_ax12_vectors.py ---- */
+
+#define AXV_MAX 128
+#define AXV_BYTES 128
+
+typedef struct {
+    int line;
+    char name[64];
+    int status;            /* 0: instruction packet, 1: status packet */
+    uint8_t bytes[AXV_BYTES];
+    size_t n;
+    char verdict[16];      /* ok | bad_checksum | bad_header | bad_length | truncated */
+    int has_fields;
+    unsigned id, error;    /* error: status packets */
+    char instr[16];        /* instruction packets: the instruction's name */
+    uint8_t params[AXV_BYTES];
+    size_t np;
+} axv_t;
+
+static axv_t axv[AXV_MAX];
+static size_t n_axv;
+static char axv_path[512] = "schemas/vectors/ax12.txt";
+
+static char *trim(char *s)
 {
-    const uint8_t expect[] = {0xFF, 0xFF, 0x01, 0x04, 0x02, 0x2B, 0x01, 0xCC};
-    (void)state;
-    assert_int_equal(ax12_read(pkt, sizeof pkt, 1, HW_AX12_ADDR_PRESENT_TEMPERATURE, 1), sizeof expect);
-    assert_memory_equal(pkt, expect, sizeof expect);
+    char *e;
+    while (isspace((unsigned char)*s))
+        s++;
+    e = s + strlen(s);
+    while (e > s && isspace((unsigned char)e[-1]))
+        *--e = '\0';
+    return s;
 }
 
-static void test_ping_and_write_are_the_manual_examples(void **state)
+static int hex_bytes(char *text, uint8_t *out, size_t *n)
 {
-    const uint8_t ping[] = {0xFF, 0xFF, 0x01, 0x02, 0x01, 0xFB};
-    const uint8_t set_id[] = {0xFF, 0xFF, 0xFE, 0x04, 0x03, 0x03, 0x01, 0xF6};  /* broadcast: ID := 1 */
-    const uint8_t one = 1;
-    (void)state;
-    assert_int_equal(ax12_ping(pkt, sizeof pkt, 1), sizeof ping);
-    assert_memory_equal(pkt, ping, sizeof ping);
-    assert_int_equal(ax12_write(pkt, sizeof pkt, 0xFE, HW_AX12_ADDR_ID, &one, 1), sizeof set_id);
-    assert_memory_equal(pkt, set_id, sizeof set_id);
+    char *tok;
+    *n = 0;
+    for (tok = strtok(text, " "); tok; tok = strtok(NULL, " ")) {
+        char *end;
+        unsigned long b = strtoul(tok, &end, 16);
+        if (*end || strlen(tok) != 2 || *n >= AXV_BYTES)
+            return -1;
+        out[(*n)++] = (uint8_t)b;
+    }
+    return 0;
 }
 
-static void test_sync_write_is_the_manual_example(void **state)
+static int axv_bad(int line, const char *why)
 {
-    /* IDs 0..3: goal position and moving speed (4 bytes from 0x1E) */
-    const uint8_t ids[] = {0, 1, 2, 3};
-    const uint8_t data[] = {0x10, 0x00, 0x50, 0x01, 0x20, 0x02, 0x60, 0x03,
-                            0x30, 0x00, 0x70, 0x01, 0x20, 0x02, 0x80, 0x03};
-    const uint8_t expect[] = {0xFF, 0xFF, 0xFE, 0x18, 0x83, 0x1E, 0x04, 0x00, 0x10, 0x00, 0x50, 0x01, 0x01,
-                              0x20, 0x02, 0x60, 0x03, 0x02, 0x30, 0x00, 0x70, 0x01, 0x03, 0x20, 0x02,
-                              0x80, 0x03, 0x12};
-    (void)state;
-    assert_int_equal(ax12_sync_write(pkt, sizeof pkt, HW_AX12_ADDR_GOAL_POSITION, 4, ids, data, 4), sizeof expect);
-    assert_memory_equal(pkt, expect, sizeof expect);
-    assert_int_equal(ax12_sync_write(pkt, 20, HW_AX12_ADDR_GOAL_POSITION, 4, ids, data, 4), 0);
+    fprintf(stderr, "%s:%d: %s\n", axv_path, line, why);
+    return -1;
 }
 
-static ax12_rx_t feed_all(ax12_status_t *p, const uint8_t *b, size_t n)
+static int axv_parse(int lineno, char *line, axv_t *v)
+{
+    char *col[5], *p = line, *params, *tok;
+    int i;
+    for (i = 0; i < 5; i++) {
+        col[i] = p;
+        p = strchr(p, '|');
+        if (p == NULL && i < 4)
+            return axv_bad(lineno, "expected 5 columns separated by '|'");
+        if (p)
+            *p++ = '\0';
+    }
+    if (p)
+        return axv_bad(lineno, "expected 5 columns separated by '|'");
+    memset(v, 0, sizeof *v);
+    v->line = lineno;
+    snprintf(v->name, sizeof v->name, "%s", trim(col[0]));
+    if (strcmp(trim(col[1]), "status") == 0)
+        v->status = 1;
+    else if (strcmp(trim(col[1]), "instruction") != 0)
+        return axv_bad(lineno, "packet column: expected instruction or status");
+    if (hex_bytes(trim(col[2]), v->bytes, &v->n) != 0)
+        return axv_bad(lineno, "bytes column: expected two-digit hex bytes");
+    snprintf(v->verdict, sizeof v->verdict, "%s", trim(col[3]));
+    if (strcmp(v->verdict, "ok") && strcmp(v->verdict, "bad_checksum") && strcmp(v->verdict, "bad_header") &&
+        strcmp(v->verdict, "bad_length") && strcmp(v->verdict, "truncated"))
+        return axv_bad(lineno, "verdict column: expected ok, bad_checksum, bad_header, bad_length or truncated");
+    p = trim(col[4]);
+    if (!*p)
+        return strcmp(v->verdict, "ok") && strcmp(v->verdict, "bad_checksum") ? 0 : axv_bad(lineno, "fields missing");
+    params = strstr(p, "params=");
+    if (!params)
+        return axv_bad(lineno, "fields column: expected params=");
+    *params = '\0';
+    if (hex_bytes(params + 7, v->params, &v->np) != 0)
+        return axv_bad(lineno, "params: expected two-digit hex bytes");
+    for (tok = strtok(p, " "); tok; tok = strtok(NULL, " ")) {
+        if (sscanf(tok, "id=%u", &v->id) == 1 && v->id <= 0xFFu)
+            v->has_fields |= 1;
+        else if (!v->status && sscanf(tok, "instr=%15s", v->instr) == 1)
+            v->has_fields |= 2;
+        else if (v->status && sscanf(tok, "error=%u", &v->error) == 1 && v->error <= 0xFFu)
+            v->has_fields |= 2;
+        else
+            return axv_bad(lineno, "fields column: expected id=, then instr= (instruction) or error= (status)");
+    }
+    return v->has_fields == 3 ? 0 : axv_bad(lineno, "fields column: id and instr/error needed");
+}
+
+static int axv_load(void)
+{
+    char line[1024];
+    int lineno = 0;
+    FILE *f = fopen(axv_path, "r");
+    if (!f) {
+        fprintf(stderr, "%s: cannot open\n", axv_path);
+        return -1;
+    }
+    while (fgets(line, sizeof line, f)) {
+        char *s = trim(line);
+        lineno++;
+        if (!*s || *s == '#')
+            continue;
+        if (n_axv == AXV_MAX || axv_parse(lineno, s, &axv[n_axv]) != 0) {
+            if (n_axv == AXV_MAX)
+                axv_bad(lineno, "too many lines");
+            fclose(f);
+            return -1;
+        }
+        n_axv++;
+    }
+    fclose(f);
+    return n_axv ? 0 : axv_bad(lineno, "no vectors");
+}
+
+/* the bytes of one line, by packet kind and name (tests take packets from the file, not by hand) */
+static const uint8_t *axv_bytes(const char *packet, const char *name, size_t *n)
 {
     size_t i;
-    ax12_rx_t v = AX12_RX_MORE;
-    ax12_status_reset(p);
-    for (i = 0; i < n && v == AX12_RX_MORE; i++)
-        v = ax12_status_feed(p, b[i]);
-    assert_int_equal(i, n); /* the verdict comes at the last byte, never earlier for a good packet */
-    return v;
+    int status = strcmp(packet, "status") == 0;
+    for (i = 0; i < n_axv; i++)
+        if (axv[i].status == status && strcmp(axv[i].name, name) == 0) {
+            *n = axv[i].n;
+            return axv[i].bytes;
+        }
+    fail_msg("no %s vector %s in %s", packet, name, axv_path);
+    return NULL;
 }
 
-static void test_status_packet_of_the_manual_parses(void **state)
+static uint8_t instr_code(const axv_t *v)
 {
-    const uint8_t status[] = {0xFF, 0xFF, 0x01, 0x03, 0x00, 0x20, 0xDB}; /* 32 degrees C */
-    ax12_status_t p;
-    (void)state;
-    assert_int_equal(feed_all(&p, status, sizeof status), AX12_RX_PACKET);
-    assert_int_equal(p.id, 1);
-    assert_int_equal(p.error, 0);
-    assert_int_equal(ax12_status_param_count(&p), 1);
-    assert_int_equal(p.params[0], 0x20);
-}
-
-static void test_bad_status_packets_are_rejected(void **state)
-{
-    const uint8_t bad_sum[] = {0xFF, 0xFF, 0x01, 0x03, 0x00, 0x20, 0xDC};
-    const uint8_t bad_head[] = {0xFF, 0xFE, 0x01, 0x03, 0x00, 0x20, 0xDB};
-    const uint8_t bad_id[] = {0xFF, 0xFF, 0xFF, 0x03, 0x00, 0x20, 0xDB};
-    const uint8_t bad_len[] = {0xFF, 0xFF, 0x01, 0x01, 0x00, 0x20, 0xDB};
-    ax12_status_t p;
-    ax12_rx_t v = AX12_RX_MORE;
+    static const struct { const char *name; uint8_t code; } codes[] = {
+        {"ping", HW_AX12_INSTR_PING}, {"read", HW_AX12_INSTR_READ}, {"write", HW_AX12_INSTR_WRITE},
+        {"reg_write", HW_AX12_INSTR_REG_WRITE}, {"action", HW_AX12_INSTR_ACTION},
+        {"reset", 0x06u}, {"sync_write", HW_AX12_INSTR_SYNC_WRITE}};
     size_t i;
+    for (i = 0; i < sizeof codes / sizeof codes[0]; i++)
+        if (strcmp(v->instr, codes[i].name) == 0)
+            return codes[i].code;
+    fail_msg("ax12.txt:%d %s: unknown instruction %s", v->line, v->name, v->instr);
+    return 0;
+}
+
+/* the line's packet from the builder the firmware uses for that instruction, into cap bytes */
+static uint8_t build(const axv_t *v, uint8_t *out, uint8_t cap)
+{
+    const uint8_t *p = v->params;
+    uint8_t n = (uint8_t)v->np, code = instr_code(v);
+    if (code == HW_AX12_INSTR_PING && n == 0u)
+        return ax12_ping(out, cap, (uint8_t)v->id);
+    if (code == HW_AX12_INSTR_READ && n == 2u)
+        return ax12_read(out, cap, (uint8_t)v->id, p[0], p[1]);
+    if (code == HW_AX12_INSTR_WRITE && n >= 1u)
+        return ax12_write(out, cap, (uint8_t)v->id, p[0], p + 1, (uint8_t)(n - 1u));
+    if (code == HW_AX12_INSTR_SYNC_WRITE && v->id == HW_AX12_BROADCAST_ID && n >= 2u &&
+        (n - 2u) % (p[1] + 1u) == 0u) {
+        uint8_t ids[AXV_BYTES], data[AXV_BYTES], count = (uint8_t)((n - 2u) / (p[1] + 1u)), i, j;
+        for (i = 0; i < count; i++) {
+            ids[i] = p[2u + i * (p[1] + 1u)];
+            for (j = 0; j < p[1]; j++)
+                data[i * p[1] + j] = p[3u + i * (p[1] + 1u) + j];
+        }
+        return ax12_sync_write(out, cap, p[0], p[1], ids, data, count);
+    }
+    return ax12_packet(out, cap, (uint8_t)v->id, code, p, n);
+}
+
+static void test_vectors_instruction_packets_from_the_builders(void **state)
+{
+    size_t i, checked = 0;
     (void)state;
-    assert_int_equal(feed_all(&p, bad_sum, sizeof bad_sum), AX12_RX_BAD_CHECKSUM);
-    ax12_status_reset(&p);
-    for (i = 0; i < sizeof bad_head && v == AX12_RX_MORE; i++)
-        v = ax12_status_feed(&p, bad_head[i]);
-    assert_int_equal(v, AX12_RX_BAD_HEADER);
-    v = AX12_RX_MORE;
-    ax12_status_reset(&p);
-    for (i = 0; i < sizeof bad_id && v == AX12_RX_MORE; i++)
-        v = ax12_status_feed(&p, bad_id[i]);
-    assert_int_equal(v, AX12_RX_BAD_HEADER);
-    v = AX12_RX_MORE;
-    ax12_status_reset(&p);
-    for (i = 0; i < sizeof bad_len && v == AX12_RX_MORE; i++)
-        v = ax12_status_feed(&p, bad_len[i]);
-    assert_int_equal(v, AX12_RX_BAD_LENGTH);
+    for (i = 0; i < n_axv; i++) {
+        const axv_t *v = &axv[i];
+        uint8_t n;
+        if (v->status || strcmp(v->verdict, "ok") != 0)
+            continue;
+        memset(pkt, 0xAA, sizeof pkt);
+        n = build(v, pkt, sizeof pkt);
+        if (n != v->n || memcmp(pkt, v->bytes, v->n) != 0)
+            fail_msg("ax12.txt:%d %s: the builder gives %u bytes, not the line's %u (or other bytes)",
+                     v->line, v->name, n, (unsigned)v->n);
+        if (build(v, pkt, (uint8_t)(v->n - 1u)) != 0u)
+            fail_msg("ax12.txt:%d %s: built into one byte too few", v->line, v->name);
+        checked++;
+    }
+    assert_true(checked > 0);
+}
+
+static const char *rx_name(ax12_rx_t v)
+{
+    switch (v) {
+    case AX12_RX_PACKET: return "ok";
+    case AX12_RX_BAD_CHECKSUM: return "bad_checksum";
+    case AX12_RX_BAD_HEADER: return "bad_header";
+    case AX12_RX_BAD_LENGTH: return "bad_length";
+    default: return "truncated";
+    }
+}
+
+static void test_vectors_status_packets_through_the_parser(void **state)
+{
+    size_t i, k, checked = 0;
+    (void)state;
+    for (i = 0; i < n_axv; i++) {
+        const axv_t *v = &axv[i];
+        ax12_status_t p;
+        ax12_rx_t r = AX12_RX_MORE;
+        if (!v->status)
+            continue;
+        ax12_status_reset(&p);
+        for (k = 0; k < v->n && r == AX12_RX_MORE; k++)
+            r = ax12_status_feed(&p, v->bytes[k]);
+        if (strcmp(rx_name(r), v->verdict) != 0)
+            fail_msg("ax12.txt:%d %s: the parser says %s, the line %s", v->line, v->name, rx_name(r), v->verdict);
+        if (!v->has_fields)
+            continue;
+        /* a whole packet: the verdict comes at its last byte, never earlier */
+        if (k != v->n || p.id != v->id || p.error != v->error || ax12_status_param_count(&p) != v->np ||
+            memcmp(p.params, v->params, v->np) != 0)
+            fail_msg("ax12.txt:%d %s: verdict at byte %u of %u, id %u error %u with %u params: not the line's",
+                     v->line, v->name, (unsigned)k, (unsigned)v->n, p.id, p.error, ax12_status_param_count(&p));
+        checked++;
+    }
+    assert_true(checked > 0);
 }
 
 /* ---- the bus over the host UART ---- */
@@ -131,14 +289,15 @@ static void start_temperature_read(void)
 
 static void test_turnaround_only_after_the_last_byte_left(void **state)
 {
-    const uint8_t status[] = {0xFF, 0xFF, 0x01, 0x03, 0x00, 0x20, 0xDB};
+    size_t n;
+    const uint8_t *status = axv_bytes("status", "manual_status_temperature_32_id1", &n);
     (void)state;
     start_temperature_read();
     assert_false(hal_host_uart_receiving());
     advance(79); /* 8 bytes take 80 us at 1 Mbaud */
     assert_false(hal_host_uart_receiving());
-    hal_host_uart_put_rx(status, sizeof status); /* lost: the buffer still points out */
-    assert_int_equal(hal_host_uart_dropped(), sizeof status);
+    hal_host_uart_put_rx(status, (uint16_t)n); /* lost: the buffer still points out */
+    assert_int_equal(hal_host_uart_dropped(), n);
     assert_int_equal(ax12_bus_poll(&bus, (uint32_t)now), BUS_BUSY);
     advance(1);
     assert_true(hal_host_uart_receiving());
@@ -147,12 +306,13 @@ static void test_turnaround_only_after_the_last_byte_left(void **state)
 
 static void test_good_reply_completes_the_read(void **state)
 {
-    const uint8_t status[] = {0xFF, 0xFF, 0x01, 0x03, 0x00, 0x20, 0xDB};
+    size_t n;
+    const uint8_t *status = axv_bytes("status", "manual_status_temperature_32_id1", &n);
     (void)state;
     start_temperature_read();
     advance(600);
     assert_int_equal(ax12_bus_poll(&bus, (uint32_t)now), BUS_BUSY);
-    hal_host_uart_put_rx(status, sizeof status);
+    hal_host_uart_put_rx(status, (uint16_t)n);
     assert_int_equal(ax12_bus_poll(&bus, (uint32_t)now), BUS_OK);
     assert_int_equal(ax12_bus_reply(&bus)->params[0], 0x20);
     assert_true(ax12_bus_idle(&bus));
@@ -182,21 +342,22 @@ static void test_timeout_is_right_across_the_micros_wrap(void **state)
 
 static void test_bad_checksum_wrong_id_and_truncation_are_bad(void **state)
 {
-    const uint8_t bad_sum[] = {0xFF, 0xFF, 0x01, 0x03, 0x00, 0x20, 0xDC};
-    const uint8_t other_id[] = {0xFF, 0xFF, 0x02, 0x03, 0x00, 0x20, 0xDA};
-    const uint8_t truncated[] = {0xFF, 0xFF, 0x01, 0x03};
+    size_t n_sum, n_other, n_trunc;
+    const uint8_t *bad_sum = axv_bytes("status", "bad_checksum_temperature", &n_sum);
+    const uint8_t *other_id = axv_bytes("status", "status_temperature_32_id2", &n_other);
+    const uint8_t *truncated = axv_bytes("status", "truncated_after_length", &n_trunc);
     (void)state;
     start_temperature_read();
     advance(200);
-    hal_host_uart_put_rx(bad_sum, sizeof bad_sum);
+    hal_host_uart_put_rx(bad_sum, (uint16_t)n_sum);
     assert_int_equal(ax12_bus_poll(&bus, (uint32_t)now), BUS_BAD);
     start_temperature_read();
     advance(200);
-    hal_host_uart_put_rx(other_id, sizeof other_id);
+    hal_host_uart_put_rx(other_id, (uint16_t)n_other);
     assert_int_equal(ax12_bus_poll(&bus, (uint32_t)now), BUS_BAD);
     start_temperature_read();
     advance(200);
-    hal_host_uart_put_rx(truncated, sizeof truncated);
+    hal_host_uart_put_rx(truncated, (uint16_t)n_trunc);
     assert_int_equal(ax12_bus_poll(&bus, (uint32_t)now), BUS_BUSY);
     advance(HW_MOTOR_STATUS_TIMEOUT_US);
     assert_int_equal(ax12_bus_poll(&bus, (uint32_t)now), BUS_BAD);
@@ -204,15 +365,16 @@ static void test_bad_checksum_wrong_id_and_truncation_are_bad(void **state)
 
 static void test_listening_out_the_window_sees_a_second_servo(void **state)
 {
-    const uint8_t a[] = {0xFF, 0xFF, 0x01, 0x03, 0x00, 0x20, 0xDB};
-    const uint8_t b[] = {0xFF, 0xFF, 0x01, 0x03, 0x00, 0x21, 0xDA};
+    size_t na, nb;
+    const uint8_t *a = axv_bytes("status", "manual_status_temperature_32_id1", &na);
+    const uint8_t *b = axv_bytes("status", "status_temperature_33_id1", &nb);
     uint8_t n = ax12_read(pkt, sizeof pkt, 1, HW_AX12_ADDR_PRESENT_TEMPERATURE, 1);
     (void)state;
     assert_true(ax12_bus_transact(&bus, pkt, n, 1, 1, 1, (uint32_t)now));
     advance(200);
-    hal_host_uart_put_rx(a, sizeof a);
+    hal_host_uart_put_rx(a, (uint16_t)na);
     assert_int_equal(ax12_bus_poll(&bus, (uint32_t)now), BUS_BUSY); /* waits out the window */
-    hal_host_uart_put_rx(b, sizeof b);
+    hal_host_uart_put_rx(b, (uint16_t)nb);
     advance(HW_MOTOR_STATUS_TIMEOUT_US);
     assert_int_equal(ax12_bus_poll(&bus, (uint32_t)now), BUS_BAD);
 }
@@ -290,14 +452,12 @@ static void test_sweep_reads_every_id_and_counts_timeouts(void **state)
     assert_int_equal(s.answering, 0);
 }
 
-int main(void)
+/* argv[1]: schemas/vectors/frames.txt (every host test gets it); ax12.txt sits beside it */
+int main(int argc, char **argv)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_read_temperature_of_id1_is_the_manual_example),
-        cmocka_unit_test(test_ping_and_write_are_the_manual_examples),
-        cmocka_unit_test(test_sync_write_is_the_manual_example),
-        cmocka_unit_test(test_status_packet_of_the_manual_parses),
-        cmocka_unit_test(test_bad_status_packets_are_rejected),
+        cmocka_unit_test(test_vectors_instruction_packets_from_the_builders),
+        cmocka_unit_test(test_vectors_status_packets_through_the_parser),
         cmocka_unit_test_setup(test_turnaround_only_after_the_last_byte_left, setup_bus),
         cmocka_unit_test_setup(test_good_reply_completes_the_read, setup_bus),
         cmocka_unit_test_setup(test_missing_reply_times_out_on_micros, setup_bus),
@@ -308,5 +468,12 @@ int main(void)
         cmocka_unit_test(test_speed_is_clamped_as_in_2016),
         cmocka_unit_test_setup(test_sweep_reads_every_id_and_counts_timeouts, setup_bus),
     };
+    if (argc > 1) {
+        const char *slash = strrchr(argv[1], '/');
+        int dir = slash ? (int)(slash - argv[1]) + 1 : 0;
+        snprintf(axv_path, sizeof axv_path, "%.*sax12.txt", dir, argv[1]);
+    }
+    if (axv_load() != 0)
+        return 1;
     return cmocka_run_group_tests_name("motor_ax12", tests, NULL, NULL);
 }

@@ -1,100 +1,146 @@
-"""A scripted SPI bus for tests and benchmarks: a Python twin of the slave engine
-firmware/common/hw_spi_slave.c (byte for byte: ACK/FAIL after every frame, the reply streamed while
-the master clocks 0x00, the one-byte MISO lag, FAIL held while a bad frame's rest is skipped, and
-everything half-done dropped after slave_stale_ms without a byte; both frame forms, the switch to
-v2 form at the first v2 frame it ACKs, 2016 frames refused after it until restart()), with fake sensor and motor units
-behind it and faults to inject: refusals (FAIL), a slave whose SPI is off (no ACK), bit flips on
-MOSI or MISO (bad parity either way), and noise bytes between frames."""
+"""A scripted SPI bus for tests and benchmarks: the units' own SPI slave engine
+(firmware/common/hw_spi_slave.c with the frame codec, built as build/host/libspislave.so by `make
+host-libs`, loaded with ctypes) with fake sensor and motor units behind it, and faults to inject:
+refusals (FAIL), a slave whose SPI is off (no ACK), bit flips on MOSI or MISO (bad parity either
+way), and noise bytes between frames. The engine is the real one byte for byte: ACK/FAIL after
+every frame, the reply streamed while the master clocks 0x00, the one-byte MISO lag, FAIL held
+while a bad frame's rest is skipped, everything half-done dropped after slave_stale_ms without a
+byte, both frame forms, the switch to v2 form at the first v2 frame it ACKs and 2016 frames
+refused after it until restart(). What the fakes simulate sits above it, in its handlers."""
 
 from __future__ import annotations
 
+import ctypes
+import os
 import time
 from collections import deque
 from dataclasses import dataclass, field
+from pathlib import Path
 
-from hexwire.frame import (RAW_BYTES, Decoder, Frame, FrameError, PROTOCOL, by_id, encode_frame, encode_message,
-                           to_v2)
+from hexwire.frame import PROTOCOL, by_id, encode_frame, encode_message
 
 from .clock import Clock
 
-ACK, FAIL, IDLE = PROTOCOL["ack"], PROTOCOL["fail"], PROTOCOL["garbage_byte"]
-V2_ACK, V2_ACK_SWITCHED, V2_FAIL = RAW_BYTES["v2_ack"], RAW_BYTES["v2_ack_switched"], RAW_BYTES["v2_fail"]
-STALE_MS = PROTOCOL["slave_stale_ms"]
+IDLE = PROTOCOL["garbage_byte"]
 DATA_REQUEST = 0x02
+
+_U8P = ctypes.POINTER(ctypes.c_uint8)
+_FRAME_FN = ctypes.CFUNCTYPE(ctypes.c_uint8, ctypes.c_void_p, ctypes.c_uint8, _U8P, ctypes.c_uint8)
+_REQUEST_FN = ctypes.CFUNCTYPE(ctypes.c_uint8, ctypes.c_void_p, ctypes.c_uint8, _U8P, ctypes.c_uint8)
+_TAKES_ID_FN = ctypes.CFUNCTYPE(ctypes.c_uint8, ctypes.c_void_p, ctypes.c_uint8)
+_lib: ctypes.CDLL | None = None
+
+
+class EngineMissing(RuntimeError):
+    pass
+
+
+def engine_path() -> Path:
+    """build/host/libspislave.so of the repository (HEXWIRE_HOST_LIBS overrides the folder)."""
+    folder = os.environ.get("HEXWIRE_HOST_LIBS")
+    base = Path(folder) if folder else Path(__file__).resolve().parent.parent / "build" / "host"
+    return base / "libspislave.so"
+
+
+def _engine() -> ctypes.CDLL:
+    global _lib
+    if _lib is None:
+        path = engine_path()
+        if not path.is_file():
+            raise EngineMissing(f"{path} does not exist: build it with `make host-libs`")
+        lib = ctypes.CDLL(str(path))
+        lib.hwx_slave_size.restype = ctypes.c_size_t
+        lib.hwx_slave_size.argtypes = []
+        lib.hwx_slave_init.restype = None
+        lib.hwx_slave_init.argtypes = [ctypes.c_void_p, _FRAME_FN, _REQUEST_FN, _FRAME_FN, _TAKES_ID_FN]
+        lib.hwx_slave_byte.restype = ctypes.c_uint8
+        lib.hwx_slave_byte.argtypes = [ctypes.c_void_p, ctypes.c_uint8, ctypes.c_uint32]
+        for name in ("hwx_slave_v2", "hwx_slave_idle"):
+            getattr(lib, name).restype = ctypes.c_uint8
+            getattr(lib, name).argtypes = [ctypes.c_void_p]
+        for name in ("hwx_slave_frames_ok", "hwx_slave_frames_failed", "hwx_slave_plan_misses"):
+            getattr(lib, name).restype = ctypes.c_uint16
+            getattr(lib, name).argtypes = [ctypes.c_void_p]
+        _lib = lib
+    return _lib
 
 
 class ScriptedSlave:
-    """hw_spi_slave_byte() in Python; `unit` answers frames (on_frame) and requests (on_request)."""
+    """The C engine (hw_spi_slave_byte) with `unit` as its handlers: the unit answers frames
+    (on_frame) and requests (on_request); what it takes, the engine asks first, purely, of
+    `takes(message_id, payload)` and `answers` (the requested IDs it has a reply for; without
+    them: every frame and request), as the units' accepts() handler says before an ACK slot."""
 
     def __init__(self, unit):
         self.unit = unit
         self.refuse = 0          # frames still to refuse (fault injection)
+        self._lib = _engine()
+        self._state = ctypes.create_string_buffer(self._lib.hwx_slave_size())
+        # kept alive as long as the engine may call them
+        self._handlers = (_FRAME_FN(self._on_frame), _REQUEST_FN(self._on_request), _FRAME_FN(self._accepts),
+                          _TAKES_ID_FN(self._takes_id))
         self.restart()
 
     def restart(self) -> None:
         """hw_spi_slave_init: what a unit reset does (2016 form again, counters cleared)."""
-        self.dec = Decoder()
-        self.reply = b""         # the reply as sent: in v2 form when the request was
-        self.reply_pos = 0
-        self.fail_hold = 0       # the FAIL byte held while a bad frame's rest is skipped, 0 = none
-        self.last_ms = 0
-        self.frames_ok = 0
-        self.frames_failed = 0
+        self._lib.hwx_slave_init(self._state, *self._handlers)
 
     @property
     def v2(self) -> bool:
         """In v2 form (2016 frames refused)."""
-        return self.dec.v2_only
+        return bool(self._lib.hwx_slave_v2(self._state))
+
+    @property
+    def idle(self) -> bool:
+        """Between frames (the engine's decoder waits for a frame's first byte)."""
+        return bool(self._lib.hwx_slave_idle(self._state))
+
+    @property
+    def frames_ok(self) -> int:
+        return self._lib.hwx_slave_frames_ok(self._state)
+
+    @property
+    def frames_failed(self) -> int:
+        return self._lib.hwx_slave_frames_failed(self._state)
+
+    @property
+    def plan_misses(self) -> int:
+        """Bytes whose planned (fast) answer was not the engine's long way: none expected."""
+        return self._lib.hwx_slave_plan_misses(self._state)
 
     def byte(self, mosi: int, now_ms: int) -> int:
-        if (now_ms - self.last_ms) & 0xFFFFFFFF > STALE_MS:
-            self.dec.reset()
-            self.reply = b""
-            self.fail_hold = 0
-        self.last_ms = now_ms
-        if self.dec.idle:
-            self.fail_hold = 0
-            if self.reply and mosi == IDLE:
-                if self.reply_pos < len(self.reply):
-                    self.reply_pos += 1
-                    return self.reply[self.reply_pos - 1]
-                self.reply = b""
-                return IDLE
-            self.reply = b""
-        v = self.dec.feed(mosi)
-        if v is None:
-            return self.fail_hold or IDLE
-        answer = self._verdict(v)
-        if isinstance(v, FrameError) and not self.dec.idle:
-            self.fail_hold = answer
-        return answer
+        """One MOSI byte at now_ms; the byte loaded for the next one."""
+        return self._lib.hwx_slave_byte(self._state, mosi, now_ms & 0xFFFFFFFF)
 
-    def _verdict(self, v: Frame | FrameError) -> int:
-        v2 = self.dec.in_v2 or self.dec.v2_only
-        ok = False
-        if isinstance(v, Frame):
-            if self.refuse:
-                self.refuse -= 1
-            elif v.id == DATA_REQUEST:
-                self.reply = self.unit.on_request(v.payload[0]) or b""
-                self.reply_pos = 0
-                ok = bool(self.reply)
-            else:
-                ok = bool(self.unit.on_frame(v.id, v.payload))
-        if ok:
-            self.frames_ok += 1
-        else:
-            self.frames_failed += 1
-            self.reply = b""
-            return V2_FAIL if v2 else FAIL
-        if not v2:
-            return ACK
-        if self.reply:
-            self.reply = to_v2(self.reply)
-        if self.dec.v2_only:
-            return V2_ACK
-        self.dec.v2_only = True  # the first v2 frame ACKed: v2 form from now on
-        return V2_ACK_SWITCHED
+    # ---- the handlers (in the units: the interrupt's; here: the fake unit's) ----
+    def _accepts(self, _ctx, message_id: int, payload, length: int) -> int:
+        if self.refuse:
+            return 0
+        if message_id == DATA_REQUEST:
+            answers = getattr(self.unit, "answers", None)
+            return int(answers is None or payload[0] in answers)
+        takes = getattr(self.unit, "takes", None)
+        return int(takes is None or bool(takes(message_id, ctypes.string_at(payload, length))))
+
+    def _takes_id(self, _ctx, message_id: int) -> int:
+        takes = getattr(self.unit, "takes", None)
+        return int(takes is None or bool(takes(message_id, None)))
+
+    def _on_frame(self, _ctx, message_id: int, payload, length: int) -> int:
+        if self.refuse:
+            self.refuse -= 1
+            return 0
+        return int(bool(self.unit.on_frame(message_id, ctypes.string_at(payload, length))))
+
+    def _on_request(self, _ctx, requested_id: int, out, cap: int) -> int:
+        if self.refuse:
+            self.refuse -= 1
+            return 0
+        reply = self.unit.on_request(requested_id) or b""
+        if len(reply) > cap:
+            return 0
+        ctypes.memmove(out, reply, len(reply))
+        return len(reply)
 
 
 @dataclass
@@ -185,8 +231,13 @@ class FakeSensorUnit:
         self.ir_cm = tuple(ir_cm)
         self.lidar_cm = lidar_cm
 
-    def on_frame(self, message_id: int, payload: bytes) -> bool:
+    answers = frozenset({0x24, 0x25})  # the requested IDs it has a reply for
+
+    def takes(self, message_id: int, payload: bytes | None) -> bool:
         return False  # the sensor unit takes no commands
+
+    def on_frame(self, message_id: int, payload: bytes) -> bool:
+        return False
 
     def on_request(self, requested_id: int) -> bytes | None:
         self.requests += 1
@@ -214,11 +265,17 @@ class FakeMotorUnit:
         "last_error_flags": 0, "max_temperature": 41, "min_voltage": 11.8, "rx_timeouts": 0,
         "rx_bad_packets": 0, "step_count": 0})
 
-    def on_frame(self, message_id: int, payload: bytes) -> bool:
+    answers = frozenset({0x03, 0x22, 0x23})  # the requested IDs it has a reply for
+
+    def takes(self, message_id: int, payload: bytes | None) -> bool:
+        """Pure: whether it takes a frame of this ID (payload None: whatever its payload)."""
         msg = by_id(message_id)
-        if msg is None or msg.direction != "master_to_slave" or "motor" not in msg.units:
+        return msg is not None and msg.direction == "master_to_slave" and "motor" in msg.units
+
+    def on_frame(self, message_id: int, payload: bytes) -> bool:
+        if not self.takes(message_id, payload):
             return False
-        self.received.append((msg.name, bytes(payload)))
+        self.received.append((by_id(message_id).name, bytes(payload)))
         return True
 
     def walks(self) -> list[bytes]:

@@ -22,6 +22,8 @@ CMOCKA      = $$(pkg-config --cflags --libs cmocka)
 FIRMWARE_IMAGES :=
 HOST_LIBS       :=
 HOST_TESTS      := $(HOST_OUT)/test_frame_vectors $(HOST_OUT)/test_spi_slave
+# the slave engine alone, for edge/scripted.py (the edge's tests and benches) through ctypes
+HOST_LIBS       += $(HOST_OUT)/libspislave.so
 
 include $(wildcard firmware/*/unit.mk)
 
@@ -50,3 +52,7 @@ $(HOST_OUT)/test_frame_vectors: firmware/tests/test_frame_vectors.c firmware/tes
 $(HOST_OUT)/test_spi_slave: firmware/tests/test_spi_slave.c $(COMMON_SRC) $(COMMON_HDR)
 	@mkdir -p $(dir $@)
 	gcc $(HOST_CFLAGS) $(filter %.c,$^) -o $@ $(CMOCKA)
+
+$(HOST_OUT)/libspislave.so: firmware/tests/spi_slave_lib.c $(COMMON_SRC) $(COMMON_HDR)
+	@mkdir -p $(dir $@)
+	gcc $(HOST_CFLAGS) -shared $(filter %.c,$^) -o $@

@@ -1,5 +1,5 @@
-"""The SPI master transaction (edge/transactions.py) against the scripted slave, a Python twin of
-firmware/common/hw_spi_slave.c, with faults injected: FAIL replies, missing ACKs, bad reply
+"""The SPI master transaction (edge/transactions.py) against the scripted slave, the units' own
+engine firmware/common/hw_spi_slave.c (build/host/libspislave.so through ctypes), with faults injected: FAIL replies, missing ACKs, bad reply
 parity and CRC, noise between frames, a unit reset. Nothing wrong may come out; nothing retryable
 may be lost. The 2016 form's tests run the edge with protocol "2016", the v2 form's with the default."""
 
@@ -32,7 +32,7 @@ def attempt(clock, link, job):
 SENSOR_JOB = Job.request("sensor_data", 0x24)
 
 
-# ---- the twin behaves as the C engine's own tests say (firmware/tests/test_spi_slave.c) ----------
+# ---- the scripted slave is the C engine: it behaves as its own tests say (firmware/tests/test_spi_slave.c) --
 def test_twin_data_request_ack_then_reply_then_idle():
     clock, bus, _, _ = rig()
     miso = bus.xfer(bytes.fromhex("00 09 24") + bytes(11))
@@ -247,7 +247,7 @@ def test_v2_two_flips_the_2016_parity_misses_are_refused_by_the_crc():
 def test_v2_edge_against_a_2016_only_unit_says_so():
     class Old2016Slave(ScriptedSlave):
         def byte(self, mosi, now_ms):  # a 2016 engine: START is a header parity failure
-            if self.dec.idle and mosi == 0xE5:
+            if self.idle and mosi == 0xE5:
                 mosi = 0x85  # same 2016 fate (bad header parity, multi-byte ID), without the v2 path
             return super().byte(mosi, now_ms)
     clock = ManualClock()
@@ -265,3 +265,23 @@ def test_2016_edge_against_a_unit_locked_in_v2_says_so():
     assert not res.ok and res.cause == "fail_v2" and "until it resets" in res.detail
     bus.inject(Fault("restart"))
     assert attempt(clock, link, SENSOR_JOB).ok  # after a reset the 2016 frames work again
+
+
+@pytest.mark.parametrize("cfg", [CFG, CFG_V2], ids=["2016", "v2"])
+def test_the_engine_planned_every_answer_it_gave_through_every_fault(cfg):
+    """The engine answers each byte from a plan made after the byte before and checks it the long
+    way (plan_misses): through the fault matrix and both units, never a miss."""
+    faults = [Fault("restart"), Fault("refuse"), Fault("spi_off"), Fault("flip_mosi", index=2, bit=4), Fault("flip_mosi", index=1, bit=0),
+              Fault("flip_miso", index=-1, bit=0), Fault("noise_before", noise=bytes([0x87, 0x04])),
+              Fault("noise_before", noise=bytes([0xE5, 0x87]))]  # restart first: it clears the counters
+    for unit, jobs in ((FakeSensorUnit(), [SENSOR_JOB, Job.request("corridor_data", 0x25)]),
+                       (FakeMotorUnit(), [Job.request("busy_rotating", 0x03), Job.request("debug_string", 0x23),
+                                          Job("walk", messages.walk_frame(1.0, 0.0, 0.01, True))])):
+        clock, bus, link, _ = rig(unit, cfg=cfg)
+        for fault in faults:
+            for job in jobs:
+                bus.inject(fault)
+                attempt(clock, link, job)
+                assert attempt(clock, link, job).ok
+        assert bus.slave.frames_ok > 0 and bus.slave.frames_failed > 0
+        assert bus.slave.plan_misses == 0

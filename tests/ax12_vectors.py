@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from hexwire import schemas
+from vectors import rows
 
 VECTOR_FILE = schemas.schemas_dir() / "vectors" / "ax12.txt"
 VERDICTS = ("ok", "bad_checksum", "bad_header", "bad_length", "truncated")
@@ -42,13 +43,7 @@ def _fields(path, lineno: int, packet: str, text: str) -> tuple[int | None, str 
 
 def load(path=VECTOR_FILE) -> list[Ax12Vector]:
     out = []
-    for lineno, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
-        s = line.strip()
-        if not s or s.startswith("#"):
-            continue
-        cols = [c.strip() for c in s.split("|")]
-        if len(cols) != 5:
-            raise ValueError(f"{path}:{lineno}: expected 5 columns separated by '|', got {len(cols)}")
+    for lineno, cols in rows(path):
         name, packet, hexbytes, verdict, fields = cols
         if packet not in ("instruction", "status"):
             raise ValueError(f"{path}:{lineno}: packet {packet!r}: expected instruction or status")

@@ -26,15 +26,21 @@ class Vector:
         return f"{self.name} (frames.txt:{self.line})"
 
 
-def load(path=VECTOR_FILE) -> list[Vector]:
-    out = []
+def rows(path, columns: int = 5):
+    """(line number, stripped columns) of a vector file's lines, comments and blank lines skipped."""
     for lineno, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
         s = line.strip()
         if not s or s.startswith("#"):
             continue
         cols = [c.strip() for c in s.split("|")]
-        if len(cols) != 5:
-            raise ValueError(f"{path}:{lineno}: expected 5 columns separated by '|', got {len(cols)}")
+        if len(cols) != columns:
+            raise ValueError(f"{path}:{lineno}: expected {columns} columns separated by '|', got {len(cols)}")
+        yield lineno, cols
+
+
+def load(path=VECTOR_FILE) -> list[Vector]:
+    out = []
+    for lineno, cols in rows(path):
         name, direction, hexbytes, verdict, fields = cols
         direction, tag, v2 = direction.partition("/")
         if direction not in ("mosi", "miso") or (tag and v2 != "v2"):

@@ -1,6 +1,5 @@
 /* AX-12 packets against schemas/vectors/ax12.txt (the builders and the status parser), the bus
  * transaction with its timeout over the host UART, and the init writes. */
-#include <ctype.h>
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -15,6 +14,7 @@
 #include "hal_host_motor.h"
 #include "hal_uart.h"
 #include "servos.h"
+#include "vectors.h"
 
 static uint8_t pkt[HAL_UART_TX_CAP];
 
@@ -40,17 +40,6 @@ typedef struct {
 static axv_t axv[AXV_MAX];
 static size_t n_axv;
 static char axv_path[512] = "schemas/vectors/ax12.txt";
-
-static char *trim(char *s)
-{
-    char *e;
-    while (isspace((unsigned char)*s))
-        s++;
-    e = s + strlen(s);
-    while (e > s && isspace((unsigned char)e[-1]))
-        *--e = '\0';
-    return s;
-}
 
 static int hex_bytes(char *text, uint8_t *out, size_t *n)
 {
@@ -88,18 +77,18 @@ static int axv_parse(int lineno, char *line, axv_t *v)
         return axv_bad(lineno, "expected 5 columns separated by '|'");
     memset(v, 0, sizeof *v);
     v->line = lineno;
-    snprintf(v->name, sizeof v->name, "%s", trim(col[0]));
-    if (strcmp(trim(col[1]), "status") == 0)
+    snprintf(v->name, sizeof v->name, "%s", vec_trim(col[0]));
+    if (strcmp(vec_trim(col[1]), "status") == 0)
         v->status = 1;
-    else if (strcmp(trim(col[1]), "instruction") != 0)
+    else if (strcmp(vec_trim(col[1]), "instruction") != 0)
         return axv_bad(lineno, "packet column: expected instruction or status");
-    if (hex_bytes(trim(col[2]), v->bytes, &v->n) != 0)
+    if (hex_bytes(vec_trim(col[2]), v->bytes, &v->n) != 0)
         return axv_bad(lineno, "bytes column: expected two-digit hex bytes");
-    snprintf(v->verdict, sizeof v->verdict, "%s", trim(col[3]));
+    snprintf(v->verdict, sizeof v->verdict, "%s", vec_trim(col[3]));
     if (strcmp(v->verdict, "ok") && strcmp(v->verdict, "bad_checksum") && strcmp(v->verdict, "bad_header") &&
         strcmp(v->verdict, "bad_length") && strcmp(v->verdict, "truncated"))
         return axv_bad(lineno, "verdict column: expected ok, bad_checksum, bad_header, bad_length or truncated");
-    p = trim(col[4]);
+    p = vec_trim(col[4]);
     if (!*p)
         return strcmp(v->verdict, "ok") && strcmp(v->verdict, "bad_checksum") ? 0 : axv_bad(lineno, "fields missing");
     params = strstr(p, "params=");
@@ -131,7 +120,7 @@ static int axv_load(void)
         return -1;
     }
     while (fgets(line, sizeof line, f)) {
-        char *s = trim(line);
+        char *s = vec_trim(line);
         lineno++;
         if (!*s || *s == '#')
             continue;

@@ -6,7 +6,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-static char *trim(char *s)
+char *vec_trim(char *s)
 {
     char *e;
     while (isspace((unsigned char)*s))
@@ -38,8 +38,8 @@ static int parse_line(const char *path, int lineno, char *line, vec_t *v)
     }
     memset(v, 0, sizeof *v);
     v->line = lineno;
-    snprintf(v->name, sizeof v->name, "%s", trim(col[0]));
-    snprintf(v->dir, sizeof v->dir, "%s", trim(col[1]));
+    snprintf(v->name, sizeof v->name, "%s", vec_trim(col[0]));
+    snprintf(v->dir, sizeof v->dir, "%s", vec_trim(col[1]));
     p = strchr(v->dir, '/');
     if (p) {
         if (strcmp(p, "/v2") != 0)
@@ -49,16 +49,16 @@ static int parse_line(const char *path, int lineno, char *line, vec_t *v)
     }
     if (strcmp(v->dir, "mosi") != 0 && strcmp(v->dir, "miso") != 0)
         return bad(path, lineno, "direction column: expected mosi or miso, optionally with /v2");
-    for (tok = strtok(trim(col[2]), " "); tok; tok = strtok(NULL, " ")) {
+    for (tok = strtok(vec_trim(col[2]), " "); tok; tok = strtok(NULL, " ")) {
         char *end;
         unsigned long b = strtoul(tok, &end, 16);
         if (*end || strlen(tok) != 2 || b > 0xFF || v->n >= VEC_MAX_BYTES)
             return bad(path, lineno, "bytes column: expected two-digit hex bytes");
         v->bytes[v->n++] = (uint8_t)b;
     }
-    if (sscanf(trim(col[3]), "%7s %31s", v->kind, v->what) != 2)
+    if (sscanf(vec_trim(col[3]), "%7s %31s", v->kind, v->what) != 2)
         return bad(path, lineno, "verdict column: expected '<frame|error|raw> <name>'");
-    p = trim(col[4]);
+    p = vec_trim(col[4]);
     while (*p) {
         vec_field_t *f;
         char *eq = strchr(p, '=');
@@ -102,7 +102,7 @@ vec_t *vec_load(const char *path, size_t *count)
     }
     vs = malloc(cap * sizeof *vs);
     while (vs && fgets(line, sizeof line, fp)) {
-        char *s = trim(line);
+        char *s = vec_trim(line);
         lineno++;
         if (*s == '\0' || *s == '#')
             continue;

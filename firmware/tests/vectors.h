@@ -33,5 +33,7 @@ vec_t *vec_load(const char *path, size_t *count);
 /* the FAIL a slave answers to this (bad) frame: v2_fail when it is in v2 form (its first byte
  * after the garbage is the v2 start byte, or the receiver is locked in v2), else the 2016 FAIL */
 unsigned vec_fail_byte(const vec_t *v);
+/* s without its leading and trailing white space (cut in place), for the readers of vector files */
+char *vec_trim(char *s);
 
 #endif

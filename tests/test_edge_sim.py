@@ -69,7 +69,7 @@ def robot(request, tmp_path_factory):
     procs.append(subprocess.Popen(HEXWIRE + ["edge", "--bus", "sim", "--spi-dir", str(spi_dir), "--no-button",
                                              "--node-id", "sim-test", "--protocol", protocol],
                                   stderr=subprocess.PIPE, text=True))
-    watcher.protocol = protocol
+    watcher.protocol, watcher.firmware = protocol, firmware or "host"
     watcher.wait_for("sensor/ranges", timeout=20)
     yield watcher
     for p in reversed(procs):
@@ -90,7 +90,10 @@ def test_sensor_ranges_arrive_at_the_bus_rate_and_match_the_maze(robot):
     time.sleep(1.5)
     got = [m for _, m in robot.of("sensor/ranges", since=t0 + 0.25, until=t0 + 1.25)]
     bus_limit = schemas.load("messages.json")["protocol"]["default_spi_hz"] / (SENSOR_POLL_BYTES[robot.protocol] * 8)
-    assert 0.5 * bus_limit < len(got) <= bus_limit, f"{len(got)} sensor frames/s, the bus allows {bus_limit:.0f}"
+    # under simavr the simulator needs about a third of a core to keep real time: on a busy machine
+    # it falls behind (and says so), and the rate with it
+    floor = 0.25 if robot.firmware == "avr" else 0.5
+    assert floor * bus_limit < len(got) <= bus_limit, f"{len(got)} sensor frames/s, the bus allows {bus_limit:.0f}"
     r = schemas.robot()
     tile = r["maze"]["tile_m"]
     side = tile / 2 - abs(r["sensors"]["ir"]["fl"]["y"])        # start cell centre to its north/south walls

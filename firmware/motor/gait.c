@@ -4,7 +4,6 @@
 
 #include "gait.h"
 
-#define BISECTIONS 10u
 #define NEAR_TIE 1.01f
 #define NEUTRAL_TIE_M 0.0005f  /* summed distances from neutral this close are a tie */  /* the other tripod must carry the body 1 % further to break alternation */
 
@@ -45,9 +44,10 @@ static float progress(body_motion_t m)
     return sqrtf(m.x * m.x + m.y * m.y) + HW_GAIT_ROTATION_LEVER * fabsf(m.rot);
 }
 
-/* Targets of every foot for motion m with tripod `raised` swinging; 1 when all are allowed. */
+/* Targets of every foot for motion m with tripod `raised` swinging and how far inside its region
+ * each is (leg_region_margins); 1 when all are allowed. */
 static uint8_t targets(const leg_regions_t *reg, const vec2_t feet[LEGS], uint8_t raised,
-                       body_motion_t m, vec2_t out[LEGS])
+                       body_motion_t m, vec2_t out[LEGS], float margin[LEGS][REGION_MARGINS])
 {
     float c, s, ch, sh;
     uint8_t leg, ok = 1;
@@ -63,7 +63,7 @@ static uint8_t targets(const leg_regions_t *reg, const vec2_t feet[LEGS], uint8_
             q = vec2_rotate_cs(vec2_sub(vec2_add(feet[leg], mount), vec2(m.x, m.y)), c, -s);
         }
         out[leg] = vec2_sub(q, mount);
-        if (!leg_region_contains(reg, leg, out[leg], 0.0f))
+        if (!leg_region_margins(reg, leg, out[leg], margin[leg]))
             ok = 0;
     }
     return ok;
@@ -74,70 +74,197 @@ static body_motion_t scaled(body_motion_t m, float k)
     return motion(m.x * k, m.y * k, m.rot * k);
 }
 
-/* the largest k in [0, 1] (to 1/1024) for which motion m*k is allowed; -1 if not even k = 0 */
-static float largest_scale(const leg_regions_t *reg, const vec2_t feet[LEGS], uint8_t raised, body_motion_t m)
+#define GRID 1024u  /* scales are searched to 1/GRID */
+
+enum { S_ZERO, S_FULL, S_SEARCH, S_PICK, S_FINAL, S_DONE_NONE, S_DONE_STEP };
+
+void gait_planner_begin(gait_planner_t *p, const leg_regions_t *reg, const vec2_t feet[LEGS],
+                        body_motion_t request, uint8_t last_raised)
 {
-    vec2_t t[LEGS];
-    float lo = 0.0f, hi = 1.0f;
-    uint8_t i;
-    if (targets(reg, feet, raised, m, t))
-        return 1.0f;
-    if (!targets(reg, feet, raised, scaled(m, 0.0f), t))
-        return -1.0f;
-    for (i = 0; i < BISECTIONS; i++) {
-        float mid = 0.5f * (lo + hi);
-        if (targets(reg, feet, raised, scaled(m, mid), t))
-            lo = mid;
-        else
-            hi = mid;
-    }
-    return lo;
+    uint8_t leg;
+    p->reg = reg;
+    for (leg = 0; leg < LEGS; leg++)
+        p->feet[leg] = feet[leg];
+    p->request = request;
+    p->last_raised = last_raised;
+    p->want = progress(request);
+    p->tripod = 0;
+    p->ok[0] = p->ok[1] = p->tgt_ok[0] = p->tgt_ok[1] = 0;
+    p->stage = p->want <= 0.0f ? S_DONE_NONE : S_ZERO;
 }
 
-/* the motion tripod `raised` can achieve; 0 if none */
-static uint8_t plan_for(const leg_regions_t *reg, const vec2_t feet[LEGS], body_motion_t request,
-                        uint8_t raised, body_motion_t *achieved)
+/* where the next probe goes: on the grid below the nearest edge the margins at lo and hi put,
+ * interpolated piece by piece (exact for a plane crossed on a straight path), or every other
+ * time after the first two, the bisection's midpoint */
+static uint16_t next_probe(const gait_planner_t *p)
 {
-    float k_move = largest_scale(reg, feet, raised, motion(request.x, request.y, 0.0f)), k;
-    body_motion_t both;
-    if (k_move < 0.0f)
-        return 0;
-    both = motion(request.x * k_move, request.y * k_move, request.rot);
-    k = largest_scale(reg, feet, raised, both);
-    if (k < 0.0f)
-        return 0;
-    *achieved = scaled(both, k);
-    return 1;
+    uint16_t lo = p->lo, hi = p->hi, g;
+    if (p->probes >= 2u && (p->probes & 1u)) {
+        g = (uint16_t)((lo + hi) / 2u);
+    } else {
+        /* the smallest lo + (hi - lo) * a / (a - b) over the pieces allowed at lo (a >= 0) and not
+         * at hi (b < 0), kept as the fraction num / den */
+        float num = 1.0f, den = 1.0f, span = (float)(hi - lo);
+        uint8_t leg, i;
+        for (leg = 0; leg < LEGS; leg++)
+            for (i = 0; i < REGION_MARGINS; i++) {
+                float a = p->m_lo[leg][i], b = p->m_hi[leg][i];
+                if (b < 0.0f && a >= 0.0f && a * den < num * (a - b)) {
+                    num = a;
+                    den = a - b;
+                }
+            }
+        g = (uint16_t)(lo + (uint16_t)(span * (num / den)));
+    }
+    if (g <= lo)
+        g = (uint16_t)(lo + 1u);
+    if (g >= hi)
+        g = (uint16_t)(hi - 1u);
+    return g;
+}
+
+/* a search has ended at scale lo / GRID */
+static void search_done(gait_planner_t *p)
+{
+    float k = (float)p->lo * (1.0f / (float)GRID);
+    uint8_t t = p->tripod, valid = (uint8_t)(p->lo > 0u);
+    if (p->base.rot == 0.0f) { /* the translation alone */
+        p->k_move = k;
+        p->base = motion(p->request.x * k, p->request.y * k, p->request.rot);
+        p->tgt_ok[t] = valid;
+        if (p->request.rot != 0.0f) {
+            p->stage = S_FULL;
+            return;
+        }
+        /* no rotation: the motion just found is allowed as it is */
+        k = 1.0f;
+    } else {
+        p->tgt_ok[t] = valid;
+    }
+    p->got[t] = scaled(p->base, k);
+    p->ok[t] = 1;
+    if (p->tgt_ok[t]) {
+        uint8_t leg;
+        for (leg = 0; leg < LEGS; leg++)
+            p->target[t][leg] = p->tgt[leg];
+    }
+    p->tripod++;
+    p->stage = p->tripod < 2u ? S_ZERO : S_PICK;
+}
+
+static void pick(gait_planner_t *p)
+{
+    float p0 = p->ok[0] ? progress(p->got[0]) : -1.0f, p1 = p->ok[1] ? progress(p->got[1]) : -1.0f;
+    uint8_t t = (uint8_t)(p->last_raised ? 0u : 1u), leg; /* alternate unless the other is clearly better */
+    if (t == 0 && p1 > p0 * NEAR_TIE && p1 > 0.0f)
+        t = 1;
+    else if (t == 1 && p0 > p1 * NEAR_TIE && p0 > 0.0f)
+        t = 0;
+    if (!p->ok[t] || progress(p->got[t]) < HW_GAIT_MIN_STEP_FRACTION * p->want) {
+        p->stage = S_DONE_NONE;
+        return;
+    }
+    p->plan.raised = t;
+    p->plan.body = p->got[t];
+    p->plan.fraction = progress(p->got[t]) / p->want;
+    if (p->plan.fraction > 1.0f)
+        p->plan.fraction = 1.0f;
+    for (leg = 0; leg < LEGS; leg++) {
+        p->plan.start[leg] = p->feet[leg];
+        p->plan.target[leg] = p->target[t][leg];
+    }
+    p->stage = p->tgt_ok[t] ? S_DONE_STEP : S_FINAL;
+}
+
+uint8_t gait_planner_poll(gait_planner_t *p)
+{
+    for (;;) {
+        uint8_t t = p->tripod, ok;
+        float (*m)[REGION_MARGINS];
+        switch (p->stage) {
+        case S_ZERO:
+            /* no motion: the grounded feet where they are, the raised ones at neutral */
+            if (!targets(p->reg, p->feet, t, motion(0.0f, 0.0f, 0.0f), p->tgt, p->m_zero)) {
+                p->tripod++;
+                p->stage = p->tripod < 2u ? S_ZERO : S_PICK;
+                return GAIT_PLANNING;
+            }
+            p->base = motion(p->request.x, p->request.y, 0.0f);
+            if (p->request.x == 0.0f && p->request.y == 0.0f) { /* the translation is allowed: none */
+                p->lo = GRID;
+                search_done(p);
+            } else {
+                p->stage = S_FULL;
+            }
+            return GAIT_PLANNING;
+        case S_FULL:
+            if (targets(p->reg, p->feet, t, p->base, p->tgt, p->m_hi)) {
+                p->lo = GRID;
+                search_done(p);
+                return GAIT_PLANNING;
+            }
+            for (t = 0; t < LEGS; t++) {
+                uint8_t i;
+                for (i = 0; i < REGION_MARGINS; i++)
+                    p->m_lo[t][i] = p->m_zero[t][i];
+            }
+            p->lo = 0;
+            p->hi = GRID;
+            p->probes = 0;
+            p->stage = S_SEARCH;
+            return GAIT_PLANNING;
+        case S_SEARCH: {
+            uint16_t g;
+            vec2_t q[LEGS];
+            float mg[LEGS][REGION_MARGINS];
+            uint8_t leg, i;
+            if ((uint16_t)(p->hi - p->lo) <= 1u) {
+                search_done(p);
+                continue;
+            }
+            g = next_probe(p);
+            p->probes++;
+            ok = targets(p->reg, p->feet, t, scaled(p->base, (float)g * (1.0f / (float)GRID)), q, mg);
+            if (ok) {
+                p->lo = g;
+                m = p->m_lo;
+                for (leg = 0; leg < LEGS; leg++)
+                    p->tgt[leg] = q[leg];
+            } else {
+                p->hi = g;
+                m = p->m_hi;
+            }
+            for (leg = 0; leg < LEGS; leg++)
+                for (i = 0; i < REGION_MARGINS; i++)
+                    m[leg][i] = mg[leg][i];
+            return GAIT_PLANNING;
+        }
+        case S_PICK:
+            pick(p);
+            continue;
+        case S_FINAL:
+            (void)targets(p->reg, p->feet, p->plan.raised, p->plan.body, p->plan.target, p->m_lo);
+            p->stage = S_DONE_STEP;
+            return GAIT_PLANNING;
+        case S_DONE_STEP:
+            return 1;
+        default:
+            return 0;
+        }
+    }
 }
 
 uint8_t gait_plan_step(const leg_regions_t *reg, const vec2_t feet[LEGS], body_motion_t request,
                        uint8_t last_raised, step_plan_t *out)
 {
-    body_motion_t got[2];
-    uint8_t ok[2], t, pick, leg;
-    float want = progress(request), p0, p1;
-    if (want <= 0.0f)
-        return 0;
-    for (t = 0; t < 2; t++)
-        ok[t] = plan_for(reg, feet, request, t, &got[t]);
-    p0 = ok[0] ? progress(got[0]) : -1.0f;
-    p1 = ok[1] ? progress(got[1]) : -1.0f;
-    pick = (uint8_t)(last_raised ? 0u : 1u); /* alternate unless the other is clearly better */
-    if (pick == 0 && p1 > p0 * NEAR_TIE && p1 > 0.0f)
-        pick = 1;
-    else if (pick == 1 && p0 > p1 * NEAR_TIE && p0 > 0.0f)
-        pick = 0;
-    if (!ok[pick] || progress(got[pick]) < HW_GAIT_MIN_STEP_FRACTION * want)
-        return 0;
-    out->raised = pick;
-    out->body = got[pick];
-    out->fraction = progress(got[pick]) / want;
-    if (out->fraction > 1.0f)
-        out->fraction = 1.0f;
-    (void)targets(reg, feet, pick, got[pick], out->target);
-    for (leg = 0; leg < LEGS; leg++)
-        out->start[leg] = feet[leg];
-    return 1;
+    gait_planner_t p;
+    uint8_t r;
+    gait_planner_begin(&p, reg, feet, request, last_raised);
+    while ((r = gait_planner_poll(&p)) == GAIT_PLANNING)
+        ;
+    if (r)
+        *out = p.plan;
+    return r;
 }
 
 void gait_plan_reposition(const vec2_t feet[LEGS], uint8_t tripod, step_plan_t *out)

@@ -30,9 +30,36 @@ body_motion_t gait_request_from_command(int8_t x, int8_t y, int8_t rot);
 uint8_t gait_request_is_zero(body_motion_t m);
 
 /* One step toward the request. Returns 1 and the plan, or 0 when neither tripod can achieve at
- * least HW_GAIT_MIN_STEP_FRACTION of it (then reposition, see below). last_raised breaks ties. */
+ * least HW_GAIT_MIN_STEP_FRACTION of it (then reposition, see below). last_raised breaks ties.
+ * The whole planner at once: gait_planner_begin and gait_planner_poll until it is done. */
 uint8_t gait_plan_step(const leg_regions_t *reg, const vec2_t feet[LEGS], body_motion_t request,
                        uint8_t last_raised, step_plan_t *out);
+
+/* The same plan a probe at a time, for a main loop that must not block: each gait_planner_poll
+ * places every foot for one candidate motion and tests it against its region (about 1.5 ms on the
+ * ATmega1284P at 16 MHz), and a step takes about 4 to 16 of them. Each scale is searched on the
+ * grid of 1/1024 as a bisection would find it (the largest k whose motion is allowed, with k +
+ * 1/1024 not), but the probes are placed where the regions' margins, interpolated per piece,
+ * put the edge (every other probe bisects, so it ends in at most about 22). */
+#define GAIT_PLANNING 2u
+typedef struct {
+    const leg_regions_t *reg;
+    vec2_t feet[LEGS];
+    body_motion_t request, base, got[2];
+    vec2_t tgt[LEGS];                  /* the feet of the current tripod's last allowed probe */
+    vec2_t target[2][LEGS];            /* each tripod's result */
+    float m_zero[LEGS][REGION_MARGINS], m_lo[LEGS][REGION_MARGINS], m_hi[LEGS][REGION_MARGINS];
+    float want;
+    uint16_t lo, hi;                   /* the bracket, in 1/1024: lo allowed, hi not */
+    uint8_t stage, tripod, last_raised, ok[2], tgt_ok[2], probes, bisect;
+    float k_move;
+    step_plan_t plan;
+} gait_planner_t;
+
+void gait_planner_begin(gait_planner_t *p, const leg_regions_t *reg, const vec2_t feet[LEGS],
+                        body_motion_t request, uint8_t last_raised);
+/* one probe; GAIT_PLANNING while under way, then 1 (the step in p->plan) or 0 as gait_plan_step */
+uint8_t gait_planner_poll(gait_planner_t *p);
 /* A step that swings one tripod's feet to neutral while the body stays put. */
 void gait_plan_reposition(const vec2_t feet[LEGS], uint8_t tripod, step_plan_t *out);
 /* the tripod whose feet are furthest from neutral (summed distance); tripod 0 when the sums are

@@ -55,3 +55,31 @@ uint8_t leg_region_contains(const leg_regions_t *r, uint8_t leg, vec2_t p, float
             return 0;
     return 1;
 }
+
+uint8_t leg_region_margins(const leg_regions_t *r, uint8_t leg, vec2_t p, float margin[REGION_MARGINS])
+{
+    const leg_region_t *g = &r->leg[leg];
+    uint8_t i, ok = 1;
+    float d;
+    if (!isfinite(p.x) || !isfinite(p.y)) {
+        for (i = 0; i < REGION_MARGINS; i++)
+            margin[i] = -1.0f;
+        return 0;
+    }
+    /* the same comparisons as leg_region_contains with eps = 0 */
+    d = vec2_dot(p, p);
+    if (d > HW_MAX_REACH * HW_MAX_REACH)
+        ok = 0;
+    margin[REGION_MAX_PLANES] = HW_MAX_REACH * HW_MAX_REACH - d;
+    for (i = 0; i < REGION_MAX_PLANES; i++) {
+        if (i < g->planes) {
+            float v = vec2_dot(g->n[i], p);
+            if (v < g->c[i])
+                ok = 0;
+            margin[i] = v - g->c[i];
+        } else {
+            margin[i] = 1.0f;
+        }
+    }
+    return ok;
+}

@@ -1,6 +1,5 @@
 #include "motion.h"
 #include "ax12_units.h"
-#include "ik.h"
 
 #define LIFT_SEARCH 6u
 
@@ -14,6 +13,9 @@ void motion_init(motion_t *m, servos_t *servos, debug_log_t *log)
     m->kind = MOVE_NONE;
     m->substep = m->sweeping = m->speed_dirty = m->obstacle = 0;
     m->stop = m->cut = 0;
+    m->preparing = 0;
+    m->ik.valid = 0;
+    m->ik.ahead_for = 0xFF;
     m->carried = 0.0f;
     m->threshold = HW_THRESHOLD_POSE;
     m->substep_from_ms = 0;
@@ -43,29 +45,6 @@ void motion_feet2(const motion_t *m, vec2_t out[LEGS])
         out[leg] = vec2(m->feet[leg].x, m->feet[leg].y);
 }
 
-/* With the obstacle gait a swinging foot goes as high as its joints allow, up to the obstacle
- * lift: search between the normal swing height (always reachable) and the obstacle height. */
-static foot3_t obstacle_lift(uint8_t leg, foot3_t f, joint_angles_t *a)
-{
-    float lifted = f.h - HW_GROUNDED_HEIGHT, share = lifted / HW_GAIT_SWING_LIFT_HEIGHT;
-    float lo = f.h, hi = HW_GROUNDED_HEIGHT + share * HW_GAIT_OBSTACLE_LIFT_HEIGHT;
-    foot3_t t = f;
-    uint8_t i;
-    t.h = hi;
-    if (ik_leg(leg, t, a) == IK_OK)
-        return t;
-    for (i = 0; i < LIFT_SEARCH; i++) {
-        t.h = 0.5f * (lo + hi);
-        if (ik_leg(leg, t, a) == IK_OK)
-            lo = t.h;
-        else
-            hi = t.h;
-    }
-    t.h = lo;
-    (void)ik_leg(leg, t, a);
-    return t;
-}
-
 static void report_ik(debug_log_t *log, uint8_t leg, ik_result_t r)
 {
     char text[DEBUG_LOG_TEXT + 1];
@@ -83,27 +62,130 @@ static void report_ik(debug_log_t *log, uint8_t leg, ik_result_t r)
     debug_log_push(log, text);
 }
 
-static void set_goals(motion_t *m, const foot3_t feet[LEGS])
+/* With the obstacle gait a swinging foot goes as high as its joints allow, up to the obstacle
+ * lift: a search between the normal swing height (always reachable) and the obstacle height.
+ * Phases of a leg, one IK call each: 0 the foot as planned, 1 the full obstacle height, 2 the
+ * search's LIFT_SEARCH halvings, 3 the height found. */
+static void ik_begin(motion_ik_t *k, const foot3_t feet[LEGS], uint8_t lift)
 {
+    uint8_t leg;
+    for (leg = 0; leg < LEGS; leg++)
+        k->in[leg] = feet[leg];
+    k->lift = lift;
+    k->leg = k->phase = 0;
+    k->valid = 1;
+}
+
+static uint8_t ik_done(const motion_ik_t *k)
+{
+    return (uint8_t)(k->leg >= LEGS);
+}
+
+static void ik_leg_done(motion_ik_t *k, ik_result_t r)
+{
+    k->result[k->leg] = (uint8_t)r;
+    if (r == IK_OK) {
+        ax12_leg_goals(k->leg, &k->a, k->goal[k->leg]);
+        k->out[k->leg] = k->t;
+    }
+    k->leg++;
+    k->phase = 0;
+}
+
+/* one IK call */
+static void ik_work(motion_ik_t *k)
+{
+    uint8_t leg = k->leg;
+    foot3_t f = k->in[leg];
+    switch (k->phase) {
+    case 0: {
+        ik_result_t r = ik_leg(leg, f, &k->a);
+        k->t = f;
+        if (r != IK_OK || !k->lift || !(f.h > HW_GROUNDED_HEIGHT)) {
+            ik_leg_done(k, r);
+            return;
+        }
+        k->lo = f.h;
+        k->hi = HW_GROUNDED_HEIGHT + (f.h - HW_GROUNDED_HEIGHT) / HW_GAIT_SWING_LIFT_HEIGHT * HW_GAIT_OBSTACLE_LIFT_HEIGHT;
+        k->phase = 1;
+        return;
+    }
+    case 1:
+        k->t.h = k->hi;
+        if (ik_leg(leg, k->t, &k->a) == IK_OK) {
+            ik_leg_done(k, IK_OK);
+            return;
+        }
+        k->iter = 0;
+        k->phase = 2;
+        return;
+    case 2:
+        k->t.h = 0.5f * (k->lo + k->hi);
+        if (ik_leg(leg, k->t, &k->a) == IK_OK)
+            k->lo = k->t.h;
+        else
+            k->hi = k->t.h;
+        if (++k->iter >= LIFT_SEARCH)
+            k->phase = 3;
+        return;
+    default:
+        k->t.h = k->lo;
+        (void)ik_leg(leg, k->t, &k->a);
+        ik_leg_done(k, IK_OK);
+        return;
+    }
+}
+
+/* 1 when k was begun for these feet and this lift */
+static uint8_t ik_matches(const motion_ik_t *k, const foot3_t feet[LEGS], uint8_t lift)
+{
+    uint8_t leg;
+    if (!k->valid || k->lift != lift)
+        return 0;
+    for (leg = 0; leg < LEGS; leg++)
+        if (!(k->in[leg].x == feet[leg].x && k->in[leg].y == feet[leg].y && k->in[leg].h == feet[leg].h))
+            return 0;
+    return 1;
+}
+
+/* the solved goals to the servos; a foot the IK refused keeps its goals and is reported */
+static void ik_apply(motion_t *m)
+{
+    const motion_ik_t *k = &m->ik;
     uint8_t leg, j;
     for (leg = 0; leg < LEGS; leg++) {
-        joint_angles_t a;
-        uint16_t g[3];
-        foot3_t f = feet[leg];
-        ik_result_t r = ik_leg(leg, f, &a);
-        if (r == IK_OK && m->obstacle && m->kind == MOVE_STEP && f.h > HW_GROUNDED_HEIGHT)
-            f = obstacle_lift(leg, f, &a);
+        ik_result_t r = (ik_result_t)k->result[leg];
         if (r != IK_OK) {
             if (m->ik_failures != 0xFFFFu)
                 m->ik_failures++;
             report_ik(m->log, leg, r);
             continue;
         }
-        ax12_leg_goals(leg, &a, g);
         for (j = 0; j < 3; j++)
-            m->servos->goal[leg_servo_ids[leg][j] - 1u] = g[j];
-        m->feet[leg] = f;
+            m->servos->goal[leg_servo_ids[leg][j] - 1u] = k->goal[leg][j];
+        m->feet[leg] = k->out[leg];
     }
+}
+
+static uint8_t lift_on(const motion_t *m)
+{
+    return (uint8_t)(m->obstacle && m->kind == MOVE_STEP);
+}
+
+/* while the servos are busy with a step's sub-step: the next sub-step's goals, a leg at a time */
+static void solve_ahead(motion_t *m)
+{
+    uint8_t next = (uint8_t)(m->substep + 1u);
+    if (m->kind != MOVE_STEP || m->sweeping == 2 || m->stop || next >= SWING_SUBSTEPS)
+        return;
+    if (m->ik.ahead_for != next) {
+        foot3_t feet[LEGS];
+        (void)swing_substep(&m->plan, next, feet);
+        ik_begin(&m->ik, feet, lift_on(m));
+        m->ik.ahead_for = next;
+    }
+    if (!ik_done(&m->ik))
+        ik_work(&m->ik);
 }
 
 static uint16_t phase_threshold(swing_phase_t p)
@@ -115,18 +197,35 @@ static uint16_t phase_threshold(swing_phase_t p)
     }
 }
 
-static void begin_substep(motion_t *m, uint32_t now_ms)
+/* 1 when the sub-step's goals are with the servos' goals (solved ahead, or a leg per call now) */
+static uint8_t prepare_substep(motion_t *m, uint32_t now_ms)
 {
-    foot3_t feet[LEGS];
-    if (m->kind == MOVE_STEP) {
-        m->threshold = phase_threshold(swing_substep(&m->plan, m->substep, feet));
-        set_goals(m, feet);
-    } else {
-        m->threshold = HW_THRESHOLD_POSE;
-        set_goals(m, m->pose);
+    if (!m->preparing) {
+        foot3_t feet[LEGS];
+        uint8_t leg;
+        if (m->kind == MOVE_STEP) {
+            m->threshold = phase_threshold(swing_substep(&m->plan, m->substep, feet));
+        } else {
+            m->threshold = HW_THRESHOLD_POSE;
+            for (leg = 0; leg < LEGS; leg++)
+                feet[leg] = m->pose[leg];
+        }
+        if (!ik_matches(&m->ik, feet, lift_on(m)))
+            ik_begin(&m->ik, feet, lift_on(m));
+        m->ik.ahead_for = 0xFF;
+        m->preparing = 1;
     }
+    if (!ik_done(&m->ik)) {
+        ik_work(&m->ik);
+        if (!ik_done(&m->ik))
+            return 0;
+    }
+    m->preparing = 0;
+    m->ik.valid = 0;
+    ik_apply(m);
     m->sweeping = 0;
     m->substep_from_ms = now_ms;
+    return 1;
 }
 
 void motion_start_pose(motion_t *m, const foot3_t pose[LEGS])
@@ -136,6 +235,7 @@ void motion_start_pose(motion_t *m, const foot3_t pose[LEGS])
         m->pose[leg] = pose[leg];
     m->kind = MOVE_POSE;
     m->substep = 0;
+    m->preparing = 0;
     m->timeout_ms = HW_THRESHOLD_POSE_TIMEOUT_MS;
     m->sweeping = 2; /* 2: goals not yet computed */
 }
@@ -145,6 +245,8 @@ void motion_start_step(motion_t *m, const step_plan_t *plan)
     m->plan = *plan;
     m->kind = MOVE_STEP;
     m->substep = 0;
+    m->preparing = 0;
+    m->ik.ahead_for = 0xFF;
     m->timeout_ms = HW_THRESHOLD_SUBSTEP_TIMEOUT_MS;
     m->sweeping = 2;
     m->stop = m->cut = 0;
@@ -157,6 +259,8 @@ static void cut_after(motion_t *m, uint8_t k)
     m->cut = 1;
     m->carried = swing_carried(k);
     m->substep = swing_cut(&m->plan, k);
+    m->preparing = 0;
+    m->ik.ahead_for = 0xFF;
 }
 
 void motion_stop(motion_t *m)
@@ -192,8 +296,10 @@ static uint8_t substeps(const motion_t *m)
 uint8_t motion_poll(motion_t *m, uint32_t now_us, uint32_t now_ms)
 {
     servos_t *s = m->servos;
-    if (!servos_poll(s, now_us, now_ms))
+    if (!servos_poll(s, now_us, now_ms)) {
+        solve_ahead(m);
         return 0;
+    }
     if (m->speed_dirty) { /* between sub-steps, or at once when standing */
         m->speed_dirty = 0;
         (void)servos_start(s, JOB_SPEED);
@@ -202,8 +308,8 @@ uint8_t motion_poll(motion_t *m, uint32_t now_us, uint32_t now_ms)
     if (m->kind == MOVE_NONE)
         return 1;
     if (m->sweeping == 2) {
-        begin_substep(m, now_ms);
-        (void)servos_start(s, JOB_GOALS);
+        if (prepare_substep(m, now_ms))
+            (void)servos_start(s, JOB_GOALS);
         return 0;
     }
     if (!m->sweeping) {

@@ -10,16 +10,34 @@
 
 #include <stdint.h>
 #include "debug_log.h"
+#include "ik.h"
 #include "servos.h"
 #include "swing.h"
 
 typedef enum { MOVE_NONE = 0, MOVE_POSE, MOVE_STEP } move_kind_t;
+
+/* The goals of a sub-step's six feet, one IK call per main loop (about 1.5 ms on the ATmega1284P:
+ * six at once took 13 ms). The next sub-step's are solved while the servos are busy with this one
+ * (the plan says where its feet go), and taken at its start when they were solved for the same
+ * feet and obstacle gait; otherwise they are solved then, a leg per loop. */
+typedef struct {
+    foot3_t in[LEGS];          /* the feet being solved */
+    foot3_t out[LEGS];         /* what each leg is to be commanded (with the obstacle lift) */
+    uint16_t goal[LEGS][3];
+    uint8_t result[LEGS];      /* ik_result_t */
+    uint8_t lift, leg, phase, iter, valid, ahead_for;
+    float lo, hi;              /* the obstacle lift's search */
+    foot3_t t;
+    joint_angles_t a;
+} motion_ik_t;
 
 typedef struct {
     servos_t *servos;
     debug_log_t *log;
     uint8_t kind, substep, sweeping, speed_dirty, obstacle;
     uint8_t stop, cut;         /* a stop is asked for / the step has been cut short */
+    uint8_t preparing;         /* the sub-step's goals are being solved (sweeping 2) */
+    motion_ik_t ik;
     float carried;             /* share of the step's carry done (1 unless cut short) */
     uint16_t threshold;
     uint32_t substep_from_ms, timeout_ms;

@@ -32,6 +32,9 @@ static struct {
     int8_t rotation_cmd;
     float rotation_left;
     uint8_t step_in_flight, rotation_stop;
+    uint8_t planning;          /* a step toward plan_next is being planned, a probe per loop */
+    state_t plan_next;
+    gait_planner_t planner;
     uint16_t steps, speed_cmd;
     uint32_t boot_ms, last_walk_ms, last_health_ms, last_publish_ms;
     float odo[3];
@@ -65,6 +68,8 @@ void motor_init(void)
     g.rotation_cmd = 0;
     g.rotation_left = 0.0f;
     g.step_in_flight = g.rotation_stop = 0;
+    g.planning = 0;
+    g.plan_next = ST_READY;
     g.steps = 0;
     g.speed_cmd = HW_SERVO_SPEED_DEFAULT;
     g.odo[0] = g.odo[1] = g.odo[2] = 0.0f;
@@ -218,30 +223,79 @@ static uint8_t stance_next(void)
     return 1;
 }
 
-/* a step toward request, or a repositioning step when no tripod can make progress */
-static uint8_t step_toward(body_motion_t request, state_t next)
+static void plan_poll(void);
+
+/* A step toward request, or a repositioning step when no tripod can make progress: planned a
+ * probe per main loop (gait_planner_poll; the first one now), the state already `next`;
+ * plan_poll finishes it. */
+static void step_toward(body_motion_t request, state_t next)
 {
     vec2_t feet[LEGS];
-    step_plan_t p;
     motion_feet2(&g.motion, feet);
-    if (gait_plan_step(&g.regions, feet, request, g.last_raised, &p)) {
+    gait_planner_begin(&g.planner, &g.regions, feet, request, g.last_raised);
+    g.planning = 1;
+    g.plan_next = next;
+    g.state = next;
+    plan_poll();
+}
+
+/* the planner's probe of this loop; when it is done, the step (or reposition) starts, and with
+ * neither the strict rotation ends and a walk waits for the next loop's command */
+static void plan_poll(void)
+{
+    uint8_t r = gait_planner_poll(&g.planner);
+    vec2_t feet[LEGS];
+    step_plan_t p;
+    if (r == GAIT_PLANNING)
+        return;
+    g.planning = 0;
+    if (r) {
         g.blocked_reported = 0;
-        start_step(&p, next);
-        return 1;
-    }
-    {
-        uint8_t t = gait_tripod_furthest_from_neutral(feet);
+        start_step(&g.planner.plan, g.plan_next);
+    } else {
+        uint8_t t;
+        motion_feet2(&g.motion, feet);
+        t = gait_tripod_furthest_from_neutral(feet);
         if (!gait_tripod_at_neutral(feet, t, AT_NEUTRAL_M)) {
             gait_plan_reposition(feet, t, &p);
-            start_step(&p, next);
-            return 1;
+            start_step(&p, g.plan_next);
+        } else {
+            if (!g.blocked_reported) {
+                debug_log_push(&g.log, "step blocked");
+                g.blocked_reported = 1;
+            }
+            if (g.plan_next == ST_ROTATE)
+                begin_stance(ST_READY);
+            else
+                g.state = ST_READY;
+            return;
         }
     }
-    if (!g.blocked_reported) {
-        debug_log_push(&g.log, "step blocked");
-        g.blocked_reported = 1;
+    if (g.plan_next == ST_ROTATE)
+        g.rotation_left -= g.motion.plan.body.rot;
+}
+
+/* a plan under way that its command no longer asks for (a stop frame, the deadman, a manual-form
+ * zero during a strict rotation) is dropped: nothing has moved yet */
+static uint8_t plan_cancelled(uint32_t now_ms)
+{
+    int8_t x, y, rot;
+    uint8_t auto_;
+    if (g.plan_next == ST_ROTATE) {
+        if (!rotation_stop_wanted(now_ms))
+            return 0;
+        debug_log_push(&g.log, "rotation: stopped");
+        g.rotation_stop = 0;
+        g.rotation_left = 0.0f;
+        g.busy = 0;
+    } else {
+        command(now_ms, &x, &y, &rot, &auto_);
+        if (x != 0 || y != 0 || rot != 0)
+            return 0;
     }
-    return 0;
+    g.planning = 0;
+    g.state = ST_READY;
+    return 1;
 }
 
 static void rotate_next(void)
@@ -261,10 +315,7 @@ static void rotate_next(void)
     r.x = r.y = 0.0f;
     r.rot = want;
     g.rotation_steps++;
-    if (step_toward(r, ST_ROTATE))
-        g.rotation_left -= g.motion.plan.body.rot;
-    else
-        begin_stance(ST_READY);
+    step_toward(r, ST_ROTATE);
 }
 
 static void ready(uint32_t now_ms)
@@ -293,7 +344,7 @@ static void ready(uint32_t now_ms)
     g.rotation_armed = 1;
     if (x == 0 && y == 0 && rot == 0)
         return;
-    (void)step_toward(gait_request_from_command(x, y, rot), ST_STEP);
+    step_toward(gait_request_from_command(x, y, rot), ST_STEP);
 }
 
 static void report_scan(void)
@@ -314,6 +365,11 @@ static void report_scan(void)
 static void advance(uint32_t now_ms)
 {
     uint8_t idle_servos = servos_idle(&g.servos), idle = (uint8_t)(motion_idle(&g.motion) && idle_servos);
+    if (g.planning) {
+        if (!plan_cancelled(now_ms))
+            plan_poll();
+        return;
+    }
     switch (g.state) {
     case ST_BOOT:
         if ((uint32_t)(now_ms - g.boot_ms) >= HW_MOTOR_BOOT_DELAY_MS) {

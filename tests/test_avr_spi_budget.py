@@ -5,6 +5,7 @@ what the host build of the same sources (the simulator's libsensor.so / libmotor
 
 from __future__ import annotations
 
+import os
 import subprocess
 from pathlib import Path
 
@@ -30,10 +31,11 @@ def built():
         cwd=ROOT, check=True, capture_output=True)
 
 
-def run_harness(unit: str, rounds: int) -> tuple[dict[str, list[str]], list[tuple[str, list[int]]]]:
+def run_harness(unit: str, rounds: int, **env: str) -> tuple[dict[str, list[str]], list[tuple[str, list[int]]]]:
     out = subprocess.run(
         [str(HARNESS), str(ROOT / "build" / "firmware" / f"{unit}.elf"), str(F_CPU[unit]), str(VECTORS), str(rounds)],
-        check=True, capture_output=True, text=True, timeout=60).stdout
+        check=True, capture_output=True, text=True, timeout=120,
+        env={**{k: v for k, v in os.environ.items() if not k.startswith("HIL_")}, **env}).stdout
     keys: dict[str, list[str]] = {}
     miso: list[tuple[str, list[int]]] = []
     for line in out.splitlines():
@@ -112,22 +114,18 @@ def test_harness_refuses_what_is_not_an_atmega1284p_image(tmp_path):
     assert host.returncode == 2 and "not a 32-bit ELF" in host.stderr
 
 
-# measured after the motor fix (no hal_millis, no division in the interrupt) and the engine's
-# garbage-byte shortcut: worst entry->SPDR sensor 600, motor 702 cycles, both on the last byte of
-# a data request (verdict, reply copy); the harness is deterministic, a regression past these fails
-CEILING = {"sensor": 630, "motor": 730}
+# measured with the engine answering first (issue 12: the plan for the next byte, the load, then
+# the decoder, the verdict and the handlers): worst entry->SPDR sensor 99 cycles (a type byte),
+# motor 207 (the last byte of a 2016 walk, whose fields the unit checks before the ACK); the
+# harness is deterministic, a regression past these fails
+CEILING = {"sensor": 110, "motor": 230}
+# 12 rounds: long enough for the motor unit's boot, servo scan and stand-up traffic on the UART
+ROUNDS = 12
 
 
 @pytest.fixture(scope="module")
 def figures():
-    return {unit: run_harness(unit, rounds=4)[0] for unit in F_CPU}
-
-
-# from the byte's arrival (SPIF set) to the load, with the wait for a critical section or another
-# interrupt: since hal_millis() no longer divides with interrupts off (before: 1235 and 1286 at 8
-# rounds), sensor 600, motor 806..1041 over 2..12 rounds (it depends on where the bytes fall
-# in the main loop)
-ARRIVAL_CEILING = {"sensor": 630, "motor": 1150}
+    return {unit: run_harness(unit, rounds=ROUNDS)[0] for unit in F_CPU}
 
 
 @pytest.mark.parametrize("unit", ["sensor", "motor"])
@@ -135,7 +133,6 @@ def test_spi_interrupt_no_slower_than_measured(unit, figures):
     keys = figures[unit]
     assert keys["missed"][0] == "0"
     assert int(keys["entry_to_spdr"][1]) <= CEILING[unit], keys["worst_byte"]
-    assert int(keys["arrival_to_spdr"][1]) <= ARRIVAL_CEILING[unit]
 
 
 @pytest.mark.parametrize("unit", ["sensor", "motor"])
@@ -143,8 +140,45 @@ def test_spi_interrupt_median_within_budget(unit, figures):
     assert int(figures[unit]["entry_to_spdr"][3]) <= BUDGET[unit]
 
 
-@pytest.mark.xfail(strict=True, reason="issue 12: on a frame's last byte the interrupt runs the decoder, the "
-                   "verdict and the reply copy before it loads SPDR (sensor 600 of 160, motor 702 of 320 cycles)")
+# from the byte's arrival (SPIF set) to the load, with the wait for a critical section or another
+# interrupt, on every byte of every vector transaction in both forms: within the budget
+# (measured at 12 rounds: sensor 113 of 160, motor 207 of 320)
 @pytest.mark.parametrize("unit", ["sensor", "motor"])
 def test_spi_interrupt_loads_spdr_within_budget(unit, figures):
-    assert int(figures[unit]["entry_to_spdr"][1]) <= BUDGET[unit], figures[unit]["worst_byte"]
+    keys = figures[unit]
+    assert int(keys["arrival_to_spdr"][1]) <= BUDGET[unit], keys["worst_byte"]
+    assert int(keys["margin_min"][0]) >= 0
+    assert keys["late"][0] == "0"
+
+
+# the same with the units at their normal work: the sensor unit with the LIDAR's PWM line driven
+# (its pin-change interrupt stamping both edges, 33 cm and 123 cm), the motor unit 4 s after
+# boot (stood up, walking on the vectors' walk frames, servo traffic on the UART)
+@pytest.mark.parametrize("unit,env", [
+    ("sensor", {"HIL_LIDAR_US": "330"}),
+    ("sensor", {"HIL_LIDAR_US": "1230"}),
+    ("motor", {"HIL_WARMUP_MS": "4000"}),
+])
+def test_spi_budget_holds_at_work(unit, env):
+    keys, miso = run_harness(unit, ROUNDS, **env)
+    assert keys["missed"][0] == "0"
+    assert keys["late"][0] == "0"
+    assert int(keys["arrival_to_spdr"][1]) <= BUDGET[unit], keys["worst_byte"]
+    if "HIL_LIDAR_US" in env:  # the replies carry the distance the line was driven with, give or
+        # take the stamps' jitter (an edge stamped late by an interrupt: 1 cm is 10 us, 80 cycles)
+        cm = int(env["HIL_LIDAR_US"]) // 10
+        reply = dict(miso)["v2_request_sensor_data"]  # the v2 round comes after the first pulses
+        assert reply[7] == 0xE5 and reply[8] >> 2 == 0x24 and reply[9] == 7, bytes(reply).hex(" ")
+        assert abs((reply[15] << 8 | reply[16]) - cm) <= 1, bytes(reply).hex(" ")
+
+
+# the main loop's longest stretch with interrupts off (measured: sensor 13 cycles in hal_micros,
+# motor 19 in spi_link_debug_sent, 24 for the stale-bus reset; before, motor 449 while
+# spi_link_publish copied the replies)
+IRQ_OFF_CEILING = {"sensor": 24, "motor": 40}
+
+
+@pytest.mark.parametrize("unit", ["sensor", "motor"])
+def test_main_loop_critical_sections_are_short(unit, figures):
+    keys = figures[unit]
+    assert int(keys["irq_off_worst"][0]) <= IRQ_OFF_CEILING[unit], " ".join(keys["irq_off_worst"])

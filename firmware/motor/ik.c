@@ -20,35 +20,93 @@ static uint8_t within_limit(float a)
     return (uint8_t)(a <= HW_JOINT_LIMIT && a >= -HW_JOINT_LIMIT);
 }
 
+/* the mount yaw's sine and cosine per leg, computed once (fm_sincos: the same bits every time) */
+static void mount_sincos(uint8_t leg, float *s, float *c)
+{
+    static float ys[LEGS], yc[LEGS];
+    static uint8_t have;
+    if (!have) {
+        uint8_t i;
+        for (i = 0; i < LEGS; i++)
+            fm_sincos(leg_mount_yaw(i), &ys[i], &yc[i]);
+        have = 1;
+    }
+    *s = ys[leg];
+    *c = yc[leg];
+}
+
+void ik_job_begin(ik_job_t *j, uint8_t leg, foot3_t foot)
+{
+    j->leg = leg;
+    j->foot = foot;
+    j->part = 0;
+}
+
+static uint8_t job_done(ik_job_t *j, ik_result_t r, ik_result_t *result)
+{
+    j->part = 3;
+    *result = r;
+    return 1;
+}
+
+uint8_t ik_job_step(ik_job_t *j, ik_result_t *result, joint_angles_t *out)
+{
+    foot3_t foot = j->foot;
+    switch (j->part) {
+    case 0: {
+        float c, s, u, v, r, d;
+        if (!isfinite(foot.x) || !isfinite(foot.y) || !isfinite(foot.h))
+            return job_done(j, IK_NOT_FINITE, result);
+        mount_sincos(j->leg, &s, &c);
+        /* into the leg's own frame: u outward along the mount yaw, v to its left */
+        u = c * foot.x + s * foot.y;
+        v = -s * foot.x + c * foot.y;
+        r = sqrtf(u * u + v * v) - L1;
+        d = sqrtf(r * r + foot.h * foot.h);
+        if (d > L2 + L3)
+            return job_done(j, IK_TOO_FAR, result);
+        if (d < L3 - L2)
+            return job_done(j, IK_TOO_CLOSE, result);
+        /* on the coxa's axis (within 0.1 mm) the coxa has no direction to turn to */
+        if (u * u + v * v < AXIS_M * AXIS_M)
+            return job_done(j, IK_TOO_CLOSE, result);
+        j->r = r;
+        j->d = d;
+        j->coxa = fm_atan2(v, u);
+        j->part = 1;
+        return 0;
+    }
+    case 1: {
+        float d = j->d;
+        j->femur = fm_atan2(foot.h, j->r) + fm_acos(clamp_unit((L2 * L2 + d * d - L3 * L3) / (2.0f * L2 * d)));
+        j->part = 2;
+        return 0;
+    }
+    case 2: {
+        float d = j->d, femur = j->femur, tibia;
+        tibia = fm_acos(clamp_unit((L2 * L2 + L3 * L3 - d * d) / (2.0f * L2 * L3))) - PI_F;
+        femur += HW_FEMUR_OFFSET_RAD;
+        tibia += HW_TIBIA_OFFSET_RAD;
+        if (!within_limit(j->coxa) || !within_limit(femur) || !within_limit(tibia))
+            return job_done(j, IK_JOINT_LIMIT, result);
+        out->coxa = j->coxa;
+        out->femur = femur;
+        out->tibia = tibia;
+        return job_done(j, IK_OK, result);
+    }
+    default:
+        return 1;
+    }
+}
+
 ik_result_t ik_leg(uint8_t leg, foot3_t foot, joint_angles_t *out)
 {
-    float c, s, u, v, r, d, coxa, femur, tibia;
-    if (!isfinite(foot.x) || !isfinite(foot.y) || !isfinite(foot.h))
-        return IK_NOT_FINITE;
-    fm_sincos(leg_mount_yaw(leg), &s, &c);
-    /* into the leg's own frame: u outward along the mount yaw, v to its left */
-    u = c * foot.x + s * foot.y;
-    v = -s * foot.x + c * foot.y;
-    r = sqrtf(u * u + v * v) - L1;
-    d = sqrtf(r * r + foot.h * foot.h);
-    if (d > L2 + L3)
-        return IK_TOO_FAR;
-    if (d < L3 - L2)
-        return IK_TOO_CLOSE;
-    /* on the coxa's axis (within 0.1 mm) the coxa has no direction to turn to */
-    if (u * u + v * v < AXIS_M * AXIS_M)
-        return IK_TOO_CLOSE;
-    coxa = fm_atan2(v, u);
-    femur = fm_atan2(foot.h, r) + fm_acos(clamp_unit((L2 * L2 + d * d - L3 * L3) / (2.0f * L2 * d)));
-    tibia = fm_acos(clamp_unit((L2 * L2 + L3 * L3 - d * d) / (2.0f * L2 * L3))) - PI_F;
-    femur += HW_FEMUR_OFFSET_RAD;
-    tibia += HW_TIBIA_OFFSET_RAD;
-    if (!within_limit(coxa) || !within_limit(femur) || !within_limit(tibia))
-        return IK_JOINT_LIMIT;
-    out->coxa = coxa;
-    out->femur = femur;
-    out->tibia = tibia;
-    return IK_OK;
+    ik_job_t j;
+    ik_result_t r = IK_OK;
+    ik_job_begin(&j, leg, foot);
+    while (!ik_job_step(&j, &r, out))
+        ;
+    return r;
 }
 
 foot3_t fk_leg(uint8_t leg, const joint_angles_t *a)

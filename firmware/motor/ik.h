@@ -27,6 +27,16 @@ typedef enum {
 /* foot: joint-relative, robot orientation, height relative to the coxa joint. On anything but
  * IK_OK, *out is left untouched, so no NaN or clamped guess can reach a servo. */
 ik_result_t ik_leg(uint8_t leg, foot3_t foot, joint_angles_t *out);
+/* The same IK in three parts of about a third of its cost each (the coxa, the femur, the tibia
+ * and the limits), for a main loop that must not block: ik_job_begin, then ik_job_step until it
+ * returns 1 with the result (and *out on IK_OK, untouched otherwise). ik_leg is these at once. */
+typedef struct {
+    foot3_t foot;
+    float r, d, coxa, femur;
+    uint8_t leg, part;
+} ik_job_t;
+void ik_job_begin(ik_job_t *j, uint8_t leg, foot3_t foot);
+uint8_t ik_job_step(ik_job_t *j, ik_result_t *result, joint_angles_t *out);
 /* the foot position the servo angles put the foot at (same frame as ik_leg) */
 foot3_t fk_leg(uint8_t leg, const joint_angles_t *a);
 const char *ik_result_name(ik_result_t r);

@@ -72,7 +72,7 @@ static void ik_begin(motion_ik_t *k, const foot3_t feet[LEGS], uint8_t lift)
     for (leg = 0; leg < LEGS; leg++)
         k->in[leg] = feet[leg];
     k->lift = lift;
-    k->leg = k->phase = 0;
+    k->leg = k->phase = k->job_on = 0;
     k->valid = 1;
 }
 
@@ -92,14 +92,29 @@ static void ik_leg_done(motion_ik_t *k, ik_result_t r)
     k->phase = 0;
 }
 
-/* one IK call */
+/* a third of the IK of foot f for the leg under way (f is taken when it starts); 1 when done */
+static uint8_t ik_part(motion_ik_t *k, foot3_t f, ik_result_t *r)
+{
+    if (!k->job_on) {
+        ik_job_begin(&k->job, k->leg, f);
+        k->job_on = 1;
+    }
+    if (!ik_job_step(&k->job, r, &k->a))
+        return 0;
+    k->job_on = 0;
+    return 1;
+}
+
+/* a third of an IK call */
 static void ik_work(motion_ik_t *k)
 {
     uint8_t leg = k->leg;
     foot3_t f = k->in[leg];
+    ik_result_t r;
     switch (k->phase) {
-    case 0: {
-        ik_result_t r = ik_leg(leg, f, &k->a);
+    case 0:
+        if (!ik_part(k, f, &r))
+            return;
         k->t = f;
         if (r != IK_OK || !k->lift || !(f.h > HW_GROUNDED_HEIGHT)) {
             ik_leg_done(k, r);
@@ -109,10 +124,11 @@ static void ik_work(motion_ik_t *k)
         k->hi = HW_GROUNDED_HEIGHT + (f.h - HW_GROUNDED_HEIGHT) / HW_GAIT_SWING_LIFT_HEIGHT * HW_GAIT_OBSTACLE_LIFT_HEIGHT;
         k->phase = 1;
         return;
-    }
     case 1:
         k->t.h = k->hi;
-        if (ik_leg(leg, k->t, &k->a) == IK_OK) {
+        if (!ik_part(k, k->t, &r))
+            return;
+        if (r == IK_OK) {
             ik_leg_done(k, IK_OK);
             return;
         }
@@ -120,8 +136,11 @@ static void ik_work(motion_ik_t *k)
         k->phase = 2;
         return;
     case 2:
-        k->t.h = 0.5f * (k->lo + k->hi);
-        if (ik_leg(leg, k->t, &k->a) == IK_OK)
+        if (!k->job_on)
+            k->t.h = 0.5f * (k->lo + k->hi);
+        if (!ik_part(k, k->t, &r))
+            return;
+        if (r == IK_OK)
             k->lo = k->t.h;
         else
             k->hi = k->t.h;
@@ -130,7 +149,8 @@ static void ik_work(motion_ik_t *k)
         return;
     default:
         k->t.h = k->lo;
-        (void)ik_leg(leg, k->t, &k->a);
+        if (!ik_part(k, k->t, &r))
+            return;
         ik_leg_done(k, IK_OK);
         return;
     }
@@ -183,6 +203,7 @@ static void solve_ahead(motion_t *m)
         (void)swing_substep(&m->plan, next, feet);
         ik_begin(&m->ik, feet, lift_on(m));
         m->ik.ahead_for = next;
+        return; /* the feet are this loop's work */
     }
     if (!ik_done(&m->ik))
         ik_work(&m->ik);
@@ -214,6 +235,8 @@ static uint8_t prepare_substep(motion_t *m, uint32_t now_ms)
             ik_begin(&m->ik, feet, lift_on(m));
         m->ik.ahead_for = 0xFF;
         m->preparing = 1;
+        if (!ik_done(&m->ik))
+            return 0; /* the feet are this loop's work */
     }
     if (!ik_done(&m->ik)) {
         ik_work(&m->ik);

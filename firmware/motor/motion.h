@@ -16,8 +16,8 @@
 
 typedef enum { MOVE_NONE = 0, MOVE_POSE, MOVE_STEP } move_kind_t;
 
-/* The goals of a sub-step's six feet, one IK call per main loop (about 1.5 ms on the ATmega1284P:
- * six at once took 13 ms). The next sub-step's are solved while the servos are busy with this one
+/* The goals of a sub-step's six feet, a third of an IK call per main loop (ik_job_step; six whole
+ * ones at once took 13 ms on the ATmega1284P). The next sub-step's are solved while the servos are busy with this one
  * (the plan says where its feet go), and taken at its start when they were solved for the same
  * feet and obstacle gait; otherwise they are solved then, a leg per loop. */
 typedef struct {
@@ -25,7 +25,8 @@ typedef struct {
     foot3_t out[LEGS];         /* what each leg is to be commanded (with the obstacle lift) */
     uint16_t goal[LEGS][3];
     uint8_t result[LEGS];      /* ik_result_t */
-    uint8_t lift, leg, phase, iter, valid, ahead_for;
+    uint8_t lift, leg, phase, iter, valid, ahead_for, job_on;
+    ik_job_t job;
     float lo, hi;              /* the obstacle lift's search */
     foot3_t t;
     joint_angles_t a;

@@ -44,25 +44,51 @@ static float progress(body_motion_t m)
     return sqrtf(m.x * m.x + m.y * m.y) + HW_GAIT_ROTATION_LEVER * fabsf(m.rot);
 }
 
-/* Targets of every foot for motion m with tripod `raised` swinging and how far inside its region
- * each is (leg_region_margins); 1 when all are allowed. */
-static uint8_t targets(const leg_regions_t *reg, const vec2_t feet[LEGS], uint8_t raised,
-                       body_motion_t m, vec2_t out[LEGS], float margin[LEGS][REGION_MARGINS])
+/* Targets for motion m with tripod `raised` swinging, of the grounded legs (part 0) or the raised
+ * ones (part 1), and how far inside its region each is (leg_region_margins); 1 when all of them
+ * are allowed. The same arithmetic as vec2_rotate_cs and friends, written out (no calls); with no
+ * rotation the rotation by cos 1, sin 0 (fm_sincos(0): +0 and 1) is left out, which gives the
+ * same values (a zero's sign aside, which nothing downstream looks at). */
+static uint8_t targets_part(const leg_regions_t *reg, const vec2_t feet[LEGS], uint8_t raised,
+                            body_motion_t m, uint8_t part, vec2_t out[LEGS], float margin[LEGS][REGION_MARGINS])
 {
-    float c, s, ch, sh;
-    uint8_t leg, ok = 1;
-    fm_sincos(m.rot, &s, &c);
-    fm_sincos(0.5f * m.rot, &sh, &ch);
+    float c = 1.0f, s = 0.0f;
+    uint8_t leg, ok = 1, turn = (uint8_t)(m.rot != 0.0f);
+    if (turn)
+        fm_sincos(part ? 0.5f * m.rot : m.rot, &s, &c);
     for (leg = 0; leg < LEGS; leg++) {
-        vec2_t mount = leg_mount(leg), q;
-        if (leg_tripod(leg) == raised) {
+        vec2_t mount, a;
+        float qx, qy;
+        if ((leg_tripod(leg) == raised) != (part != 0))
+            continue;
+        mount = leg_mount(leg);
+        if (part) {
             /* land half a step ahead of neutral: the next push then carries it to half behind */
-            q = vec2_rotate_cs(vec2_add(leg_neutral(leg), mount), ch, sh);
-            q = vec2_add(q, vec2(0.5f * m.x, 0.5f * m.y));
+            a = leg_neutral(leg);
+            a.x = a.x + mount.x;
+            a.y = a.y + mount.y;
+            if (turn) {
+                qx = c * a.x - s * a.y;
+                qy = s * a.x + c * a.y;
+            } else {
+                qx = a.x;
+                qy = a.y;
+            }
+            qx = qx + 0.5f * m.x;
+            qy = qy + 0.5f * m.y;
         } else {
-            q = vec2_rotate_cs(vec2_sub(vec2_add(feet[leg], mount), vec2(m.x, m.y)), c, -s);
+            a.x = (feet[leg].x + mount.x) - m.x;
+            a.y = (feet[leg].y + mount.y) - m.y;
+            if (turn) {
+                qx = c * a.x - (-s) * a.y;
+                qy = (-s) * a.x + c * a.y;
+            } else {
+                qx = a.x;
+                qy = a.y;
+            }
         }
-        out[leg] = vec2_sub(q, mount);
+        out[leg].x = qx - mount.x;
+        out[leg].y = qy - mount.y;
         if (!leg_region_margins(reg, leg, out[leg], margin[leg]))
             ok = 0;
     }
@@ -89,6 +115,7 @@ void gait_planner_begin(gait_planner_t *p, const leg_regions_t *reg, const vec2_
     p->last_raised = last_raised;
     p->want = progress(request);
     p->tripod = 0;
+    p->probing = 0;
     p->ok[0] = p->ok[1] = p->tgt_ok[0] = p->tgt_ok[1] = 0;
     p->stage = p->want <= 0.0f ? S_DONE_NONE : S_ZERO;
 }
@@ -176,15 +203,57 @@ static void pick(gait_planner_t *p)
     p->stage = p->tgt_ok[t] ? S_DONE_STEP : S_FINAL;
 }
 
+static void copy_margins(float to[LEGS][REGION_MARGINS], float from[LEGS][REGION_MARGINS])
+{
+    uint8_t leg, i;
+    for (leg = 0; leg < LEGS; leg++)
+        for (i = 0; i < REGION_MARGINS; i++)
+            to[leg][i] = from[leg][i];
+}
+
+static void copy_feet(vec2_t to[LEGS], const vec2_t from[LEGS])
+{
+    uint8_t leg;
+    for (leg = 0; leg < LEGS; leg++)
+        to[leg] = from[leg];
+}
+
+/* the probe of motion p->pm with tripod t raised: whole in one call without rotation, else the
+ * grounded legs in one and the raised ones in the next; 1 when done, its verdict in p->pok, the
+ * feet in p->pq and the margins in p->pmg */
+static uint8_t probe(gait_planner_t *p, uint8_t t)
+{
+    if (!p->probing) {
+        p->probing = 1;
+        p->ppart = 0;
+        p->pok = 1;
+    }
+    for (;;) {
+        if (!targets_part(p->reg, p->feet, t, p->pm, p->ppart, p->pq, p->pmg))
+            p->pok = 0;
+        if (++p->ppart >= 2u) {
+            p->probing = 0;
+            return 1;
+        }
+        if (p->pm.rot != 0.0f)
+            return 0;
+    }
+}
+
 uint8_t gait_planner_poll(gait_planner_t *p)
 {
     for (;;) {
-        uint8_t t = p->tripod, ok;
-        float (*m)[REGION_MARGINS];
+        uint8_t t = p->tripod;
         switch (p->stage) {
         case S_ZERO:
             /* no motion: the grounded feet where they are, the raised ones at neutral */
-            if (!targets(p->reg, p->feet, t, motion(0.0f, 0.0f, 0.0f), p->tgt, p->m_zero)) {
+            if (!p->probing)
+                p->pm = motion(0.0f, 0.0f, 0.0f);
+            if (!probe(p, t))
+                return GAIT_PLANNING;
+            copy_margins(p->m_zero, p->pmg);
+            copy_feet(p->tgt, p->pq);
+            if (!p->pok) {
                 p->tripod++;
                 p->stage = p->tripod < 2u ? S_ZERO : S_PICK;
                 return GAIT_PLANNING;
@@ -198,52 +267,53 @@ uint8_t gait_planner_poll(gait_planner_t *p)
             }
             return GAIT_PLANNING;
         case S_FULL:
-            if (targets(p->reg, p->feet, t, p->base, p->tgt, p->m_hi)) {
+            if (!p->probing)
+                p->pm = p->base;
+            if (!probe(p, t))
+                return GAIT_PLANNING;
+            copy_feet(p->tgt, p->pq);
+            if (p->pok) {
                 p->lo = GRID;
                 search_done(p);
                 return GAIT_PLANNING;
             }
-            for (t = 0; t < LEGS; t++) {
-                uint8_t i;
-                for (i = 0; i < REGION_MARGINS; i++)
-                    p->m_lo[t][i] = p->m_zero[t][i];
-            }
+            copy_margins(p->m_hi, p->pmg);
+            copy_margins(p->m_lo, p->m_zero);
             p->lo = 0;
             p->hi = GRID;
             p->probes = 0;
             p->stage = S_SEARCH;
             return GAIT_PLANNING;
-        case S_SEARCH: {
-            uint16_t g;
-            vec2_t q[LEGS];
-            float mg[LEGS][REGION_MARGINS];
-            uint8_t leg, i;
-            if ((uint16_t)(p->hi - p->lo) <= 1u) {
-                search_done(p);
-                continue;
+        case S_SEARCH:
+            if (!p->probing) {
+                if ((uint16_t)(p->hi - p->lo) <= 1u) {
+                    search_done(p);
+                    continue;
+                }
+                p->g = next_probe(p);
+                p->probes++;
+                p->pm = scaled(p->base, (float)p->g * (1.0f / (float)GRID));
             }
-            g = next_probe(p);
-            p->probes++;
-            ok = targets(p->reg, p->feet, t, scaled(p->base, (float)g * (1.0f / (float)GRID)), q, mg);
-            if (ok) {
-                p->lo = g;
-                m = p->m_lo;
-                for (leg = 0; leg < LEGS; leg++)
-                    p->tgt[leg] = q[leg];
+            if (!probe(p, t))
+                return GAIT_PLANNING;
+            if (p->pok) {
+                p->lo = p->g;
+                copy_margins(p->m_lo, p->pmg);
+                copy_feet(p->tgt, p->pq);
             } else {
-                p->hi = g;
-                m = p->m_hi;
+                p->hi = p->g;
+                copy_margins(p->m_hi, p->pmg);
             }
-            for (leg = 0; leg < LEGS; leg++)
-                for (i = 0; i < REGION_MARGINS; i++)
-                    m[leg][i] = mg[leg][i];
             return GAIT_PLANNING;
-        }
         case S_PICK:
             pick(p);
             continue;
         case S_FINAL:
-            (void)targets(p->reg, p->feet, p->plan.raised, p->plan.body, p->plan.target, p->m_lo);
+            if (!p->probing)
+                p->pm = p->plan.body;
+            if (!probe(p, p->plan.raised))
+                return GAIT_PLANNING;
+            copy_feet(p->plan.target, p->pq);
             p->stage = S_DONE_STEP;
             return GAIT_PLANNING;
         case S_DONE_STEP:

@@ -36,8 +36,9 @@ uint8_t gait_plan_step(const leg_regions_t *reg, const vec2_t feet[LEGS], body_m
                        uint8_t last_raised, step_plan_t *out);
 
 /* The same plan a probe at a time, for a main loop that must not block: each gait_planner_poll
- * places every foot for one candidate motion and tests it against its region (about 1.5 ms on the
- * ATmega1284P at 16 MHz), and a step takes about 4 to 16 of them. Each scale is searched on the
+ * places the feet for one candidate motion and tests them against their regions (all six for a
+ * translation; with a rotation the grounded tripod in one call, the raised one in the next: each
+ * about 1.5 ms on the ATmega1284P at 16 MHz), and a step takes about 4 to 16 probes. Each scale is searched on the
  * grid of 1/1024 as a bisection would find it (the largest k whose motion is allowed, with k +
  * 1/1024 not), but the probes are placed where the regions' margins, interpolated per piece,
  * put the edge (every other probe bisects, so it ends in at most about 22). */
@@ -50,8 +51,12 @@ typedef struct {
     vec2_t target[2][LEGS];            /* each tripod's result */
     float m_zero[LEGS][REGION_MARGINS], m_lo[LEGS][REGION_MARGINS], m_hi[LEGS][REGION_MARGINS];
     float want;
-    uint16_t lo, hi;                   /* the bracket, in 1/1024: lo allowed, hi not */
-    uint8_t stage, tripod, last_raised, ok[2], tgt_ok[2], probes, bisect;
+    uint16_t lo, hi, g;                /* the bracket, in 1/1024: lo allowed, hi not; the probe */
+    body_motion_t pm;                  /* the probe under way: its motion, feet, margins */
+    vec2_t pq[LEGS];
+    float pmg[LEGS][REGION_MARGINS];
+    uint8_t probing, ppart, pok;
+    uint8_t stage, tripod, last_raised, ok[2], tgt_ok[2], probes;
     float k_move;
     step_plan_t plan;
 } gait_planner_t;

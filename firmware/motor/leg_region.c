@@ -67,13 +67,13 @@ uint8_t leg_region_margins(const leg_regions_t *r, uint8_t leg, vec2_t p, float 
         return 0;
     }
     /* the same comparisons as leg_region_contains with eps = 0 */
-    d = vec2_dot(p, p);
+    d = p.x * p.x + p.y * p.y;
     if (d > HW_MAX_REACH * HW_MAX_REACH)
         ok = 0;
     margin[REGION_MAX_PLANES] = HW_MAX_REACH * HW_MAX_REACH - d;
     for (i = 0; i < REGION_MAX_PLANES; i++) {
         if (i < g->planes) {
-            float v = vec2_dot(g->n[i], p);
+            float v = g->n[i].x * p.x + g->n[i].y * p.y;
             if (v < g->c[i])
                 ok = 0;
             margin[i] = v - g->c[i];

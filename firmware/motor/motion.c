@@ -13,7 +13,7 @@ void motion_init(motion_t *m, servos_t *servos, debug_log_t *log)
     m->kind = MOVE_NONE;
     m->substep = m->sweeping = m->speed_dirty = m->obstacle = 0;
     m->stop = m->cut = 0;
-    m->preparing = 0;
+    m->preparing = m->solved = 0;
     m->ik.valid = 0;
     m->ik.ahead_for = 0xFF;
     m->carried = 0.0f;
@@ -105,12 +105,32 @@ static uint8_t ik_part(motion_ik_t *k, foot3_t f, ik_result_t *r)
     return 1;
 }
 
-/* a third of an IK call */
-static void ik_work(motion_ik_t *k)
+static uint8_t same_foot(foot3_t a, foot3_t b)
 {
-    uint8_t leg = k->leg;
-    foot3_t f = k->in[leg];
+    return (uint8_t)(a.x == b.x && a.y == b.y && a.h == b.h);
+}
+
+/* a third of an IK call */
+static void ik_work(motion_t *m)
+{
+    motion_ik_t *k = &m->ik;
+    uint8_t leg, j;
+    foot3_t f;
     ik_result_t r;
+    /* feet where they are commanded to already: the IK of that foot gave the goals they have */
+    while (k->leg < LEGS && k->phase == 0 && !k->job_on && ((m->solved >> k->leg) & 1u) &&
+           same_foot(k->in[k->leg], m->feet[k->leg]) && !(k->lift && k->in[k->leg].h > HW_GROUNDED_HEIGHT)) {
+        leg = k->leg;
+        for (j = 0; j < 3; j++)
+            k->goal[leg][j] = m->servos->goal[leg_servo_ids[leg][j] - 1u];
+        k->result[leg] = (uint8_t)IK_OK;
+        k->out[leg] = k->in[leg];
+        k->leg++;
+    }
+    if (k->leg >= LEGS)
+        return;
+    leg = k->leg;
+    f = k->in[leg];
     switch (k->phase) {
     case 0:
         if (!ik_part(k, f, &r))
@@ -184,6 +204,7 @@ static void ik_apply(motion_t *m)
         for (j = 0; j < 3; j++)
             m->servos->goal[leg_servo_ids[leg][j] - 1u] = k->goal[leg][j];
         m->feet[leg] = k->out[leg];
+        m->solved = (uint8_t)(m->solved | (1u << leg));
     }
 }
 
@@ -206,7 +227,7 @@ static void solve_ahead(motion_t *m)
         return; /* the feet are this loop's work */
     }
     if (!ik_done(&m->ik))
-        ik_work(&m->ik);
+        ik_work(m);
 }
 
 static uint16_t phase_threshold(swing_phase_t p)
@@ -239,7 +260,7 @@ static uint8_t prepare_substep(motion_t *m, uint32_t now_ms)
             return 0; /* the feet are this loop's work */
     }
     if (!ik_done(&m->ik)) {
-        ik_work(&m->ik);
+        ik_work(m);
         if (!ik_done(&m->ik))
             return 0;
     }

@@ -19,7 +19,8 @@ typedef enum { MOVE_NONE = 0, MOVE_POSE, MOVE_STEP } move_kind_t;
 /* The goals of a sub-step's six feet, a third of an IK call per main loop (ik_job_step; six whole
  * ones at once took 13 ms on the ATmega1284P). The next sub-step's are solved while the servos are busy with this one
  * (the plan says where its feet go), and taken at its start when they were solved for the same
- * feet and obstacle gait; otherwise they are solved then, a leg per loop. */
+ * feet and obstacle gait; otherwise they are solved then. A foot that stays where it was
+ * commanded keeps its goals without an IK (the grounded tripod while the other lifts or lowers). */
 typedef struct {
     foot3_t in[LEGS];          /* the feet being solved */
     foot3_t out[LEGS];         /* what each leg is to be commanded (with the obstacle lift) */
@@ -38,6 +39,7 @@ typedef struct {
     uint8_t kind, substep, sweeping, speed_dirty, obstacle;
     uint8_t stop, cut;         /* a stop is asked for / the step has been cut short */
     uint8_t preparing;         /* the sub-step's goals are being solved (sweeping 2) */
+    uint8_t solved;            /* legs whose goals are the IK of their feet[] (bit per leg) */
     motion_ik_t ik;
     float carried;             /* share of the step's carry done (1 unless cut short) */
     uint16_t threshold;

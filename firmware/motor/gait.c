@@ -218,9 +218,8 @@ static void copy_feet(vec2_t to[LEGS], const vec2_t from[LEGS])
         to[leg] = from[leg];
 }
 
-/* the probe of motion p->pm with tripod t raised: whole in one call without rotation, else the
- * grounded legs in one and the raised ones in the next; 1 when done, its verdict in p->pok, the
- * feet in p->pq and the margins in p->pmg */
+/* the probe of motion p->pm with tripod t raised: the grounded legs in one call, the raised ones
+ * in the next; 1 when done, its verdict in p->pok, the feet in p->pq and the margins in p->pmg */
 static uint8_t probe(gait_planner_t *p, uint8_t t)
 {
     if (!p->probing) {
@@ -228,16 +227,12 @@ static uint8_t probe(gait_planner_t *p, uint8_t t)
         p->ppart = 0;
         p->pok = 1;
     }
-    for (;;) {
-        if (!targets_part(p->reg, p->feet, t, p->pm, p->ppart, p->pq, p->pmg))
-            p->pok = 0;
-        if (++p->ppart >= 2u) {
-            p->probing = 0;
-            return 1;
-        }
-        if (p->pm.rot != 0.0f)
-            return 0;
-    }
+    if (!targets_part(p->reg, p->feet, t, p->pm, p->ppart, p->pq, p->pmg))
+        p->pok = 0;
+    if (++p->ppart < 2u)
+        return 0;
+    p->probing = 0;
+    return 1;
 }
 
 uint8_t gait_planner_poll(gait_planner_t *p)

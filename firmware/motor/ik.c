@@ -20,16 +20,15 @@ static uint8_t within_limit(float a)
     return (uint8_t)(a <= HW_JOINT_LIMIT && a >= -HW_JOINT_LIMIT);
 }
 
-/* the mount yaw's sine and cosine per leg, computed once (fm_sincos: the same bits every time) */
+/* the mount yaw's sine and cosine per leg, computed on the leg's first IK (fm_sincos: the same
+ * bits every time) */
 static void mount_sincos(uint8_t leg, float *s, float *c)
 {
     static float ys[LEGS], yc[LEGS];
-    static uint8_t have;
-    if (!have) {
-        uint8_t i;
-        for (i = 0; i < LEGS; i++)
-            fm_sincos(leg_mount_yaw(i), &ys[i], &yc[i]);
-        have = 1;
+    static uint8_t have; /* bit per leg */
+    if (!((have >> leg) & 1u)) {
+        fm_sincos(leg_mount_yaw(leg), &ys[leg], &yc[leg]);
+        have = (uint8_t)(have | (1u << leg));
     }
     *s = ys[leg];
     *c = yc[leg];

@@ -35,10 +35,13 @@ static struct {
     uint8_t planning;          /* a step toward plan_next is being planned, a probe per loop */
     state_t plan_next;
     gait_planner_t planner;
+    vec2_t standup[LEGS];
     uint16_t steps, speed_cmd;
     uint32_t boot_ms, last_walk_ms, last_health_ms, last_publish_ms;
     float odo[3];
 } g;
+
+static void standup_init(void);
 
 static void publish(void)
 {
@@ -60,6 +63,7 @@ void motor_init(void)
     debug_log_init(&g.log);
     motion_init(&g.motion, &g.servos, &g.log);
     leg_regions_build(&g.regions);
+    standup_init();
     g.seen_walks = g.seen_neutrals = g.seen_speeds = g.seen_obstacle = g.walked = 0;
     g.pending_neutral = g.deadman_reported = g.blocked_reported = 0;
     g.busy = 0;
@@ -184,15 +188,25 @@ static uint8_t rotation_stop_wanted(uint32_t now_ms)
     return (uint8_t)(x == 0 && y == 0 && rot == 0 && !auto_);
 }
 
+/* the stand-up poses' feet, out along each mount yaw (computed in motor_init, not in a loop) */
+static void standup_init(void)
+{
+    uint8_t leg;
+    for (leg = 0; leg < LEGS; leg++) {
+        float c, s;
+        fm_sincos(leg_mount_yaw(leg), &s, &c);
+        g.standup[leg].x = HW_STANDUP_RADIUS * c;
+        g.standup[leg].y = HW_STANDUP_RADIUS * s;
+    }
+}
+
 static void standup_pose(float h)
 {
     foot3_t pose[LEGS];
     uint8_t leg;
     for (leg = 0; leg < LEGS; leg++) {
-        float c, s;
-        fm_sincos(leg_mount_yaw(leg), &s, &c);
-        pose[leg].x = HW_STANDUP_RADIUS * c;
-        pose[leg].y = HW_STANDUP_RADIUS * s;
+        pose[leg].x = g.standup[leg].x;
+        pose[leg].y = g.standup[leg].y;
         pose[leg].h = h;
     }
     motion_start_pose(&g.motion, pose);

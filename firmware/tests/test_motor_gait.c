@@ -11,6 +11,7 @@
 #include <string.h>
 #include <cmocka.h>
 
+#include "fmath.h"
 #include "gait.h"
 #include "ik.h"
 #include "swing.h"
@@ -255,6 +256,151 @@ static void test_random_walks_with_random_stops_keep_every_invariant(void **stat
     assert_true(taken > 200);
 }
 
+/* The reference the planner must agree with: each scale found by a bisection of 10 halvings
+ * (the largest k = j / 1024 whose motion is allowed with k + 1/1024 not), the feet placed with
+ * vec2_rotate_cs and tested with leg_region_contains, as the planner did before it probed. */
+static uint8_t ref_targets(const vec2_t at[LEGS], uint8_t raised, body_motion_t m, vec2_t out[LEGS])
+{
+    float c, s, ch, sh;
+    uint8_t leg, ok = 1;
+    fm_sincos(m.rot, &s, &c);
+    fm_sincos(0.5f * m.rot, &sh, &ch);
+    for (leg = 0; leg < LEGS; leg++) {
+        vec2_t mount = leg_mount(leg), q;
+        if (leg_tripod(leg) == raised)
+            q = vec2_add(vec2_rotate_cs(vec2_add(leg_neutral(leg), mount), ch, sh), vec2(0.5f * m.x, 0.5f * m.y));
+        else
+            q = vec2_rotate_cs(vec2_sub(vec2_add(at[leg], mount), vec2(m.x, m.y)), c, -s);
+        out[leg] = vec2_sub(q, mount);
+        if (!leg_region_contains(&regions, leg, out[leg], 0.0f))
+            ok = 0;
+    }
+    return ok;
+}
+
+static body_motion_t ref_motion(float x, float y, float rot)
+{
+    body_motion_t m;
+    m.x = x;
+    m.y = y;
+    m.rot = rot;
+    return m;
+}
+
+static float ref_scale(const vec2_t at[LEGS], uint8_t raised, body_motion_t m)
+{
+    vec2_t t[LEGS];
+    float lo = 0.0f, hi = 1.0f;
+    int i;
+    if (ref_targets(at, raised, m, t))
+        return 1.0f;
+    if (!ref_targets(at, raised, ref_motion(0.0f, 0.0f, 0.0f), t))
+        return -1.0f;
+    for (i = 0; i < 10; i++) {
+        float mid = 0.5f * (lo + hi);
+        if (ref_targets(at, raised, ref_motion(m.x * mid, m.y * mid, m.rot * mid), t))
+            lo = mid;
+        else
+            hi = mid;
+    }
+    return lo;
+}
+
+static float ref_progress(body_motion_t m)
+{
+    return sqrtf(m.x * m.x + m.y * m.y) + HW_GAIT_ROTATION_LEVER * fabsf(m.rot);
+}
+
+static uint8_t ref_plan(const vec2_t at[LEGS], body_motion_t req, uint8_t last, step_plan_t *out)
+{
+    body_motion_t got[2];
+    uint8_t ok[2], t, pick;
+    float want = ref_progress(req), p0, p1;
+    if (want <= 0.0f)
+        return 0;
+    for (t = 0; t < 2; t++) {
+        float km = ref_scale(at, t, ref_motion(req.x, req.y, 0.0f)), k;
+        body_motion_t both = ref_motion(req.x * km, req.y * km, req.rot);
+        ok[t] = 0;
+        if (km < 0.0f)
+            continue;
+        k = ref_scale(at, t, both);
+        if (k < 0.0f)
+            continue;
+        got[t] = ref_motion(both.x * k, both.y * k, both.rot * k);
+        ok[t] = 1;
+    }
+    p0 = ok[0] ? ref_progress(got[0]) : -1.0f;
+    p1 = ok[1] ? ref_progress(got[1]) : -1.0f;
+    pick = (uint8_t)(last ? 0u : 1u);
+    if (pick == 0 && p1 > p0 * 1.01f && p1 > 0.0f)
+        pick = 1;
+    else if (pick == 1 && p0 > p1 * 1.01f && p0 > 0.0f)
+        pick = 0;
+    if (!ok[pick] || ref_progress(got[pick]) < HW_GAIT_MIN_STEP_FRACTION * want)
+        return 0;
+    out->raised = pick;
+    out->body = got[pick];
+    (void)ref_targets(at, pick, got[pick], out->target);
+    return 1;
+}
+
+/* over random walks with random stops (feet anywhere a walk leaves them), the planner's probes
+ * give the bisection's plans to the bit, a tripod of a probe per gait_planner_poll, in a bounded
+ * number of polls (the bisection took 48 probes, 96 tripods) */
+static void test_the_probed_planner_gives_the_bisections_plans(void **state)
+{
+    static gait_planner_t pl;
+    uint32_t seed = 4242u, polls = 0, most = 0;
+    int i, planned = 0;
+    (void)state;
+    for (i = 0; i < 500; i++) {
+        int8_t c[3];
+        step_plan_t p, r;
+        uint8_t got, want, leg;
+        uint32_t n = 0;
+        body_motion_t req;
+        seed = random_command(seed, c);
+        if (i % 5 == 0)
+            c[0] = c[1] = 0;
+        if (i % 7 == 0)
+            c[2] = 0;
+        req = gait_request_from_command(c[0], c[1], c[2]);
+        gait_planner_begin(&pl, &regions, feet, req, last_raised);
+        while ((got = gait_planner_poll(&pl)) == GAIT_PLANNING)
+            n++;
+        polls += n;
+        if (n > most)
+            most = n;
+        want = ref_plan(feet, req, last_raised, &r);
+        assert_int_equal(got, want);
+        assert_int_equal(gait_plan_step(&regions, feet, req, last_raised, &p), want);
+        if (got) {
+            planned++;
+            assert_int_equal(pl.plan.raised, r.raised);
+            assert_true(pl.plan.body.x == r.body.x && pl.plan.body.y == r.body.y && pl.plan.body.rot == r.body.rot);
+            for (leg = 0; leg < LEGS; leg++)
+                assert_true(pl.plan.target[leg].x == r.target[leg].x && pl.plan.target[leg].y == r.target[leg].y);
+            assert_int_equal(p.raised, r.raised);
+            assert_true(p.body.x == r.body.x && p.body.y == r.body.y && p.body.rot == r.body.rot);
+            assert_true(p.fraction == pl.plan.fraction);
+        }
+        seed = seed * 1103515245u + 12345u;
+        if ((seed >> 16) % 4u == 0u) {
+            if (!got)
+                gait_plan_reposition(feet, gait_tripod_furthest_from_neutral(feet), &p);
+            cut_and_check(&p, (uint8_t)((seed >> 20) % SWING_SUBSTEPS));
+            last_raised = p.raised;
+        } else {
+            (void)step(c[0], c[1], c[2]);
+        }
+    }
+    assert_true(planned > 300);
+    assert_true(most <= 2u * 2u * 2u * 26u);
+    print_message("planner: %d commands, %.1f polls a plan on average, %u at most\n", i,
+                  (double)polls / (double)i, (unsigned)most);
+}
+
 static void test_reposition_brings_one_tripod_to_neutral(void **state)
 {
     step_plan_t p;
@@ -295,6 +441,7 @@ int main(void)
         cmocka_unit_test_setup(test_random_commands_keep_every_invariant, setup),
         cmocka_unit_test_setup(test_a_step_cut_at_any_substep_sets_the_feet_down_in_place, setup),
         cmocka_unit_test_setup(test_random_walks_with_random_stops_keep_every_invariant, setup),
+        cmocka_unit_test_setup(test_the_probed_planner_gives_the_bisections_plans, setup),
         cmocka_unit_test_setup(test_reposition_brings_one_tripod_to_neutral, setup),
         cmocka_unit_test_setup(test_command_bytes_map_to_the_requested_motion, setup),
     };

@@ -101,6 +101,7 @@ static body_motion_t scaled(body_motion_t m, float k)
 }
 
 #define GRID 1024u  /* scales are searched to 1/GRID */
+#define BISECT_AFTER 6u  /* probes of a search after which every other one bisects */
 
 enum { S_ZERO, S_FULL, S_SEARCH, S_PICK, S_FINAL, S_DONE_NONE, S_DONE_STEP };
 
@@ -126,7 +127,7 @@ void gait_planner_begin(gait_planner_t *p, const leg_regions_t *reg, const vec2_
 static uint16_t next_probe(const gait_planner_t *p)
 {
     uint16_t lo = p->lo, hi = p->hi, g;
-    if (p->probes >= 2u && (p->probes & 1u)) {
+    if (p->probes >= BISECT_AFTER && (p->probes & 1u)) {
         g = (uint16_t)((lo + hi) / 2u);
     } else {
         /* the smallest lo + (hi - lo) * a / (a - b) over the pieces allowed at lo (a >= 0) and not
@@ -218,6 +219,14 @@ static void copy_feet(vec2_t to[LEGS], const vec2_t from[LEGS])
         to[leg] = from[leg];
 }
 
+static void halve_margins(float m[LEGS][REGION_MARGINS])
+{
+    uint8_t leg, i;
+    for (leg = 0; leg < LEGS; leg++)
+        for (i = 0; i < REGION_MARGINS; i++)
+            m[leg][i] = 0.5f * m[leg][i];
+}
+
 /* the probe of motion p->pm with tripod t raised: the grounded legs in one call, the raised ones
  * in the next; 1 when done, its verdict in p->pok, the feet in p->pq and the margins in p->pmg */
 static uint8_t probe(gait_planner_t *p, uint8_t t)
@@ -299,6 +308,11 @@ uint8_t gait_planner_poll(gait_planner_t *p)
                 p->hi = p->g;
                 copy_margins(p->m_hi, p->pmg);
             }
+            /* the same end moved twice (the margins bend): the other end's margins halved, so
+             * that the next estimate goes further toward it (the Illinois rule) */
+            if (p->probes >= 2u && p->pok == p->last_pok)
+                halve_margins(p->pok ? p->m_hi : p->m_lo);
+            p->last_pok = p->pok;
             return GAIT_PLANNING;
         case S_PICK:
             pick(p);

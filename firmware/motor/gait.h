@@ -55,7 +55,7 @@ typedef struct {
     body_motion_t pm;                  /* the probe under way: its motion, feet, margins */
     vec2_t pq[LEGS];
     float pmg[LEGS][REGION_MARGINS];
-    uint8_t probing, ppart, pok;
+    uint8_t probing, ppart, pok, last_pok;
     uint8_t stage, tripod, last_raised, ok[2], tgt_ok[2], probes;
     float k_move;
     step_plan_t plan;

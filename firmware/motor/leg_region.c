@@ -70,7 +70,7 @@ uint8_t leg_region_margins(const leg_regions_t *r, uint8_t leg, vec2_t p, float 
     d = p.x * p.x + p.y * p.y;
     if (d > HW_MAX_REACH * HW_MAX_REACH)
         ok = 0;
-    margin[REGION_MAX_PLANES] = HW_MAX_REACH * HW_MAX_REACH - d;
+    margin[REGION_MAX_PLANES] = HW_MAX_REACH - sqrtf(d);
     for (i = 0; i < REGION_MAX_PLANES; i++) {
         if (i < g->planes) {
             float v = g->n[i].x * p.x + g->n[i].y * p.y;

@@ -26,7 +26,7 @@ uint8_t leg_region_contains(const leg_regions_t *r, uint8_t leg, vec2_t p, float
 
 #define REGION_MARGINS (REGION_MAX_PLANES + 1u)
 /* leg_region_contains(r, leg, p, 0) and how far inside p is of each piece (REGION_MARGINS values,
- * negative outside; only for estimates): the planes' n . p - c, then the reach's R^2 - |p|^2.
+ * negative outside; only for estimates): the planes' n . p - c, then the reach's R - |p| (metres).
  * A non-finite p is outside with every margin -1. */
 uint8_t leg_region_margins(const leg_regions_t *r, uint8_t leg, vec2_t p, float margin[REGION_MARGINS]);
 

@@ -37,11 +37,12 @@ uint8_t gait_plan_step(const leg_regions_t *reg, const vec2_t feet[LEGS], body_m
 
 /* The same plan a probe at a time, for a main loop that must not block: each gait_planner_poll
  * places one tripod's feet for one candidate motion and tests them against their regions (a
- * probe is the grounded tripod in one call, the raised one in the next: each under 1 ms on the
- * ATmega1284P at 16 MHz), and a step takes about 4 to 16 probes. Each scale is searched on the
- * grid of 1/1024 as a bisection would find it (the largest k whose motion is allowed, with k +
- * 1/1024 not), but the probes are placed where the regions' margins, interpolated per piece,
- * put the edge (every other probe bisects, so it ends in at most about 22). */
+ * probe is the grounded tripod in one call, the raised one in the next: each about 1 ms on the
+ * ATmega1284P at 16 MHz), and a step takes about 12 probes on average (at most about 35). Each
+ * scale is searched on the grid of 1/1024 as a bisection would find it (the largest k whose
+ * motion is allowed, with k + 1/1024 not), but the probes are placed where the regions' margins,
+ * interpolated per piece, put the edge (Illinois rule; after six probes every other one bisects,
+ * so a search always ends). */
 #define GAIT_PLANNING 2u
 typedef struct {
     const leg_regions_t *reg;

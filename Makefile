@@ -57,7 +57,7 @@ test: setup test-c test-py
 test-c: setup host-tests host-libs
 	@set -o pipefail; for t in $(HOST_TESTS); do echo "== $$t"; $$t schemas/vectors/frames.txt 2>&1 | grep -vE '^\[ +(RUN|OK) +\]' || exit 1; done
 
-test-py: setup host-libs hil-lib hil-faults
+test-py: setup host-libs firmware hil-lib hil-faults
 	@$(PY) -m pytest -q
 
 # ---- golden recordings: the simulated robot through the mazes of mazes/, on the virtual clock ------

@@ -21,7 +21,7 @@ $(HIL_OUT)/libhexwire_avr.so: firmware/hil/avr_unit.c firmware/hil/avr_unit.h
 	gcc -O2 -g -fPIC -shared $(CWARN) -D_DEFAULT_SOURCE $(SIMAVR_CFLAGS) $< -o $@ $(SIMAVR_LIBS)
 
 .PHONY: hil-lib
-hil-lib: $(HIL_OUT)/libhexwire_avr.so $(FIRMWARE_IMAGES)
+hil-lib: $(HIL_OUT)/libhexwire_avr.so $(AVR_OUT)/sensor.elf $(AVR_OUT)/motor.elf
 
 # images that crash, jump to nowhere, hang or reset on purpose, and images the harness must refuse
 # (tests/test_avr_faults.py)

@@ -24,7 +24,7 @@ from hexwire.refusals import Refusals
 
 from .journal import Journal, journal_path
 from .mcap_log import McapLog, refused_topic
-from .recover import recover
+from .recover import RecoverError, recover
 
 FLUSH_EVERY_S = 1.0          # close the chunk, fsync the file, empty the journal
 QUEUE_MAX_MESSAGES = 20_000  # what the zenoh callback may queue for the writer, beyond that: dropped
@@ -230,10 +230,11 @@ def query_brain_params(session, robot: str) -> str | None:
 def run_record(args) -> int:
     if args.recover:
         broken, out = args.recover
-        if not Path(broken).is_file():
-            print(f"hexwire record --recover: {broken}: no such file", file=sys.stderr)
+        try:
+            result = recover(broken, out)
+        except RecoverError as exc:
+            print(f"hexwire record --recover: {exc}", file=sys.stderr)
             return 1
-        result = recover(broken, out)
         print(json.dumps({"recovered_messages": result.messages, "channels": result.channels,
                           "stopped_by": result.stopped_by, "from_journal": result.from_journal,
                           "journal": result.journal, "missing": result.missing, "out": out}))

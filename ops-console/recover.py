@@ -9,12 +9,18 @@ import os
 from dataclasses import dataclass
 
 from mcap.records import Channel, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.stream_reader import MAGIC_SIZE, StreamReader
+from mcap.writer import MCAP0_MAGIC
 
 from hexwire import __version__
 
 from . import journal
 from .mcap_log import REFUSED_METADATA, McapLog
+
+
+class RecoverError(ValueError):
+    """BROKEN cannot be recovered at all: it is missing, unreadable or not an MCAP file. Nothing is
+    written to OUT."""
 
 
 @dataclass
@@ -28,7 +34,16 @@ class Recovered:
 
 
 def recover(broken: str, out: str, journal_file: str | None = None) -> Recovered:
-    """`journal_file` defaults to BROKEN.journal when that exists."""
+    """`journal_file` defaults to BROKEN.journal when that exists. RecoverError when BROKEN is not
+    a file or does not begin with the MCAP magic (a recorder writes it before anything else)."""
+    try:
+        with open(broken, "rb") as f:
+            head = f.read(MAGIC_SIZE)
+    except OSError as exc:
+        raise RecoverError(f"{broken}: {exc.strerror.lower() if exc.strerror else exc}") from None
+    if head != MCAP0_MAGIC:
+        what = "it is empty" if not head else f"it begins with {head[:MAGIC_SIZE]!r}, not the MCAP magic"
+        raise RecoverError(f"{broken}: not an MCAP file ({what}); nothing to recover")
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     metadata: list[Metadata] = []

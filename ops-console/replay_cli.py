@@ -117,7 +117,14 @@ def run_replay(args) -> int:
             "expected": first.expected, "got": first.got},
         "metrics": figures,
     }
-    if first is None:
+    nothing = result.compared == 0
+    if nothing:  # e.g. a recording of the edge alone: no check has been made, so --check fails
+        what = (f"{result.inputs} brain inputs but no brain outputs, recorded or replayed" if result.inputs else
+                f"no brain inputs ({', '.join(sorted(replay.INPUTS))}) and no brain outputs ({', '.join(replay.OUTPUTS)})")
+        print(f"hexwire replay: {args.file}: nothing to compare: {what} of robot {recording.robot}"
+              + ("; --check fails" if args.check else ""), file=sys.stderr)
+        print(f"replay {args.file}: 0 outputs compared, nothing to compare")
+    elif first is None:
         print(f"replay {args.file}: {result.compared} outputs compared, identical")
     else:
         print(f"replay {args.file}: {len(result.divergences)} of {result.compared} outputs differ; first at "
@@ -132,7 +139,7 @@ def run_replay(args) -> int:
         print(f"blessed {args.file}: {n} brain outputs rewritten, inputs kept")
     if args.publish:
         publish(recording, result, recording.robot, args.zenoh_config)
-    return 1 if (args.check and first is not None and not args.bless) else 0
+    return 1 if (args.check and (first is not None or nothing) and not args.bless) else 0
 
 
 def register(sub: argparse._SubParsersAction) -> None:

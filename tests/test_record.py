@@ -146,6 +146,16 @@ def test_truncated_file_gives_clear_error_then_recovers(tmp_path):
     assert missing.returncode == 1 and "no such file" in missing.stderr
 
 
+@pytest.mark.parametrize("content", [b"hello, not a recording", b"", b"\x89MCA"], ids=["text", "empty", "short"])
+def test_recover_refuses_a_file_that_is_not_mcap(tmp_path, content):
+    bad, out = tmp_path / "notes.mcap", tmp_path / "out.mcap"
+    bad.write_bytes(content)
+    r = subprocess.run([TOOL, "record", "--recover", str(bad), str(out)], capture_output=True, text=True)
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert f"{bad}: not an MCAP file" in r.stderr and "nothing to recover" in r.stderr
+    assert r.stdout == "" and not out.exists()  # no report, no empty recording made from it
+
+
 BAD_PAYLOADS = {  # reason -> a payload hexwire.payload refuses for it (or that is JSON but no object)
     "too_deep": b"[" * 1000,
     "not_utf8": b'{"x": "\xff\xfe"}',

@@ -104,6 +104,26 @@ def test_not_an_mcap_file_is_refused(tmp_path):
     assert hexwire("replay", str(tmp_path / "missing.mcap")).returncode == 2
 
 
+def test_check_fails_on_a_recording_with_nothing_to_compare(tmp_path):
+    """A file without the brain's traffic (here only the simulator's truth) is no passed check."""
+    from hexwire.console.mcap_log import McapLog
+
+    golden = load(str(ROOT / "recordings" / "corridor.mcap"))
+    path = tmp_path / "truth-only.mcap"
+    with open(path, "wb") as f:
+        log = McapLog(f, golden.metadata["hexwire"])
+        for r in golden.records:
+            if r.name == "sim_truth":
+                log.write(r.key, r.data, r.log_time_ns)
+        log.finish()
+    r = hexwire("replay", str(path), "--check")
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "nothing to compare: no brain inputs" in r.stderr and "--check fails" in r.stderr
+    assert "identical" not in r.stdout
+    plain = hexwire("replay", str(path))  # without --check: said, not failed
+    assert plain.returncode == 0 and "nothing to compare" in plain.stderr
+
+
 def test_replay_is_deterministic():
     rec = load(str(ROOT / "recordings" / "corridor.mcap"))
     a, b = replay.run(rec), replay.run(rec)

@@ -69,6 +69,12 @@ recordings: setup host-libs
 	done
 	@ls -l recordings/*.mcap
 
+# after an intended change of any part: remake the goldens, replay each (its figures, to review), then commit them
+.PHONY: bless
+bless: recordings
+	@for m in $(GOLDEN_MAZES); do $(VENV)/bin/hexwire replay recordings/$$m.mcap --check || exit 1; done
+	@git status --short recordings/
+
 .PHONY: clean help
 clean:
 	rm -rf $(BUILD)
@@ -80,3 +86,4 @@ help:
 	@echo "make firmware  AVR images for the ATmega1284P in build/firmware/, with flash and RAM use"
 	@echo "make setup     apt packages and the .venv (idempotent)"
 	@echo "make recordings  remake the golden recordings in recordings/ (then review and commit them)"
+	@echo "make bless     make recordings, then replay each with --check and print its figures to review"

@@ -64,9 +64,10 @@ def test_golden_scenario_re_records_byte_for_byte(maze, rerecorded):
     path, code, output = rerecorded[maze]
     assert path.is_file(), f"{' '.join(command(maze, str(path)))} wrote nothing (exit {code}): {output}"
     difference = first_difference(str(golden(maze)), str(path))
-    assert difference is None, (
-        f"re-recording recordings/{maze}.mcap gives other bytes (the scenario: exit {code}, {(output.splitlines() or [''])[0]}):\n"
-        f"{difference}\n{BLESS}")
+    if difference is not None:
+        summary = (output.splitlines() or [""])[0]
+        pytest.fail(f"re-recording recordings/{maze}.mcap gives other bytes (the scenario: exit {code}, {summary}):\n"
+                    f"{difference}\n{BLESS}", pytrace=False)
 
 
 def _gain_diff(recorded: dict, current: dict, prefix: str = "") -> list[str]:
@@ -86,8 +87,9 @@ def test_brain_params_json_holds_the_gains_the_goldens_were_made_with(maze):
     recorded = json.loads(metadata(str(golden(maze)))["hexwire"]["brain_params"])
     current = brain_params.load()  # brain/params.json, as `hexwire scenario` reads it
     diff = _gain_diff(recorded, current)
-    assert not diff, (f"brain/params.json is not what recordings/{maze}.mcap was made with: {'; '.join(diff)}; "
-                      f"{BLESS}")
+    if diff:
+        pytest.fail(f"brain/params.json is not what recordings/{maze}.mcap was made with: {'; '.join(diff)}; {BLESS}",
+                    pytrace=False)
 
 
 @pytest.mark.parametrize("maze", MAZES)

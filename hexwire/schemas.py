@@ -4,6 +4,7 @@ the zenoh key table and the JSON Schemas of every zenoh message."""
 from __future__ import annotations
 
 import functools
+import importlib.resources
 import json
 import math
 import os
@@ -16,11 +17,12 @@ import jsonschema
 
 
 def schemas_dir() -> Path:
-    """The repository's `schemas/` folder (HEXWIRE_SCHEMAS overrides it)."""
+    """The folder of the package `hexwire.schema_files`: `schemas/` in a checkout or an editable
+    install, the copy shipped as package data in an installed wheel (HEXWIRE_SCHEMAS overrides it)."""
     override = os.environ.get("HEXWIRE_SCHEMAS")
     if override:
         return Path(override)
-    return Path(__file__).resolve().parent.parent / "schemas"
+    return Path(importlib.resources.files("hexwire.schema_files"))
 
 
 @functools.cache

@@ -7,6 +7,7 @@ heading counter-clockwise from east. Grid row 0 is the northernmost row."""
 
 from __future__ import annotations
 
+import importlib.resources
 import math
 from collections import deque
 from dataclasses import dataclass, field
@@ -14,8 +15,9 @@ from pathlib import Path
 
 from hexwire import schemas
 
-# the example mazes of the repository (mazes/); the default of `hexwire run` and the test set
-MAZES_DIR = Path(__file__).resolve().parent.parent / "mazes"
+# the example mazes, package data of `hexwire.mazes` (mazes/ in a checkout, its copy in an installed
+# wheel); the default of `hexwire run` and the test set
+MAZES_DIR = Path(importlib.resources.files("hexwire.mazes"))
 
 HEADINGS = {">": 0.0, "^": math.pi / 2, "<": math.pi, "v": -math.pi / 2}
 # neighbour offsets (row, col) by compass direction; row grows southwards

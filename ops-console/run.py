@@ -34,7 +34,9 @@ from hexwire.sim.options import DEFAULT_FIRMWARE, FIRMWARES, OptionError, missin
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_MAZE = MAZES_DIR / "training.maze"
-DEFAULT_RECORD_DIR = REPO / "recordings" / "live"
+# a checkout's recordings/live/; an installed hexwire (no recordings/ beside its packages) records
+# under the current directory, as `hexwire record` does
+DEFAULT_RECORD_DIR = REPO / "recordings" / "live" if (REPO / "recordings").is_dir() else Path("recordings", "live")
 HEXWIRE = [sys.executable, "-m", "hexwire.cli"]
 START_TIMEOUT_S = 40.0
 STOP_TIMEOUT_S = 10.0

@@ -10,6 +10,7 @@ wheel holds machine code and is tagged for this platform. A wheel built with non
 Python, and the installed product then says which file is missing (HEXWIRE_HOST_LIBS,
 HEXWIRE_HIL_LIB and HEXWIRE_ELF_DIR point it at a build elsewhere)."""
 
+import shutil
 from pathlib import Path
 
 from setuptools import Distribution, setup
@@ -29,9 +30,13 @@ def built_firmware() -> list[Path]:
 
 class BuildPyWithFirmware(build_py):
     def run(self):
+        editable = getattr(self, "editable_mode", False)  # an editable install reads build/ in place
+        scratch = Path(self.build_lib).resolve()
+        if not editable and (HERE / "build" / "setuptools") in scratch.parents:
+            shutil.rmtree(scratch, ignore_errors=True)  # no file a checkout has lost goes into the wheel
         super().run()
-        if getattr(self, "editable_mode", False):
-            return  # an editable install reads build/ in place
+        if editable:
+            return
         for rel in built_firmware():
             dest = Path(self.build_lib) / "hexwire" / "build" / rel
             self.mkpath(str(dest.parent))

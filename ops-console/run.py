@@ -409,7 +409,8 @@ def run(args) -> int:
         libs = [host_lib_dir() / f"lib{u}.so" for u in ("motor", "sensor")]
         missing = [str(p) for p in libs if not p.is_file()]
         if missing:
-            return fail("run", f"{', '.join(missing)} missing: `make host-libs` builds them (`make run` does)")
+            return fail("run", f"{', '.join(missing)} missing: `make host-libs` builds them (`make run` does; for an "
+                        "installed hexwire, before building its wheel, or point HEXWIRE_HOST_LIBS at them)")
     if not 0 < args.port < 65536 or not _port_free(args.port):
         return fail("run", f"port {args.port} is not free on 127.0.0.1 (--port N picks another)")
     hub_port = int(hub_endpoint().rsplit(":", 1)[1])

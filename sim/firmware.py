@@ -16,7 +16,9 @@ class FirmwareError(RuntimeError):
 
 
 def host_lib_dir() -> Path:
-    """build/host of the repository (HEXWIRE_HOST_LIBS overrides it)."""
+    """build/host beside the package folders: the repository's in a checkout or an editable install,
+    the copy a wheel built after `make host-libs` carries in an install (setup.py); HEXWIRE_HOST_LIBS
+    overrides it."""
     override = os.environ.get("HEXWIRE_HOST_LIBS")
     if override:
         return Path(override)
@@ -25,7 +27,8 @@ def host_lib_dir() -> Path:
 
 def _load_private(path: Path) -> ctypes.CDLL:
     if not path.is_file():
-        raise FirmwareError(f"{path} does not exist: build the firmware host libraries with `make host-libs`")
+        raise FirmwareError(f"{path} does not exist: build the firmware host libraries with `make host-libs` (for an "
+                            "installed hexwire, before building its wheel, or point HEXWIRE_HOST_LIBS at them)")
     with tempfile.TemporaryDirectory(prefix="hexwire-sim-") as tmp:
         copy = Path(tmp) / path.name
         shutil.copyfile(path, copy)

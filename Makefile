@@ -69,6 +69,12 @@ recordings: setup host-libs
 	done
 	@ls -l recordings/*.mcap
 
+# ---- a wheel for installing elsewhere: package data and the firmware built here (setup.py) ------------
+.PHONY: wheel
+wheel: setup host-libs hil-lib $(FIRMWARE_IMAGES)
+	@$(PY) -m pip wheel . --no-deps --no-build-isolation -q -w $(BUILD)/dist
+	@ls -l $(BUILD)/dist/*.whl
+
 .PHONY: clean help
 clean:
 	rm -rf $(BUILD)
@@ -79,4 +85,5 @@ help:
 	@echo "make test      every test (C and Python); installs what it needs first"
 	@echo "make firmware  AVR images for the ATmega1284P in build/firmware/, with flash and RAM use"
 	@echo "make setup     apt packages and the .venv (idempotent)"
+	@echo "make wheel     build/dist/hexwire-*.whl: pip install it anywhere (README \"Installing hexwire elsewhere\")"
 	@echo "make recordings  remake the golden recordings in recordings/ (then review and commit them)"

@@ -34,7 +34,9 @@ from hexwire.sim.options import DEFAULT_FIRMWARE, FIRMWARES, OptionError, missin
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_MAZE = MAZES_DIR / "training.maze"
-DEFAULT_RECORD_DIR = REPO / "recordings" / "live"
+# a checkout's recordings/live/; an installed hexwire (no recordings/ beside its packages) records
+# under the current directory, as `hexwire record` does
+DEFAULT_RECORD_DIR = REPO / "recordings" / "live" if (REPO / "recordings").is_dir() else Path("recordings", "live")
 HEXWIRE = [sys.executable, "-m", "hexwire.cli"]
 START_TIMEOUT_S = 40.0
 STOP_TIMEOUT_S = 10.0
@@ -407,7 +409,8 @@ def run(args) -> int:
         libs = [host_lib_dir() / f"lib{u}.so" for u in ("motor", "sensor")]
         missing = [str(p) for p in libs if not p.is_file()]
         if missing:
-            return fail("run", f"{', '.join(missing)} missing: `make host-libs` builds them (`make run` does)")
+            return fail("run", f"{', '.join(missing)} missing: `make host-libs` builds them (`make run` does; for an "
+                        "installed hexwire, before building its wheel, or point HEXWIRE_HOST_LIBS at them)")
     if not 0 < args.port < 65536 or not _port_free(args.port):
         return fail("run", f"port {args.port} is not free on 127.0.0.1 (--port N picks another)")
     hub_port = int(hub_endpoint().rsplit(":", 1)[1])

@@ -118,25 +118,30 @@ def run_replay(args) -> int:
         "metrics": figures,
     }
     nothing = result.compared == 0
+    # --json: standard output holds the report, one JSON document; the verdict goes to stderr
+    say = sys.stderr if args.json else sys.stdout
     if nothing:  # e.g. a recording of the edge alone: no check has been made, so --check fails
         what = (f"{result.inputs} brain inputs but no brain outputs, recorded or replayed" if result.inputs else
                 f"no brain inputs ({', '.join(sorted(replay.INPUTS))}) and no brain outputs ({', '.join(replay.OUTPUTS)})")
         print(f"hexwire replay: {args.file}: nothing to compare: {what} of robot {recording.robot}"
               + ("; --check fails" if args.check else ""), file=sys.stderr)
-        print(f"replay {args.file}: 0 outputs compared, nothing to compare")
+        print(f"replay {args.file}: 0 outputs compared, nothing to compare", file=say)
     elif first is None:
-        print(f"replay {args.file}: {result.compared} outputs compared, identical")
+        print(f"replay {args.file}: {result.compared} outputs compared, identical", file=say)
     else:
         print(f"replay {args.file}: {len(result.divergences)} of {result.compared} outputs differ; first at "
               f"t={(first.log_time_ns - start_ns) / 1e9:.3f} s into the recording on {first.key} (#{first.index})\n"
-              f"  expected: {first.expected}\n  got:      {first.got}")
-    print(json.dumps(figures, indent=2))
+              f"  expected: {first.expected}\n  got:      {first.got}", file=say)
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        print(json.dumps(figures, indent=2))
     if args.report:
         with open(args.report, "w") as f:
             json.dump(report, f, indent=2)
     if args.bless:
         n = bless(recording, result, args.file)
-        print(f"blessed {args.file}: {n} brain outputs rewritten, inputs kept")
+        print(f"blessed {args.file}: {n} brain outputs rewritten, inputs kept", file=sys.stderr if args.json else sys.stdout)
     if args.publish:
         publish(recording, result, recording.robot, args.zenoh_config)
     return 1 if (args.check and (first is not None or nothing) and not args.bless) else 0
@@ -147,6 +152,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Feeds a recording's brain inputs through the brain core on the recorded clock and compares every output with the recorded one, byte for byte; --check exits 1 on a divergence, --bless rewrites the expected outputs.")
     p.add_argument("file", help="an MCAP recording")
     p.add_argument("--check", action="store_true", help="exit 1 on any divergence")
+    p.add_argument("--json", action="store_true",
+                   help="print the report (what --report writes) as the one JSON document on stdout; the verdict on stderr")
     p.add_argument("--bless", action="store_true", help="rewrite the expected outputs, keeping the inputs")
     p.add_argument("--params", metavar="FILE", help="replay with the brain parameters of this file")
     p.add_argument("--report", metavar="FILE", help="write the report as JSON to this file")

@@ -8,6 +8,7 @@ import argparse
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -15,6 +16,7 @@ from hexwire.cli import COMMANDS, build_parser
 from hexwire.sim.maze import MAZES_DIR
 
 HEXWIRE = [sys.executable, "-m", "hexwire.cli"]
+RECORDINGS = Path(__file__).resolve().parent.parent / "recordings"
 
 
 def parsers():
@@ -56,6 +58,7 @@ def test_a_bad_flag_prints_the_subcommands_usage(argv, usage):
     ["tune", "analyse", "--json"],
     ["scenario", str(MAZES_DIR / "corridor.maze"), "--json", "--timeout", "2"],
     ["frame", "decode", "00", "87", "04", "FF", "7F", "81", "01"],
+    ["replay", str(RECORDINGS / "corridor.mcap"), "--json", "--check"],
 ])
 def test_json_output_is_one_document(argv):
     proc = subprocess.run(HEXWIRE + argv, capture_output=True, text=True, timeout=120)

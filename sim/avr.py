@@ -16,6 +16,7 @@ from pathlib import Path
 from .firmware import FirmwareError
 
 HIL_REACHED, HIL_UART, HIL_FAULT = 0, 1, -1
+LIDAR_PIN = ("D", 5)  # PD5, PCINT29 (firmware/hal/avr/lidar_capture.c)
 _ROOT = Path(__file__).resolve().parent.parent
 _lib: ctypes.CDLL | None = None
 
@@ -44,6 +45,7 @@ def _library() -> ctypes.CDLL:
     p, u8p, u64, u32, u16 = ctypes.c_void_p, ctypes.c_char_p, ctypes.c_uint64, ctypes.c_uint32, ctypes.c_uint16
     for name, args, res in (
             ("hil_open", [ctypes.c_char_p, ctypes.c_char_p, u32, ctypes.c_char_p, ctypes.c_size_t], p),
+            ("hil_close", [p], None),
             ("hil_reset", [p, u64], None),
             ("hil_run", [p, u64], ctypes.c_int),
             ("hil_time_ns", [p], u64),
@@ -63,10 +65,14 @@ def _library() -> ctypes.CDLL:
 
 
 class AvrUnit:
-    """One unit's image under simavr."""
+    """One unit's image under simavr, with the host build's interface where the simulator uses both
+    (init, set_time_ns, adc_set, lidar_pin); its time moves only by run()."""
 
-    def __init__(self, unit: str, directory: Path | None = None, uart_baud: int = 1_000_000):
+    def __init__(self, unit: str, directory: Path | None = None, uart_baud: int = 1_000_000,
+                 adc_scale: tuple[float, int] = (5.0, 1023)):
         self.unit = unit
+        self.h = None
+        self.adc_scale = adc_scale  # (Vref in volts, the converter's largest count)
         self.path = (directory or elf_dir()) / f"{unit}.elf"
         self.lib = _library()
         err = ctypes.create_string_buffer(512)
@@ -79,6 +85,29 @@ class AvrUnit:
         self._times = (ctypes.c_uint64 * 512)()
         self._miso = ctypes.create_string_buffer(4096)
 
+    def close(self) -> None:
+        """frees the unit's slot in the library (a process holds at most 64 at once)"""
+        if self.h is not None:
+            self.lib.hil_close(self.h)
+            self.h = None
+
+    def __del__(self):
+        self.close()
+
+    def init(self, t_ns: int) -> None:
+        """a reset of the chip at t_ns (the host build's init)"""
+        self.lib.hil_reset(self.h, t_ns)
+
+    def set_time_ns(self, t_ns: int) -> None:
+        """nothing: the image keeps its own clock, which run() moves"""
+
+    def adc_set(self, channel: int, count: int) -> None:
+        """the IR model's count on an ADC pin, as the millivolts that give it (adc_millivolts)"""
+        self.adc_mv(channel, adc_millivolts(count, *self.adc_scale))
+
+    def lidar_pin(self, level: int) -> None:
+        self.pin(*LIDAR_PIN, level)
+
     def run(self, t_ns: int) -> int:
         r = self.lib.hil_run(self.h, t_ns)
         if r == HIL_FAULT:
@@ -87,9 +116,6 @@ class AvrUnit:
 
     def fault(self) -> str:
         return self.lib.hil_fault(self.h).decode(errors="replace")
-
-    def reset(self, t_ns: int) -> None:
-        self.lib.hil_reset(self.h, t_ns)
 
     def spi_begin(self, t0_ns: int, hz: int, gap_ns: int, mosi: bytes) -> int:
         """starts a transfer; returns when its last byte ends"""

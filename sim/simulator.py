@@ -26,7 +26,7 @@ from hexwire import schemas
 from . import kinematics
 from .ax12 import Servo, ServoBus
 from .body import Body
-from .avr import HIL_UART, AvrUnit, adc_millivolts
+from .avr import HIL_UART, AvrUnit
 from .firmware import MotorUnit, SensorUnit
 from .geometry import Walls
 from .maze import Maze, load
@@ -35,7 +35,6 @@ from .scoring import Scorer
 from .sensors import Adc, IrSensor, Lidar
 
 UNITS = ("motor", "sensor")
-LIDAR_PIN = ("D", 5)  # PD5, PCINT29 (firmware/hal/avr/lidar_capture.c)
 MAX_TRANSFER = 4096
 DEFAULT_ROBOT = schemas.load("keys.json")["default_robot"]
 
@@ -91,17 +90,15 @@ class Simulator:
         self._uart_seq = 0
         if firmware == "avr":
             self.motor = AvrUnit("motor", elf_dir, int(cfg["ax12"]["baud"]))
-            self.sensor = AvrUnit("sensor", elf_dir)
-            for s in self.ir:
-                self._adc_avr(s.port, s.measure(self._ir_distance(s), self.adc))
+            self.sensor = AvrUnit("sensor", elf_dir, adc_scale=(self.adc.vref, self.adc.max))
             self._run_until = self._run_until_avr
         else:
             self.motor = MotorUnit(lib_dir)
             self.sensor = SensorUnit(lib_dir)
-            for s in self.ir:
-                self.sensor.adc_set(s.port, s.measure(self._ir_distance(s), self.adc))
-            self.motor.init(0)
-            self.sensor.init(0)
+        for s in self.ir:
+            self.sensor.adc_set(s.port, s.measure(self._ir_distance(s), self.adc))
+        self.motor.init(0)
+        self.sensor.init(0)
         self._next_phys = self.physics_ns
         self._next_ir = min(s.next_ns for s in self.ir)
         self._next_motor = 0
@@ -166,20 +163,13 @@ class Simulator:
         lid = self.lidar
         dist = self._ray(lid.x, lid.y, lid.yaw) if lid.level == 0 else None
         level = lid.edge(t, dist)
-        if self.firmware == "avr":
-            self.sensor.pin(*LIDAR_PIN, level)
-            return
         self.sensor.set_time_ns(t)
         self.sensor.lidar_pin(level)
 
     def _ir_update(self, t: int) -> None:
         for s in self.ir:
             if s.next_ns == t:
-                value = s.measure(self._ir_distance(s), self.adc)
-                if self.firmware == "avr":
-                    self._adc_avr(s.port, value)
-                else:
-                    self.sensor.adc_set(s.port, value)
+                self.sensor.adc_set(s.port, s.measure(self._ir_distance(s), self.adc))
                 s.next_ns = t + s.curve.period_ns
         self._next_ir = min(s.next_ns for s in self.ir)
 
@@ -242,9 +232,6 @@ class Simulator:
         self.t_ns = t_end
 
     # -- the firmware under simavr -----------------------------------------------------------------
-    def _adc_avr(self, port: int, count: int) -> None:
-        self.sensor.adc_mv(port, adc_millivolts(count, self.adc.vref, self.adc.max))
-
     def _units_to(self, t: int) -> None:
         """Both images up to t; each byte the motor unit puts on the AX-12 bus reaches the servos
         when it has, and their answers are scheduled on its receive line."""
@@ -324,11 +311,7 @@ class Simulator:
         """Reset a unit (its init again, as after a reset of the chip); the world stays as it is."""
         if unit not in UNITS:
             raise SimError(f"unknown unit {unit!r} (motor or sensor)")
-        fw = self.motor if unit == "motor" else self.sensor
-        if self.firmware == "avr":
-            fw.reset(self.t_ns)
-        else:
-            fw.init(self.t_ns)
+        (self.motor if unit == "motor" else self.sensor).init(self.t_ns)
 
     def feet(self) -> list[tuple[float, float, float]]:
         """The six feet where the servos hold them now, in gait order (LF RF LM RM LB RB): robot

@@ -13,8 +13,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from hexwire.brain import scenario
-from hexwire.brain.mazegen import generate
+from hexwire.sim.scenario import harness as scenario
+from hexwire.sim.mazegen import generate
 from hexwire.sim.maze import MAZES_DIR, load, parse
 
 SHARED = MAZES_DIR

@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 from hexwire import schemas
-from hexwire.brain import scenario
+from hexwire.sim.scenario import harness as scenario
 from hexwire.sim.simulator import Simulator
 
 ROOT = Path(__file__).resolve().parent.parent

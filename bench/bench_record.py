@@ -35,10 +35,10 @@ def main() -> int:
     ap.add_argument("--runs", type=int, default=3, help="runs per figure, the best is printed (default 3)")
     args = ap.parse_args()
 
-    from hexwire.console import journal
-    from hexwire.console.mcap_log import McapLog
-    from hexwire.console.record import Recorder
-    from hexwire.console.recording import load
+    from hexwire.record import journal
+    from hexwire.record.mcap_log import McapLog
+    from hexwire.record.recorder import Recorder
+    from hexwire.record.recording import load
 
     recs = load(str(ROOT / "recordings" / "training.mcap")).records
     span = (recs[-1].log_time_ns - recs[0].log_time_ns) / 1e9

@@ -32,8 +32,8 @@ MESSAGE = {"stamp_ns": 0, "seq": 0, "ir_down": 0.11, "ir_fl": 0.33, "ir_bl": 0.3
 
 
 def replay_speed(runs: int) -> None:
-    from hexwire.console import replay
-    from hexwire.console.recording import load
+    from hexwire.ops.replay import core as replay
+    from hexwire.record.recording import load
 
     print("replay through the brain core (recorded time / wall time, median of %d runs)" % runs)
     for path in sorted((ROOT / "recordings").glob("*.mcap")):
@@ -63,7 +63,7 @@ def offer(pub, rate: int, seconds: float, seq0: int) -> int:
 
 def throughput(seconds: float) -> None:
     from hexwire import schemas
-    from hexwire.console.recording import load
+    from hexwire.record.recording import load
     from hexwire.zsession import open_session
     import zenoh
 

@@ -5,10 +5,11 @@ from __future__ import annotations
 import logging
 import signal
 
+from hexwire import schemas
+from hexwire.brain import core, params
+from hexwire.brain.node import BrainNode
 from hexwire.usage import fail
-
-# hexwire.sim.options.FIRMWARES, spelled out: importing hexwire.sim would load the simulator into `hexwire brain`
-FIRMWARES = ("host", "avr")
+from hexwire.zsession import open_session
 
 
 def register(sub) -> None:
@@ -23,36 +24,9 @@ def register(sub) -> None:
     b.add_argument("--node-id", metavar="ID", help="id in the liveliness token hex/<r>/alive/brain/<id> (default: the zenoh session id)")
     b.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (default: until SIGINT/SIGTERM)")
     b.set_defaults(run=run_brain)
-    s = sub.add_parser("scenario", help="simulator, edge logic and brain in one process on a virtual clock",
-                       description="Runs the simulator (both firmwares in the loop), the edge logic and the brain "
-                       "in one process, as fast as the CPU allows; prints the simulator's summary. Exit code 0 "
-                       "when the robot left the maze without a collision, 1 otherwise.")
-    s.add_argument("maze", metavar="MAZE", help="maze file (DESIGN.md format)")
-    s.add_argument("--seed", metavar="N", type=int, default=0, help="simulator seed (default 0)")
-    s.add_argument("--firmware", choices=FIRMWARES, default=FIRMWARES[0],
-                   help="the units' firmware in the simulator: host (its host build) or avr (build/firmware/"
-                   "{sensor,motor}.elf under simavr; `make firmware` builds them) (default host)")
-    s.add_argument("--params", metavar="FILE", help="brain parameter file (default: brain/params.json)")
-    s.add_argument("--timeout", type=float, default=900.0, metavar="S", help="give up after S simulated seconds (default 900)")
-    s.add_argument("--sensor-hz", type=float, default=50.0, metavar="HZ",
-                   help="the edge's sensor poll rate (default 50: the IRs refresh at 20 Hz; 0 = as fast as the "
-                   "bus allows, the live default, about half the speed)")
-    s.add_argument("--json", action="store_true", help="print the summary as JSON")
-    s.add_argument("--record", metavar="FILE", help="also write every message of the run to this MCAP file, "
-                   "log time = simulated time (how the golden recordings in recordings/ are made)")
-    s.set_defaults(run=run_scenario)
-
-
 
 
 def run_brain(args) -> int:
-    from hexwire import schemas
-
-    from hexwire.zsession import open_session
-
-    from . import core, params
-    from .node import BrainNode
-
     logging.basicConfig(level=logging.INFO, format="%(asctime)s brain %(levelname)s %(message)s")
     try:
         schemas.key("alive", args.robot, role="brain", id="x")
@@ -72,48 +46,3 @@ def run_brain(args) -> int:
     finally:
         node.close()
     return 0
-
-
-def run_scenario(args) -> int:
-    import json
-
-    from . import params, scenario
-
-    if args.timeout <= 0:
-        return fail(args.command, f"--timeout {args.timeout}: must be a positive number of seconds")
-    try:
-        p = params.load(args.params)
-        from hexwire.sim.maze import load as load_maze
-        maze = load_maze(args.maze)
-        from hexwire.sim.options import sim_options
-        sim_options(args.firmware)  # refused before a --record file is made
-    except (ValueError, OSError) as exc:
-        return fail(args.command, str(exc))
-    recorder = None
-    if args.record:
-        from hexwire.console.scenario_record import ScenarioRecorder
-        try:
-            recorder = ScenarioRecorder(args.record, robot="hex1", maze=maze.name, seed=args.seed, params=p,
-                                        firmware=args.firmware)
-        except OSError as exc:
-            return fail(args.command, f"--record {args.record}: {exc.strerror}")
-    try:
-        result = scenario.run(maze, seed=args.seed, params=p, timeout_s=args.timeout, sensor_hz=args.sensor_hz,
-                              on_message=recorder.on_message if recorder else None, firmware=args.firmware)
-    except (ValueError, RuntimeError) as exc:  # a bad seed; a missing or failing AVR image (FirmwareError, AvrFault)
-        return fail(args.command, str(exc))
-    finally:
-        if recorder:
-            recorder.close()
-    s = result.summary
-    if args.json:
-        print(json.dumps(s, indent=2, sort_keys=True))
-    else:
-        verdict = "left the maze" if s["exited"] else "did not leave the maze"
-        print(f"{s['maze']} seed {s['seed']}, {s['firmware']} firmware: {verdict} in {s['sim_time_s']:.1f} s simulated, "
-              f"{s['collisions']} collisions, path {s['path_length_m']:.2f} m "
-              f"(shortest {s['optimal_path_m']:.2f} m), real-time factor {result.real_time_factor:.1f}")
-        if result.decisions:
-            last = result.decisions[-1]
-            print(f"last decision: {last['decision']}: {last['reason']}")
-    return 0 if result.ok else 1

@@ -23,7 +23,7 @@ from . import params as params_mod
 from .decide import Candidate, decide
 from .perception import Geometry, Perception, perceive
 from .pid import ZERO, PidState, pid_step
-from .tilemap import NAMES, N, TileMap, Tile, neighbour, relative
+from .tilemap import NAMES, N, Tile, TileMap, neighbour, relative
 from .votes import vote
 
 INPUTS = ("sensor_ranges", "motor_status", "mode", "params_brain")

@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .perception import OPEN, UNKNOWN, WALL, Perception
-from .tilemap import NAMES, Plan, TileMap, Tile, neighbour, plan, relative
+from .tilemap import NAMES, Plan, Tile, TileMap, neighbour, plan, relative
 
 TURN_DECISIONS = {0: "go_forward", 1: "turn_left", -1: "turn_right", 2: "turn_around"}
 SIDE_TURNS = (("left", 1), ("ahead", 0), ("right", -1))

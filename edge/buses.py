@@ -13,7 +13,7 @@ import struct
 from pathlib import Path
 from typing import Protocol
 
-from .config import spi_device
+from hexwire.vbus import default_spi_dir, socket_path, spi_device
 
 MAX_SOCKET_TRANSFER = 4096
 
@@ -123,18 +123,12 @@ class SimBus:
         return bytes(self._sim.spi_transfer(self.unit, self.hz, bytes(mosi)))
 
 
-def socket_path(spi_dir: str | Path, unit: str) -> Path:
-    bus, cs = spi_device(unit)
-    return Path(spi_dir) / f"spi{bus}.{cs}.sock"
-
-
 def open_buses(kind: str, hz: int, spi_dir: str | Path | None = None) -> dict[str, Bus]:
     """Both units' buses for `hexwire edge --bus KIND`."""
     if kind == "spidev":
         return {unit: SpidevBus(*spi_device(unit), hz) for unit in ("motor", "sensor")}
     if kind == "sim":
         if spi_dir is None:
-            from hexwire.sim.cli import default_spi_dir  # noqa: PLC0415 - where `hexwire sim` serves by default
             spi_dir = default_spi_dir()
         buses = {unit: SocketBus(socket_path(spi_dir, unit), hz) for unit in ("motor", "sensor")}
         for bus in buses.values():

@@ -7,9 +7,15 @@ import argparse
 import logging
 import signal
 
-from hexwire.usage import fail
-
 from hexwire import schemas
+from hexwire.edge import button, stop
+from hexwire.edge.buses import BusError, open_buses
+from hexwire.edge.clock import MonotonicClock
+from hexwire.edge.node import EdgeNode
+from hexwire.edge.runner import EdgeRunner
+from hexwire.record.recorder import Recorder, default_metadata
+from hexwire.usage import fail
+from hexwire.zsession import open_session
 
 from .config import EdgeConfig
 
@@ -60,11 +66,6 @@ def register(sub) -> None:
 
 
 def run_edge(args) -> int:
-    from .buses import BusError, open_buses
-    from .clock import MonotonicClock
-    from .node import EdgeNode
-    from .runner import EdgeRunner
-    from hexwire.zsession import open_session
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s edge %(levelname)s %(message)s")
     try:
@@ -76,7 +77,6 @@ def run_edge(args) -> int:
     clock = MonotonicClock()
     recorder = None
     if args.record:
-        from hexwire.console.record import Recorder, default_metadata
         recorder = Recorder(args.record.rstrip("/") + "/", default_metadata(cfg.robot, {"source": "hexwire edge --record",
                             "bus": args.bus, "spi_hz": str(cfg.spi_hz)}), int(args.rotate_mb * 1e6))
     try:
@@ -98,9 +98,7 @@ def run_edge(args) -> int:
 
 
 def run_button(args) -> int:
-    from hexwire.zsession import open_session
 
-    from . import button
 
     robot = args.robot or schemas.load("keys.json")["default_robot"]
     try:
@@ -114,9 +112,7 @@ def run_button(args) -> int:
 
 
 def run_stop(args) -> int:
-    from hexwire.zsession import open_session
 
-    from . import stop
 
     robot = args.robot or schemas.load("keys.json")["default_robot"]
     try:

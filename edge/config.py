@@ -78,9 +78,3 @@ def spi_caps() -> dict[str, int]:
     """The highest SPI clock each unit keeps up with, in Hz (robot.json spi.max_hz), in UNITS order."""
     caps = schemas.robot()["spi"]["max_hz"]
     return {unit: int(caps[unit]) for unit in UNITS}
-
-
-def spi_device(unit: str) -> tuple[int, int]:
-    """(bus, chip select) of a unit, e.g. motor -> (0, 0)."""
-    bus, cs = schemas.robot()["edge"]["spi_devices"][unit]
-    return int(bus), int(cs)

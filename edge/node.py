@@ -24,7 +24,7 @@ _WAKE = object()  # put by stop() to end an idle wait; never reaches the core
 class EdgeNode:
     def __init__(self, runner: EdgeRunner, session: zenoh.Session, node_id: str | None = None,
                  button_pin: int | None = None, recorder=None):
-        """`session` becomes the node's: close() closes it. `recorder` (a hexwire.console.record
+        """`session` becomes the node's: close() closes it. `recorder` (a hexwire.record.recorder
         Recorder), if given, gets every message the edge publishes and every input it takes."""
         self.recorder = recorder
         self.runner = runner

@@ -25,7 +25,7 @@ from __future__ import annotations
 from collections import Counter
 from dataclasses import dataclass, field
 
-from hexwire.frame import RAW_BYTES, Decoder, Frame, FrameError, PROTOCOL, by_id, encode_frame, to_v2
+from hexwire.frame import PROTOCOL, RAW_BYTES, Decoder, Frame, FrameError, by_id, encode_frame, to_v2
 from hexwire.frame.fields import FieldError, values
 
 from .buses import Bus, BusError

@@ -13,18 +13,18 @@ from . import __version__
 
 # command -> the module whose register(subparsers) adds it
 COMMANDS = {
-    "run": "hexwire.console.run",
+    "run": "hexwire.ops.run.supervisor",
     "sim": "hexwire.sim.cli",
     "edge": "hexwire.edge.cli",
     "button": "hexwire.edge.cli",
     "stop": "hexwire.edge.cli",
     "brain": "hexwire.brain.cli",
-    "scenario": "hexwire.brain.cli",
-    "record": "hexwire.console.record",
-    "replay": "hexwire.console.replay_cli",
-    "console": "hexwire.console.console",
-    "tune": "hexwire.console.tune",
-    "view": "hexwire.console.view",
+    "scenario": "hexwire.sim.scenario.cli",
+    "record": "hexwire.record.recorder",
+    "replay": "hexwire.ops.replay.cli",
+    "console": "hexwire.ops.console.server",
+    "tune": "hexwire.ops.tune.cli",
+    "view": "hexwire.ops.view.cli",
     "frame": "hexwire.frame.cli",
 }
 

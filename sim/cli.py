@@ -7,16 +7,18 @@ import argparse
 import json
 import signal
 import sys
-import tempfile
 from pathlib import Path
 
 from hexwire import schemas
+from hexwire.vbus import default_spi_dir
+from hexwire.zsession import open_session
 
 from .avr import AvrFault
 from .firmware import FirmwareError
 from .maze import MazeError, load
 from .options import DEFAULT_FIRMWARE, FIRMWARES, OptionError, sim_options, spi_gap_us_to_ns
 from .simulator import DEFAULT_ROBOT, SimError, Simulator
+from .spi_server import SpiServer
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -57,10 +59,6 @@ def physics_dt_ms() -> int:
 MAX_TRUTH_HZ = 1000.0  # the server loop turns at least every 2 ms; faster would only repeat poses
 
 
-def default_spi_dir() -> str:
-    return str(Path(tempfile.gettempdir()) / "hexwire-sim")
-
-
 class _Stop:
     def __init__(self):
         self.reason = None
@@ -70,7 +68,6 @@ class _Stop:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .spi_server import SpiServer  # noqa: PLC0415 - keeps `hexwire --help` light
 
     if args.duration is not None and not args.duration > 0:
         print(f"hexwire sim: --duration {args.duration}: must be a positive number of seconds", file=sys.stderr)
@@ -149,7 +146,6 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _open_truth(config_file: str | None, robot: str):
-    from hexwire.zsession import open_session  # noqa: PLC0415
 
     session = open_session(config_file)
     return session.declare_publisher(schemas.key("sim_truth", robot)), session

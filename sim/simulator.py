@@ -24,9 +24,9 @@ import numpy as np
 from hexwire import schemas
 
 from . import kinematics
+from .avr import HIL_UART, AvrUnit
 from .ax12 import Servo, ServoBus
 from .body import Body
-from .avr import HIL_UART, AvrUnit
 from .firmware import MotorUnit, SensorUnit
 from .geometry import Walls
 from .maze import Maze, load

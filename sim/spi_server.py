@@ -21,17 +21,12 @@ import time
 from pathlib import Path
 from typing import Callable
 
-from hexwire import schemas
+from hexwire.vbus import socket_name
 
 from .simulator import MAX_TRANSFER, UNITS, SimError, Simulator
 
 HEADER = struct.Struct(">IH")
 SLICE_NS = 5_000_000  # at most this much simulated time between two looks at the sockets
-
-
-def socket_name(unit: str) -> str:
-    bus, cs = schemas.robot()["edge"]["spi_devices"][unit]
-    return f"spi{bus}.{cs}.sock"
 
 
 LAG_WARN_S = 0.5  # behind the paced target by more than this (real seconds): say so

@@ -6,7 +6,7 @@ import math
 import pytest
 
 from hexwire.brain.decide import decide
-from hexwire.brain.mazegen import generate
+from hexwire.sim.mazegen import generate
 from hexwire.brain.perception import OPEN, UNKNOWN, WALL, Perception, Side
 from hexwire.brain.tilemap import E, N, S, W, TileMap, edge_key, neighbour, plan, relative
 from hexwire.brain.votes import vote

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from hexwire.brain import scenario
-from hexwire.brain.mazegen import generate
+from hexwire.sim.scenario import harness as scenario
+from hexwire.sim.mazegen import generate
 from hexwire.sim.maze import MAZES_DIR, load, parse
 
 MAZES = MAZES_DIR

@@ -16,8 +16,8 @@ from hypothesis import strategies as st
 
 from hexwire import payload, schemas
 from hexwire.cli import main
-from hexwire.console import console as console_mod
-from hexwire.console.recording import load
+from hexwire.ops.console import server as console_mod
+from hexwire.record.recording import load
 
 from console_helpers import MAZES, EventStream, Robotside, ServedConsole, ranges, read_response
 from zenoh_helpers import use_private_hub, wait_for

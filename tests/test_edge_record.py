@@ -5,7 +5,7 @@ import sys
 import time
 
 from hexwire import schemas
-from hexwire.console.recording import load
+from hexwire.record.recording import load
 from hexwire.zsession import open_session
 from hexwire.sim.maze import MAZES_DIR
 

@@ -15,7 +15,7 @@ from golden_diff import first_difference, metadata, read
 
 from hexwire import schemas
 from hexwire.brain import params as brain_params
-from hexwire.console.scenario_record import sim_log_time_epoch
+from hexwire.sim.scenario.recorder import sim_log_time_epoch
 
 ROOT = Path(__file__).resolve().parent.parent
 TOOL = str(Path(sys.executable).parent / "hexwire")

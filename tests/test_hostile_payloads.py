@@ -26,8 +26,8 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from hexwire import payload, schemas
-from hexwire.console.console import SUBSCRIBED as CONSOLE_TAKES
-from hexwire.console.recording import load
+from hexwire.ops.console.server import SUBSCRIBED as CONSOLE_TAKES
+from hexwire.record.recording import load
 from hexwire.sim.firmware import host_lib_dir
 from hexwire.zsession import open_session
 

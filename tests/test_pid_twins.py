@@ -1,4 +1,4 @@
-"""The PID twins (issue 13): ops-console/tune_loop.py's pid_tf, the brain's regulator as a discrete
+"""The PID twins (issue 13): ops-console/tune/loop.py's pid_tf, the brain's regulator as a discrete
 transfer function, against brain/pid.py's pid_step run step by step on the same input. With the
 clamps out of reach (and so the anti-windup idle) the regulator is linear, so both must give the
 same output sequence to 1e-9: for a step, an impulse and a random input, for several gain sets
@@ -11,7 +11,7 @@ import pytest
 
 from hexwire.brain import params as brain_params
 from hexwire.brain.pid import PidState, pid_step
-from hexwire.console.tune_loop import pid_tf
+from hexwire.ops.tune.loop import pid_tf
 
 N = 300
 AMPLITUDE = 1e-3  # error in m or rad: small enough that no clamp is reached (checked every step)

@@ -12,9 +12,10 @@ import pytest
 from mcap.reader import make_reader
 
 from hexwire import schemas
-from hexwire.console import mcap_log, record
-from hexwire.console.mcap_log import McapLog
-from hexwire.console.recover import recover
+from hexwire.record import mcap_log
+from hexwire.record import recorder as record
+from hexwire.record.mcap_log import McapLog
+from hexwire.record.recover import recover
 from hexwire.zsession import open_session
 
 from zenoh_helpers import use_private_hub, wait_for
@@ -170,7 +171,7 @@ BAD_PAYLOADS = {  # reason -> a payload hexwire.payload refuses for it (or that 
 
 
 def test_refused_payloads_are_kept_raw_on_a_channel_per_key_and_reason(tmp_path):
-    from hexwire.console.recording import load
+    from hexwire.record.recording import load
 
     assert set(BAD_PAYLOADS) == set(mcap_log.RAW_REASONS)
     path = tmp_path / "bad.mcap"
@@ -232,7 +233,7 @@ def test_the_inbox_is_bounded_in_messages_and_bytes_and_counts_what_it_drops():
 
 
 def test_the_recorder_survives_bad_payloads_and_reports_them(tmp_path, session):
-    from hexwire.console.recording import load
+    from hexwire.record.recording import load
 
     out, status = tmp_path / "run.mcap", tmp_path / "status.json"
     proc = start_recorder(out, "--status", str(status))
@@ -336,7 +337,7 @@ def _snapshot(path, to):
 
 
 def test_recover_takes_the_chunks_then_what_only_the_journal_has(tmp_path):
-    from hexwire.console import journal
+    from hexwire.record import journal
 
     lines = []
     rec = record.Recorder(str(tmp_path / "a.mcap"), {"robot": "hex1"}, say=lines.append)

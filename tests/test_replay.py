@@ -11,8 +11,8 @@ import pytest
 
 from hexwire import schemas
 from hexwire.brain import params as brain_params
-from hexwire.console import replay
-from hexwire.console.recording import RecordingError, load
+from hexwire.ops.replay import core as replay
+from hexwire.record.recording import RecordingError, load
 
 ROOT = Path(__file__).resolve().parent.parent
 GOLDEN = sorted((ROOT / "recordings").glob("*.mcap"))
@@ -106,7 +106,7 @@ def test_not_an_mcap_file_is_refused(tmp_path):
 
 def test_check_fails_on_a_recording_with_nothing_to_compare(tmp_path):
     """A file without the brain's traffic (here only the simulator's truth) is no passed check."""
-    from hexwire.console.mcap_log import McapLog
+    from hexwire.record.mcap_log import McapLog
 
     golden = load(str(ROOT / "recordings" / "corridor.mcap"))
     path = tmp_path / "truth-only.mcap"
@@ -149,8 +149,8 @@ def test_another_mcap_reader_opens_the_recording(path):
 
 
 def test_refused_payloads_in_a_recording_are_skipped_by_replay_and_view_and_kept_by_bless(tmp_path):
-    from hexwire.console.mcap_log import McapLog
-    from hexwire.console.view import convert
+    from hexwire.record.mcap_log import McapLog
+    from hexwire.ops.view.cli import convert
 
     golden = load(str(ROOT / "recordings" / "corridor.mcap"))
     path = tmp_path / "with-refused.mcap"

@@ -19,8 +19,8 @@ import pytest
 
 from hexwire import schemas
 from hexwire.cli import main
-from hexwire.console import run as run_mod
-from hexwire.console.recording import load
+from hexwire.ops.run import supervisor as run_mod
+from hexwire.record.recording import load
 from hexwire.zsession import open_session
 from hexwire.sim.maze import MAZES_DIR
 
@@ -380,7 +380,7 @@ def test_the_port_probe_ignores_a_lingering_time_wait_but_not_a_listener():
 def test_stale_run_folders_are_removed_and_live_ones_kept(tmp_path):
     parent = tmp_path / "runs"
     mine = run_mod.RunDir(parent)
-    script = ("import sys, time; from pathlib import Path; from hexwire.console import run; "
+    script = ("import sys, time; from pathlib import Path; from hexwire.ops.run import supervisor as run; "
               "d = run.RunDir(Path(sys.argv[1])); print(d.path, flush=True); time.sleep(60)")
     other = subprocess.Popen([sys.executable, "-c", script, str(parent)], stdout=subprocess.PIPE, text=True)
     theirs = Path(other.stdout.readline().strip())

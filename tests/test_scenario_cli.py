@@ -9,8 +9,9 @@ from pathlib import Path
 import pytest
 
 from hexwire.cli import main
-from hexwire.console.recording import load
+from hexwire.record.recording import load
 from hexwire.sim import simulator as simulator_mod
+from hexwire.sim.scenario import harness
 from hexwire.sim.maze import MAZES_DIR
 
 CORRIDOR = str(MAZES_DIR / "corridor.maze")
@@ -54,7 +55,7 @@ def avr_stand_in(monkeypatch):
             calls.append(dict(firmware=firmware, spi_gap_ns=spi_gap_ns))
             super().__init__(maze, seed, robot, **kw)
 
-    monkeypatch.setattr(simulator_mod, "Simulator", StandIn)
+    monkeypatch.setattr(harness, "Simulator", StandIn)  # the name the harness runs
     return calls
 
 

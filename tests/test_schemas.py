@@ -117,7 +117,7 @@ def _agreement_corpus():
     """Every message kind of the golden recordings, and each mutated field by field."""
     from pathlib import Path
 
-    from hexwire.console.recording import load as load_recording
+    from hexwire.record.recording import load as load_recording
 
     samples = {}
     for path in sorted((Path(__file__).resolve().parent.parent / "recordings").glob("*.mcap")):

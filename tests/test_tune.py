@@ -14,8 +14,10 @@ from hexwire import schemas
 from hexwire.brain import initial_state, params as brain_params
 from hexwire.brain.node import BrainNode
 from hexwire.cli import main
-from hexwire.console import tune, tune_loop, tune_model
-from hexwire.console.mcap_log import McapLog
+from hexwire.ops.tune import cli as tune
+from hexwire.ops.tune import loop as tune_loop
+from hexwire.ops.tune import model as tune_model
+from hexwire.record.mcap_log import McapLog
 from hexwire.zsession import open_session
 from zenoh_helpers import use_private_hub
 

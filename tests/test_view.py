@@ -18,9 +18,9 @@ import rerun as rr
 
 from hexwire import schemas
 from hexwire.cli import main
-from hexwire.console.mcap_log import McapLog
-from hexwire.console.recording import load
-from hexwire.console.view_entities import RANGES
+from hexwire.record.mcap_log import McapLog
+from hexwire.record.recording import load
+from hexwire.ops.view.entities import RANGES
 from hexwire.sim.maze import MAZES_DIR, load as load_maze
 
 from zenoh_helpers import subprocess_env, use_private_hub

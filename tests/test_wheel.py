@@ -72,7 +72,7 @@ def test_the_wheel_carries_schemas_mazes_web_assets_and_the_built_firmware(wheel
                 "hexwire/schema_files/robot.json", "hexwire/console/web/index.html", "hexwire/brain/params.json"}
     expected |= {f"hexwire/schema_files/zenoh/{p.name}" for p in (REPO / "schemas" / "zenoh").glob("*.json")}
     expected |= {f"hexwire/mazes/{p.name}" for p in (REPO / "mazes").glob("*.maze")}
-    expected |= {f"hexwire/console/web/{p.name}" for p in (REPO / "ops-console" / "web").iterdir()}
+    expected |= {f"hexwire/ops/console/web/{p.name}" for p in (REPO / "ops-console" / "console" / "web").iterdir()}
     expected |= {f"hexwire/build/{p.relative_to(REPO / 'build')}" for p in (REPO / "build" / "host").glob("lib*.so")}
     expected |= {"hexwire/build/host/libmotor.so", "hexwire/build/host/libsensor.so", "hexwire/build/hil/libhexwire_avr.so",
                  "hexwire/build/firmware/sensor.elf", "hexwire/build/firmware/motor.elf"}
@@ -82,9 +82,9 @@ def test_the_wheel_carries_schemas_mazes_web_assets_and_the_built_firmware(wheel
 
 
 def test_the_installed_hexwire_reads_nothing_of_the_repository(installed):
-    code = ("import json, sys, hexwire.cli, hexwire.sim.simulator, hexwire.console.run, hexwire.console.view\n"
+    code = ("import json, sys, hexwire.cli, hexwire.sim.simulator, hexwire.ops.run.supervisor, hexwire.ops.view.cli\n"
             "from hexwire import schemas\nfrom hexwire.sim.maze import MAZES_DIR\n"
-            "from hexwire.sim.firmware import host_lib_dir\nfrom hexwire.console.console import WEB_DIR\n"
+            "from hexwire.sim.firmware import host_lib_dir\nfrom hexwire.ops.console.server import WEB_DIR\n"
             "schemas.robot(); schemas.key('cmd_walk'); schemas.load('zenoh/cmd_walk.schema.json')\n"
             "files = [m.__file__ for n, m in sys.modules.items() if n.startswith('hexwire') and getattr(m, '__file__', None)]\n"
             "print(json.dumps({'dirs': [str(schemas.schemas_dir()), str(MAZES_DIR), str(host_lib_dir()), str(WEB_DIR)],"

@@ -6,6 +6,8 @@ import argparse
 import json
 import sys
 
+from hexwire import schemas
+
 from .codec import FrameError, decode
 from .fields import FieldError, encode_message, explain, parity_verdict
 from .table import MESSAGES, by_name
@@ -66,7 +68,6 @@ def cmd_decode(args) -> int:
 
 
 def _raw_bytes():
-    from .. import schemas
     return schemas.load("messages.json")["raw_bytes"]
 
 

@@ -14,7 +14,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .crc import INIT as CRC_INIT, crc16, crc_update
+from .crc import INIT as CRC_INIT
+from .crc import crc16, crc_update
 from .table import PROTOCOL, V2, MessageDef, by_id
 
 GARBAGE = PROTOCOL["garbage_byte"]

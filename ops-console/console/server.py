@@ -31,10 +31,12 @@ from pathlib import Path
 
 from hexwire import payload, schemas
 from hexwire.refusals import Refusals
+from hexwire.sim.maze import load
 from hexwire.stopflag import StopFlag
 from hexwire.usage import fail
+from hexwire.zsession import open_session
 
-log = logging.getLogger("hexwire.console")
+log = logging.getLogger("hexwire.ops")
 
 WEB_DIR = Path(__file__).resolve().parent / "web"
 STATIC_TYPES = {".html": "text/html; charset=utf-8", ".js": "text/javascript; charset=utf-8",
@@ -95,7 +97,6 @@ def build_command(request: dict, seq: int, stamp_ns: int) -> tuple[str, dict]:
 
 def maze_view(path: str) -> dict:
     """The maze as the page draws it: walls as segments in metres (origin south-west, y north)."""
-    from hexwire.sim.maze import load  # noqa: PLC0415 - only with --maze
 
     m = load(path)
     return {"name": m.name, "tile": m.tile, "width": m.width, "height": m.height,
@@ -652,7 +653,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run_console(args) -> int:
-    from hexwire.zsession import open_session  # noqa: PLC0415
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s console %(levelname)s %(message)s")
     try:

@@ -27,12 +27,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hexwire import schemas
+from hexwire.sim.firmware import host_lib_dir
+from hexwire.sim.maze import MAZES_DIR
+from hexwire.sim.options import DEFAULT_FIRMWARE, FIRMWARES, missing_elfs
 from hexwire.stopflag import StopFlag
 from hexwire.usage import fail
-from hexwire.sim.maze import MAZES_DIR
-from hexwire.sim.options import DEFAULT_FIRMWARE, FIRMWARES, OptionError, missing_elfs, sim_options
+from hexwire.zsession import hub_endpoint, open_session
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]  # the checkout (ops-console/run/ -> .)
 DEFAULT_MAZE = MAZES_DIR / "training.maze"
 # a checkout's recordings/live/; an installed hexwire (no recordings/ beside its packages) records
 # under the current directory, as `hexwire record` does
@@ -390,8 +392,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args) -> int:
-    from hexwire.sim.firmware import host_lib_dir  # noqa: PLC0415
-    from hexwire.zsession import hub_endpoint, open_session  # noqa: PLC0415
 
     maze = Path(args.maze) if args.maze else DEFAULT_MAZE
     if not maze.is_file():

@@ -11,8 +11,14 @@ import time
 from dataclasses import dataclass, field
 
 from hexwire import schemas
-
-from . import core
+from hexwire.brain import core
+from hexwire.edge.buses import SimBus
+from hexwire.edge.clock import SimClock
+from hexwire.edge.config import UNITS, EdgeConfig
+from hexwire.edge.core import Liveliness, Message, Publish
+from hexwire.edge.runner import EdgeRunner
+from hexwire.sim.options import sim_options
+from hexwire.sim.simulator import Simulator
 
 BRAIN_INPUTS = ("sensor_ranges", "motor_status", "mode")
 BOOT_S = 2.0          # the motor unit stands up before the start button is pressed
@@ -44,13 +50,6 @@ def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.
     default). `on_message(name, msg)`, if given, sees every message published on the way.
     firmware: "host" (the host build) or "avr" (the ELFs under simavr); the summary's "firmware".
     spi_hz: the edge's SPI clock (default: the edge's, within the units' cap)."""
-    from hexwire.edge.buses import SimBus
-    from hexwire.edge.clock import SimClock
-    from hexwire.edge.config import UNITS, EdgeConfig
-    from hexwire.edge.core import Liveliness, Message, Publish
-    from hexwire.edge.runner import EdgeRunner
-    from hexwire.sim.options import sim_options
-    from hexwire.sim.simulator import Simulator
 
     sim_kw = sim_options(firmware)  # only what differs from the simulator's defaults
     started = time.perf_counter()

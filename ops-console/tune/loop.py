@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
-from .tune_model import Model
+from hexwire.ops.tune.model import Model
 
 LOOPS = ("offset", "heading")
 PID_GROUP = {"offset": "offset_pid", "heading": "heading_pid"}

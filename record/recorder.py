@@ -20,11 +20,12 @@ import time
 from pathlib import Path
 
 from hexwire import __version__, schemas
+from hexwire.record.journal import Journal, journal_path
+from hexwire.record.mcap_log import McapLog, refused_topic
+from hexwire.record.recover import RecoverError, recover
 from hexwire.refusals import Refusals
-
-from .journal import Journal, journal_path
-from .mcap_log import McapLog, refused_topic
-from .recover import RecoverError, recover
+from hexwire.usage import fail
+from hexwire.zsession import ZenohSessionError, open_session
 
 FLUSH_EVERY_S = 1.0          # close the chunk, fsync the file, empty the journal
 QUEUE_MAX_MESSAGES = 20_000  # what the zenoh callback may queue for the writer, beyond that: dropped
@@ -239,8 +240,6 @@ def run_record(args) -> int:
                           "stopped_by": result.stopped_by, "from_journal": result.from_journal,
                           "journal": result.journal, "missing": result.missing, "out": out}))
         return 0
-    from hexwire.usage import fail
-    from hexwire.zsession import ZenohSessionError, open_session
 
     extra = {}
     for item in args.meta:

@@ -13,9 +13,8 @@ from mcap.stream_reader import MAGIC_SIZE, StreamReader
 from mcap.writer import MCAP0_MAGIC
 
 from hexwire import __version__
-
-from . import journal
-from .mcap_log import REFUSED_METADATA, McapLog
+from hexwire.record import journal
+from hexwire.record.mcap_log import REFUSED_METADATA, McapLog
 
 
 class RecoverError(ValueError):

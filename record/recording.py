@@ -10,8 +10,7 @@ from dataclasses import dataclass
 from mcap.reader import make_reader
 
 from hexwire import payload, schemas
-
-from .mcap_log import NOT_OBJECT
+from hexwire.record.mcap_log import NOT_OBJECT
 
 
 class RecordingError(ValueError):

@@ -14,7 +14,7 @@ from collections import defaultdict
 import numpy as np
 import rerun as rr
 
-from .view_entities import PATH, POSE, WALLS, Item
+from hexwire.ops.view.entities import PATH, POSE, WALLS, Item
 
 APPLICATION_ID = "hexwire"
 HEADING_ARROW_M = 0.12  # drawn length of the heading arrow, about the body's half length

@@ -3,6 +3,7 @@ order; the outputs are compared with the recorded ones after canonical JSON, byt
 
 from __future__ import annotations
 
+import json
 import math
 from collections import Counter
 from dataclasses import dataclass, field
@@ -10,8 +11,7 @@ from typing import Callable
 
 from hexwire import schemas
 from hexwire.brain import core
-
-from .recording import Record, Recording
+from hexwire.record.recording import Record, Recording
 
 INPUTS = set(core.INPUTS)
 OUTPUTS = ("cmd_walk", "brain_decision", "brain_regulation")
@@ -47,7 +47,6 @@ class ReplayResult:
 def initial_params(recording: Recording, override: dict | None) -> dict | None:
     if override is not None:
         return override
-    import json
     raw = recording.metadata.get("hexwire", {}).get("brain_params")
     try:
         params = json.loads(raw) if raw else None

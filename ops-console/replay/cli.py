@@ -9,10 +9,11 @@ import sys
 import time
 
 from hexwire import schemas
-
-from . import replay
-from .mcap_log import REFUSED_METADATA, McapLog
-from .recording import RecordingError, load
+from hexwire.brain import params as brain_params
+from hexwire.ops.replay import core as replay
+from hexwire.record.mcap_log import REFUSED_METADATA, McapLog
+from hexwire.record.recording import RecordingError, load
+from hexwire.zsession import open_session
 
 
 def _progress_printer(path: str):
@@ -65,7 +66,6 @@ def bless(recording, result, path: str) -> int:
 
 def publish(recording, result, robot: str, config: str | None) -> None:
     """Re-publish inputs and replayed outputs at recorded pace under `<robot>-replay`."""
-    from hexwire.zsession import open_session
 
     target = f"{robot}-replay"
     events = [(r.log_time_ns, r.name, r.message) for r in recording.records
@@ -95,7 +95,6 @@ def run_replay(args) -> int:
         return 2
     params = None
     if args.params:
-        from hexwire.brain import params as brain_params
         try:
             params = brain_params.load(args.params)
         except Exception as exc:  # the params module names the file and the bad field

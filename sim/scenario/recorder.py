@@ -10,9 +10,8 @@ import json
 from datetime import datetime, timezone
 
 from hexwire import schemas
-
-from .mcap_log import McapLog
-from .record import default_metadata
+from hexwire.record.mcap_log import McapLog
+from hexwire.record.recorder import default_metadata
 
 _UNIX_EPOCH = datetime(1970, 1, 1, tzinfo=timezone.utc)
 

@@ -16,14 +16,15 @@ from pathlib import Path
 
 from hexwire import payload as hexwire_payload
 from hexwire import schemas
+from hexwire.ops.view.entities import items
+from hexwire.ops.view.rerun_log import Columns, log_item, log_path, log_world, new_stream
+from hexwire.record.recording import RecordingError, load
 from hexwire.refusals import Refusals
 from hexwire.sim.maze import MAZES_DIR
+from hexwire.sim.maze import load as load_maze
 from hexwire.stopflag import StopFlag
 from hexwire.usage import fail
-
-from .recording import RecordingError, load
-from .view_entities import items
-
+from hexwire.zsession import open_session
 
 
 class ViewError(ValueError):
@@ -31,7 +32,6 @@ class ViewError(ValueError):
 
 
 def maze_segments(path: str) -> list[tuple[float, float, float, float]]:
-    from hexwire.sim.maze import load as load_maze  # noqa: PLC0415 - only when a maze is drawn
 
     try:
         return list(load_maze(path).segments)
@@ -68,7 +68,6 @@ def attach_sinks(stream, out: str | None, spawn: bool) -> str | None:
 
 def convert(recording, out: str | None, maze: str | None, spawn: bool = False) -> dict:
     """The recording as a rerun recording; returns a summary with the row count per entity."""
-    from .view_rerun import Columns, log_path, log_world, new_stream  # noqa: PLC0415
 
     robot = recording.robot
     columns = Columns()
@@ -111,7 +110,6 @@ class LiveView:
             f"hex/{robot}/**", lambda s: self.inbox.put((str(s.key_expr), s.payload.to_bytes(), time.monotonic_ns())))
 
     def handle(self, key: str, payload: bytes, received_ns: int) -> None:
-        from .view_rerun import log_item  # noqa: PLC0415
 
         found = schemas.match_key(key)
         if not found:
@@ -147,9 +145,7 @@ class LiveView:
 
 
 def run_live(args) -> int:
-    from hexwire.zsession import open_session  # noqa: PLC0415
 
-    from .view_rerun import log_path, log_world, new_stream  # noqa: PLC0415
 
     try:
         schemas.key("sensor_ranges", args.robot)

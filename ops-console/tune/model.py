@@ -22,6 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from hexwire.jsonfile import read_json_file
+from hexwire.record.recording import RecordingError
+from hexwire.record.recording import load as load_recording
 
 MIN_SAMPLES = 50          # regulation samples in walking runs below which a fit is refused
 GAP_FACTOR = 2.5          # a gap over this many sample times ends a run
@@ -72,7 +74,7 @@ class Model:
 
 
 def samples_from_recording(recording) -> list[Sample]:
-    """The walking regulation samples of a recording (hexwire.console.recording.Recording)."""
+    """The walking regulation samples of a recording (hexwire.record.recording.Recording)."""
     out = []
     for r in recording.records:
         if r.name != "brain_regulation" or r.message is None:
@@ -161,9 +163,8 @@ def fit(samples: list[Sample], source: str = "samples", horizon_s: float = DEFAU
 
 
 def fit_recording(path: str, **kw) -> Model:
-    from .recording import RecordingError, load
     try:
-        recording = load(path)
+        recording = load_recording(path)
     except RecordingError as exc:
         raise ModelError(str(exc)) from None
     return fit(samples_from_recording(recording), source=path, **kw)

@@ -11,10 +11,14 @@ import time
 
 from hexwire import payload as hexwire_payload
 from hexwire import schemas
+from hexwire.brain import params as brain_params
+from hexwire.ops.replay import core as replay
+from hexwire.ops.tune import loop as tune_loop
+from hexwire.ops.tune import model as tune_model
+from hexwire.ops.tune.model import ModelError
+from hexwire.record.recording import RecordingError, load
 from hexwire.usage import fail
-
-from . import tune_loop, tune_model
-from .tune_model import ModelError
+from hexwire.zsession import open_session
 
 COMMAND = "tune"
 
@@ -54,7 +58,6 @@ def print_figures(title: str, figures: dict[str, tune_loop.LoopFigures]) -> None
 
 
 def _params(args):
-    from hexwire.brain import params as brain_params
     try:
         return brain_params.load(args.params)
     except brain_params.ParamError as exc:
@@ -99,7 +102,6 @@ def run_analyse(args) -> int:
 
 
 def _replay_recording(path: str):
-    from .recording import RecordingError, load
     try:
         recording = load(path)
     except RecordingError as exc:
@@ -110,7 +112,6 @@ def _replay_recording(path: str):
 
 
 def _check_replay(recording, params: dict, suggested: dict) -> None:
-    from . import replay
     path = recording.path
     base = replay.initial_params(recording, None) or params
     new = copy.deepcopy(base)
@@ -129,7 +130,6 @@ def _check_replay(recording, params: dict, suggested: dict) -> None:
 
 def apply(change: dict, robot: str, config: str | None, timeout_s: float = 5.0) -> tuple[bool, str]:
     """Send the change as a query on hex/<robot>/params/brain: (accepted, the brain's answer)."""
-    from hexwire.zsession import open_session
     key = schemas.key("params_brain", robot)
     session = open_session(config)
     try:

@@ -1,0 +1,1 @@
+"""`hexwire console`: the web console (server.py: HTTP and the event stream; web/: the page)."""

@@ -1,0 +1,72 @@
+"""`hexwire scenario`: the simulator, the edge logic and the brain in one process on a virtual clock
+(harness.py), optionally recorded to MCAP (recorder.py)."""
+
+from __future__ import annotations
+
+import json
+
+from hexwire.brain import params
+from hexwire.sim.maze import load as load_maze
+from hexwire.sim.options import DEFAULT_FIRMWARE, FIRMWARES, sim_options
+from hexwire.sim.scenario import harness
+from hexwire.sim.scenario.recorder import ScenarioRecorder
+from hexwire.usage import fail
+
+
+def register(sub) -> None:
+    s = sub.add_parser("scenario", help="simulator, edge logic and brain in one process on a virtual clock",
+                       description="Runs the simulator (both firmwares in the loop), the edge logic and the brain "
+                       "in one process, as fast as the CPU allows; prints the simulator's summary. Exit code 0 "
+                       "when the robot left the maze without a collision, 1 otherwise.")
+    s.add_argument("maze", metavar="MAZE", help="maze file (DESIGN.md format)")
+    s.add_argument("--seed", metavar="N", type=int, default=0, help="simulator seed (default 0)")
+    s.add_argument("--firmware", choices=FIRMWARES, default=DEFAULT_FIRMWARE,
+                   help="the units' firmware in the simulator: host (its host build) or avr (build/firmware/"
+                   "{sensor,motor}.elf under simavr; `make firmware` builds them) (default host)")
+    s.add_argument("--params", metavar="FILE", help="brain parameter file (default: brain/params.json)")
+    s.add_argument("--timeout", type=float, default=900.0, metavar="S", help="give up after S simulated seconds (default 900)")
+    s.add_argument("--sensor-hz", type=float, default=50.0, metavar="HZ",
+                   help="the edge's sensor poll rate (default 50: the IRs refresh at 20 Hz; 0 = as fast as the "
+                   "bus allows, the live default, about half the speed)")
+    s.add_argument("--json", action="store_true", help="print the summary as JSON")
+    s.add_argument("--record", metavar="FILE", help="also write every message of the run to this MCAP file, "
+                   "log time = simulated time (how the golden recordings in recordings/ are made)")
+    s.set_defaults(run=run_scenario)
+
+
+def run_scenario(args) -> int:
+    if args.timeout <= 0:
+        return fail(args.command, f"--timeout {args.timeout}: must be a positive number of seconds")
+    try:
+        p = params.load(args.params)
+        maze = load_maze(args.maze)
+        sim_options(args.firmware)  # refused before a --record file is made
+    except (ValueError, OSError) as exc:
+        return fail(args.command, str(exc))
+    recorder = None
+    if args.record:
+        try:
+            recorder = ScenarioRecorder(args.record, robot="hex1", maze=maze.name, seed=args.seed, params=p,
+                                        firmware=args.firmware)
+        except OSError as exc:
+            return fail(args.command, f"--record {args.record}: {exc.strerror}")
+    try:
+        result = harness.run(maze, seed=args.seed, params=p, timeout_s=args.timeout, sensor_hz=args.sensor_hz,
+                              on_message=recorder.on_message if recorder else None, firmware=args.firmware)
+    except (ValueError, RuntimeError) as exc:  # a bad seed; a missing or failing AVR image (FirmwareError, AvrFault)
+        return fail(args.command, str(exc))
+    finally:
+        if recorder:
+            recorder.close()
+    s = result.summary
+    if args.json:
+        print(json.dumps(s, indent=2, sort_keys=True))
+    else:
+        verdict = "left the maze" if s["exited"] else "did not leave the maze"
+        print(f"{s['maze']} seed {s['seed']}, {s['firmware']} firmware: {verdict} in {s['sim_time_s']:.1f} s simulated, "
+              f"{s['collisions']} collisions, path {s['path_length_m']:.2f} m "
+              f"(shortest {s['optimal_path_m']:.2f} m), real-time factor {result.real_time_factor:.1f}")
+        if result.decisions:
+            last = result.decisions[-1]
+            print(f"last decision: {last['decision']}: {last['reason']}")
+    return 0 if result.ok else 1

@@ -22,7 +22,7 @@ COMMANDS = {
     "scenario": "hexwire.sim.scenario.cli",
     "record": "hexwire.record.recorder",
     "replay": "hexwire.ops.replay.cli",
-    "console": "hexwire.ops.console.server",
+    "console": "hexwire.ops.console.cli",
     "tune": "hexwire.ops.tune.cli",
     "view": "hexwire.ops.view.cli",
     "frame": "hexwire.frame.cli",

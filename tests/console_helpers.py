@@ -10,7 +10,8 @@ import socket
 import time
 
 from hexwire import schemas
-from hexwire.ops.console.server import Console, ConsoleServer, maze_view
+from hexwire.ops.console.cli import maze_view
+from hexwire.ops.console.server import Console, ConsoleServer
 from hexwire.zsession import open_session
 from hexwire.sim.maze import MAZES_DIR
 

@@ -16,7 +16,8 @@ from hypothesis import strategies as st
 
 from hexwire import payload, schemas
 from hexwire.cli import main
-from hexwire.ops.console import server as console_mod
+from hexwire.ops.console import hub as hub_mod
+from hexwire.ops.console import server as server_mod
 from hexwire.record.recording import load
 
 from console_helpers import MAZES, EventStream, Robotside, ServedConsole, ranges, read_response
@@ -308,7 +309,7 @@ def test_a_body_that_lies_about_its_length_or_type_is_refused_unread(rig, header
 def test_an_oversized_body_is_refused_without_being_read(rig):
     robot, served = rig
     with socket.create_connection(("127.0.0.1", served.port), timeout=5) as s:
-        s.sendall(post_head(served, "Content-Type: application/json", f"Content-Length: {console_mod.MAX_BODY + 1}"))
+        s.sendall(post_head(served, "Content-Type: application/json", f"Content-Length: {server_mod.MAX_BODY + 1}"))
         s.sendall(b"{" * 8192)
         status, _, body = read_response(s)
     assert status == 413 and "at most 16384 bytes" in json.loads(body)["error"]
@@ -335,7 +336,7 @@ def test_json_with_a_charset_is_a_command(rig):
 def test_a_slow_client_is_cut_and_the_console_still_answers(rig, monkeypatch):
     """Slowloris: a header every second never finishes its request; the deadline cuts it."""
     _, served = rig
-    monkeypatch.setattr(console_mod, "REQUEST_DEADLINE_S", 1.5)
+    monkeypatch.setattr(server_mod, "REQUEST_DEADLINE_S", 1.5)
     with socket.create_connection(("127.0.0.1", served.port), timeout=10) as s:
         s.sendall(f"GET /api/state HTTP/1.1\r\nHost: 127.0.0.1:{served.port}\r\n".encode())
         started = time.monotonic()
@@ -357,7 +358,7 @@ def test_a_slow_client_is_cut_and_the_console_still_answers(rig, monkeypatch):
 
 def test_an_idle_connection_times_out(rig, monkeypatch):
     _, served = rig
-    monkeypatch.setattr(console_mod._Handler, "timeout", 0.5)
+    monkeypatch.setattr(server_mod._Handler, "timeout", 0.5)
     with socket.create_connection(("127.0.0.1", served.port), timeout=5) as s:
         started = time.monotonic()
         assert s.recv(1) == b""
@@ -390,7 +391,7 @@ def test_event_streams_are_capped(rig, monkeypatch):
 
 def test_connections_are_capped(rig, monkeypatch):
     _, served = rig
-    monkeypatch.setattr(console_mod, "MAX_CONNECTIONS", 4)
+    monkeypatch.setattr(server_mod, "MAX_CONNECTIONS", 4)
     wait_for(lambda: served.server._open == 0, what="earlier connections closed")
     held = [socket.create_connection(("127.0.0.1", served.port), timeout=5) for _ in range(4)]
     try:
@@ -455,7 +456,7 @@ def test_hostile_payloads_on_every_key_are_counted_and_the_console_keeps_answeri
     expected = Counter()
     stream = EventStream(served.port)
     try:
-        for name in console_mod.SUBSCRIBED:
+        for name in hub_mod.SUBSCRIBED:
             for what, data, reason in hostile(name):
                 robot.put_raw(name, data)
                 expected[f"{name}.{reason}"] += 1
@@ -470,14 +471,14 @@ def test_hostile_payloads_on_every_key_are_counted_and_the_console_keeps_answeri
             raise AssertionError(f"refused counts differ: missing {expected - got}, extra {got - expected}") from None
         state = served.state()
         assert state["pump"] is True
-        assert not any(k.endswith(f".{console_mod.UNEXPECTED}") for k in state["refused"])
+        assert not any(k.endswith(f".{hub_mod.UNEXPECTED}") for k in state["refused"])
         # the pump still carries good messages to the page, and none of the hostile ones got there
-        for name in console_mod.SUBSCRIBED:
+        for name in hub_mod.SUBSCRIBED:
             robot.put(name, VALID[name])
         robot.put("sensor_ranges", ranges(4242))
         stream.wait_for(is_msg("sensor_ranges", lambda m: m["seq"] == 4242), timeout=10, what="a good sample after the flood")
         latest = served.state()["latest"]
-        assert all(latest[n] == VALID[n] for n in console_mod.SUBSCRIBED if n != "sensor_ranges")
+        assert all(latest[n] == VALID[n] for n in hub_mod.SUBSCRIBED if n != "sensor_ranges")
     finally:
         stream.close()
 
@@ -519,7 +520,7 @@ json_values = st.recursive(st.none() | st.booleans() | st.integers() | st.floats
 
 
 def _hostile_bytes():
-    valid = st.sampled_from(sorted(console_mod.SUBSCRIBED)).map(lambda n: json.dumps(VALID[n]).encode())
+    valid = st.sampled_from(sorted(hub_mod.SUBSCRIBED)).map(lambda n: json.dumps(VALID[n]).encode())
     mutated = st.tuples(valid, st.integers(0, 400), st.binary(min_size=1, max_size=8)).map(
         lambda t: t[0][:t[1]] + t[2] + t[0][t[1]:])
     structured = json_values.map(lambda v: json.dumps(v, allow_nan=True).encode())
@@ -528,9 +529,9 @@ def _hostile_bytes():
 
 
 @settings(max_examples=400)
-@given(name=st.sampled_from(sorted(console_mod.SUBSCRIBED)), data=_hostile_bytes())
+@given(name=st.sampled_from(sorted(hub_mod.SUBSCRIBED)), data=_hostile_bytes())
 def test_the_pump_handles_any_payload_it_is_either_a_message_or_a_counted_refusal(name, data):
-    hub = console_mod.EventHub(rate_limit_s=0.0)
+    hub = hub_mod.EventHub(rate_limit_s=0.0)
     hub.handle(("msg", name, data))
     hub.flush(time.monotonic())
     refused = hub.refusals.as_dict()
@@ -553,8 +554,8 @@ class _Sample:
 
 
 def test_a_flood_faster_than_the_pump_is_dropped_and_counted_and_a_huge_sample_is_not_copied(monkeypatch):
-    monkeypatch.setattr(console_mod, "INBOX_MAX", 3)
-    hub = console_mod.EventHub()  # no pump running: the inbox fills
+    monkeypatch.setattr(hub_mod, "INBOX_MAX", 3)
+    hub = hub_mod.EventHub()  # no pump running: the inbox fills
     callback = hub.on_sample("sensor_ranges")
     for seq in range(5):
         callback(_Sample(schemas.canonical_json(ranges(seq))))

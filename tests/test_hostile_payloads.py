@@ -26,7 +26,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from hexwire import payload, schemas
-from hexwire.ops.console.server import SUBSCRIBED as CONSOLE_TAKES
+from hexwire.ops.console.hub import SUBSCRIBED as CONSOLE_TAKES
 from hexwire.record.recording import load
 from hexwire.sim.firmware import host_lib_dir
 from hexwire.zsession import open_session

@@ -1,1 +1,2 @@
-"""`hexwire console`: the web console (server.py: HTTP and the event stream; web/: the page)."""
+"""`hexwire console`: the web console (cli.py: the command; server.py: HTTP; hub.py: the event stream;
+commands.py: page requests -> command messages; web/: the page)."""

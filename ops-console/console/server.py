@@ -1,9 +1,8 @@
-"""`hexwire console`: the web ops console. A small HTTP server (stdlib) bridges zenoh and a browser:
+"""The web ops console's HTTP side. A small HTTP server (stdlib) bridges zenoh and a browser:
 telemetry goes to the page as Server-Sent Events (GET /api/events), commands come back as JSON
 POSTs (/api/command), each turned into a schema-valid message with source "console" before it is
-published, or refused with the reason. Zenoh callbacks only enqueue; one pump thread decodes every
-sample (hexwire.payload against the key's schema), counts what it refuses and fans the rest out to
-the open event streams, rate-limiting the fast ones for the page.
+published, or refused with the reason (commands.py). The event hub (hub.py) fans the telemetry out
+to the open event streams.
 
 The server answers only requests made to it by its own name (Host) and, when a browser says where
 a request comes from (Origin, Sec-Fetch-Site), only its own pages: another web page cannot drive
@@ -13,15 +12,11 @@ connections and of event streams is capped."""
 
 from __future__ import annotations
 
-import argparse
 import json
 import logging
-import math
-import os
 import queue
 import re
 import select
-import signal
 import socket
 import threading
 import time
@@ -29,235 +24,22 @@ from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 
-from hexwire import payload, schemas
-from hexwire.refusals import Refusals
-from hexwire.sim.maze import load
-from hexwire.stopflag import StopFlag
-from hexwire.usage import fail
-from hexwire.zsession import open_session
+from hexwire import schemas
+from hexwire.ops.console.commands import COMMANDS, MAX_BODY, CommandError, build_command, parse_request
+from hexwire.ops.console.hub import SUBSCRIBED, EventHub
 
 log = logging.getLogger("hexwire.ops")
 
 WEB_DIR = Path(__file__).resolve().parent / "web"
 STATIC_TYPES = {".html": "text/html; charset=utf-8", ".js": "text/javascript; charset=utf-8",
                 ".css": "text/css; charset=utf-8", ".svg": "image/svg+xml"}
-SUBSCRIBED = ("sensor_ranges", "sensor_corridor", "mode", "cmd_walk", "brain_decision", "brain_regulation",
-              "edge_stats", "motor_status", "motor_debug", "sim_truth")
-# Fast streams reach the page at most every RATE_LIMIT_S (the latest sample wins); the others
-# (decisions, debug text, mode changes, stats) are events and all of them go through.
-RATE_LIMITED = frozenset({"sensor_ranges", "sensor_corridor", "cmd_walk", "brain_regulation", "motor_status", "sim_truth"})
-RATE_LIMIT_S = 0.04
-COMMANDS = {"walk": "cmd_walk", "mode": "mode_set", "neutral": "cmd_neutral", "servo_speed": "cmd_servo_speed",
-            "stop": "cmd_stop"}
-SET_BY_SERVER = ("stamp_ns", "seq", "source")
-MAX_BODY = 16 * 1024           # bytes of a command body; a longer one is refused unread (413)
-CLIENT_QUEUE = 1000
-INBOX_MAX = 20_000             # samples waiting for the pump; beyond, new ones are dropped and counted
 PING_S = 2.0
 GONE_CHECK_S = 0.25
 REQUEST_TIMEOUT_S = 5.0        # any one read or write on a connection (an idle keep-alive ends too)
 REQUEST_DEADLINE_S = 10.0      # a request line, its headers and its body arrive within this, or the connection is cut
 MAX_CONNECTIONS = 64           # open connections at once; more are answered 503 and closed
-MAX_EVENT_STREAMS = 16         # open /api/events streams at once; more are answered 503
-UNEXPECTED = "unexpected"      # the refusal reason of a sample the pump failed on in a way it did not foresee
 _LENGTH = re.compile(r"[0-9]{1,9}")
 _JSON_TYPE = re.compile(r"application/json\s*(;.*)?", re.IGNORECASE)
-
-
-class CommandError(ValueError):
-    """A command from the page that cannot become a message; the text says why."""
-
-
-def parse_request(body: bytes) -> dict:
-    """The JSON object of a POST body, read as every zenoh payload is (hexwire.payload: NaN,
-    Infinity, 1e400, huge integers, duplicate fields and deep nesting refused)."""
-    try:
-        request = payload.parse(body)
-    except payload.PayloadError as exc:
-        raise CommandError(f"the command is not JSON hexwire accepts ({exc.reason}): {exc.detail}") from None
-    if not isinstance(request, dict):
-        raise CommandError(f"the command must be a JSON object, not {type(request).__name__}")
-    return request
-
-
-def build_command(request: dict, seq: int, stamp_ns: int) -> tuple[str, dict]:
-    """A page command {"kind": "walk", "x": .., "y": .., "rotation": ..} (or "mode" with "auto",
-    "neutral", "servo_speed" with "speed", "stop" with "engaged") -> (key-table name, validated
-    message). Raises CommandError or schemas.MessageError naming what is wrong."""
-    kind = request.get("kind")
-    if not isinstance(kind, str) or kind not in COMMANDS:
-        raise CommandError(f"unknown command kind {kind!r}: expected one of {', '.join(COMMANDS)}")
-    name = COMMANDS[kind]
-    fields = {k: v for k, v in request.items() if k != "kind"}
-    for f in SET_BY_SERVER:
-        if f in fields:
-            raise CommandError(f"{name}: field '{f}': is set by the console server, not by the page")
-    return name, schemas.validate(name, {"stamp_ns": stamp_ns, "seq": seq, **fields, "source": "console"})
-
-
-def maze_view(path: str) -> dict:
-    """The maze as the page draws it: walls as segments in metres (origin south-west, y north)."""
-
-    m = load(path)
-    return {"name": m.name, "tile": m.tile, "width": m.width, "height": m.height,
-            "segments": [list(s) for s in m.segments], "start": list(m.cell_centre(*m.start)),
-            "start_heading": m.start_heading}
-
-
-class EventHub:
-    """Fans samples out to the event-stream clients. Every client gets a snapshot of the latest
-    message of each kind when it joins, then the stream. Every sample is decoded against its
-    key's schema; a refused one is counted by key and reason (`refusals`), logged at most every
-    few seconds per key and reason, and goes no further. Nothing a sample holds can stop the pump:
-    what fails unforeseen is counted too (reason "unexpected"), with its traceback in the log."""
-
-    def __init__(self, rate_limit_s: float = RATE_LIMIT_S, max_streams: int = MAX_EVENT_STREAMS):
-        self.inbox: queue.Queue = queue.Queue(INBOX_MAX)
-        self.rate_limit_s = rate_limit_s
-        self.max_streams = max_streams
-        self.latest: dict[str, dict] = {}
-        self.alive: dict[str, set[str]] = {}
-        self.refusals = Refusals()
-        self.handled = 0
-        self._clients: set[queue.Queue] = set()
-        self._lock = threading.Lock()   # latest, alive, refusals, clients: the pump writes, HTTP threads read
-        self._pending: dict[str, dict] = {}
-        self._sent_at: dict[str, float] = {}
-
-    # zenoh threads: enqueue only
-    def on_sample(self, name: str):
-        def callback(sample) -> None:
-            size = len(sample.payload)
-            if size > payload.MAX_BYTES:  # not even copied: the pump only counts it
-                self._enqueue(name, ("too_large", name, size))
-            else:
-                self._enqueue(name, ("msg", name, sample.payload.to_bytes()))
-        return callback
-
-    def on_alive(self, sample) -> None:
-        import zenoh  # noqa: PLC0415
-
-        self._enqueue("alive", ("alive", str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT))
-
-    def _enqueue(self, name: str, item: tuple) -> None:
-        try:
-            self.inbox.put_nowait(item)
-        except queue.Full:  # a flood faster than the pump: the newest are dropped, and counted
-            self.refuse(name, "inbox_full", f"{INBOX_MAX} samples already wait for the pump")
-
-    def refuse(self, name: str, reason: str, detail: str, exc_info: bool = False) -> None:
-        with self._lock:
-            line = self.refusals.refuse(name, reason, detail, time.monotonic_ns())
-        if line:
-            log.warning("%s", line, exc_info=exc_info)
-
-    # the pump thread
-    def pump(self, stop: threading.Event) -> None:
-        while not stop.is_set():
-            try:
-                now = time.monotonic()
-                waits = [self._sent_at[n] + self.rate_limit_s - now for n in self._pending]
-                try:
-                    item = self.inbox.get(timeout=max(0.0, min(waits, default=0.25)))
-                except queue.Empty:
-                    item = None
-                if item is not None:
-                    self.handle(item)
-                self.flush(time.monotonic())
-            except Exception as exc:  # noqa: BLE001 - handle() catches per sample; this keeps the pump up whatever else fails
-                self.refuse("pump", UNEXPECTED, f"{type(exc).__name__}: {exc}", exc_info=True)
-                self._pending.clear()
-
-    def handle(self, item: tuple) -> None:
-        """One inbox item; never raises (a failure is counted against the item's key)."""
-        name = "alive" if item[0] == "alive" else item[1]
-        try:
-            self._handle(item)
-            self.handled += 1
-        except Exception as exc:  # noqa: BLE001 - one sample must never stop the pump
-            self.refuse(name, UNEXPECTED, f"{type(exc).__name__}: {exc}", exc_info=True)
-
-    def _handle(self, item: tuple) -> None:
-        kind, name = item[0], item[1]
-        if kind == "alive":
-            parts = name.split("/")
-            if len(parts) != 5:
-                return self.refuse("alive", "not_a_token", f"{name[:120]}: not hex/<r>/alive/<role>/<id>")
-            with self._lock:
-                ids = self.alive.setdefault(parts[3], set())
-                (ids.add if item[2] else ids.discard)(parts[4])
-            return self.broadcast({"type": "alive", "alive": self.alive_view()})
-        if kind == "too_large":
-            return self.refuse(name, "too_large", f"{item[2]} bytes (at most {payload.MAX_BYTES})")
-        try:
-            msg = payload.decode(name, item[2])
-        except schemas.MessageError as exc:
-            return self.refuse(name, exc.code, str(exc))
-        with self._lock:
-            self.latest[name] = msg
-        if name in RATE_LIMITED:
-            self._pending[name] = msg
-            self._sent_at.setdefault(name, -math.inf)
-        else:
-            self.broadcast({"type": "msg", "name": name, "msg": msg})
-
-    def flush(self, now: float) -> None:
-        for name in [n for n in self._pending if now - self._sent_at[n] >= self.rate_limit_s]:
-            self._sent_at[name] = now
-            self.broadcast({"type": "msg", "name": name, "msg": self._pending.pop(name)})
-
-    def alive_view(self) -> dict[str, list[str]]:
-        with self._lock:
-            return {role: sorted(ids) for role, ids in sorted(self.alive.items()) if ids}
-
-    def snapshot(self) -> dict:
-        """What /api/state shows of the hub, taken under the lock (the pump keeps writing)."""
-        with self._lock:
-            return {"clients": len(self._clients), "latest": dict(self.latest),
-                    "refused": self.refusals.as_dict(), "handled": self.handled}
-
-    def broadcast(self, event: dict) -> None:
-        text = _event_text(event)
-        with self._lock:
-            clients = list(self._clients)
-        for q in clients:
-            try:
-                q.put_nowait(text)
-            except queue.Full:  # a stalled page: it loses its oldest events, never the newest
-                try:
-                    q.get_nowait()
-                except queue.Empty:
-                    pass
-                q.put_nowait(text)
-
-    def join(self) -> queue.Queue | None:
-        """A new client's queue, primed with the snapshot; None when MAX_EVENT_STREAMS are open."""
-        q: queue.Queue = queue.Queue(CLIENT_QUEUE)
-        q.put_nowait(_event_text({"type": "alive", "alive": self.alive_view()}))
-        with self._lock:
-            if len(self._clients) >= self.max_streams:
-                return None
-            for name, msg in sorted(self.latest.items()):
-                q.put_nowait(_event_text({"type": "msg", "name": name, "msg": msg}))
-            self._clients.add(q)
-        return q
-
-    def leave(self, q: queue.Queue) -> int:
-        """Returns how many clients are left."""
-        with self._lock:
-            self._clients.discard(q)
-            return len(self._clients)
-
-    @property
-    def client_count(self) -> int:
-        with self._lock:
-            return len(self._clients)
-
-
-def _event_text(event: dict) -> str:
-    """One event as a single line of ASCII JSON (newlines and every non-ASCII character escaped,
-    so it fits an SSE `data:` line)."""
-    return json.dumps(event, separators=(",", ":"), allow_nan=False)
 
 
 class Console:
@@ -634,61 +416,3 @@ class ConsoleServer(ThreadingHTTPServer):
         self.stopping.set()
         self.shutdown()
         self.server_close()
-
-
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("console", help="the web ops console: steer the robot, watch telemetry, switch modes",
-                       description="A web page (served on loopback by default) that shows the robot live and "
-                       "sends walk, mode, neutral and servo-speed commands (source \"console\").")
-    p.add_argument("--robot", default="hex1", metavar="ID", help="robot id (default hex1)")
-    p.add_argument("--port", type=int, default=8470, metavar="N", help="HTTP port (default 8470; 0 = any free one)")
-    p.add_argument("--host", metavar="ADDR", default="127.0.0.1", help="address to serve on (default 127.0.0.1; the page has no "
-                   "login, so anyone who reaches it can drive the robot)")
-    p.add_argument("--maze", metavar="FILE", help="maze file to draw under the simulator's truth pose")
-    p.add_argument("--zenoh-config", metavar="FILE", help="a zenoh config file (default: peer mode, loopback only)")
-    p.add_argument("--node-id", metavar="ID", help="id in the liveliness token hex/<r>/alive/console/<id> (default: the process id)")
-    p.set_defaults(run=run_console)
-
-
-
-
-def run_console(args) -> int:
-
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s console %(levelname)s %(message)s")
-    try:
-        schemas.key("alive", args.robot, role="console", id="x")
-    except ValueError as exc:
-        return fail("console", str(exc))
-    if not 0 <= args.port <= 65535:
-        return fail("console", f"--port {args.port}: not a TCP port (0..65535)")
-    maze = None
-    if args.maze:
-        try:
-            maze = maze_view(args.maze)
-        except (OSError, ValueError) as exc:  # MazeError is a ValueError with file:line:column
-            return fail("console", f"--maze: {exc}")
-    try:
-        session = open_session(args.zenoh_config)
-    except Exception as exc:  # ZenohSessionError names the cause; zenoh's own errors too
-        return fail("console", f"cannot start the zenoh session: {exc}")
-    console = Console(session, args.robot, maze, args.node_id or str(os.getpid()))
-    try:
-        server = ConsoleServer(console, args.host, args.port)
-    except OSError as exc:
-        console.close()
-        session.close()
-        return fail("console", f"cannot serve on {args.host}:{args.port}: {exc.strerror or exc}")
-    if args.host not in ("127.0.0.1", "localhost", "::1"):
-        log.warning("serving on %s: anyone who reaches this address can drive the robot", args.host)
-    done = StopFlag()
-    for s in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(s, done.set)
-    server.start()
-    print(f"hexwire console: {server.url}", flush=True)
-    try:
-        done.wait()
-    finally:
-        server.stop()
-        console.close()
-        session.close()
-    return 0

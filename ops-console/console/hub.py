@@ -1,0 +1,184 @@
+"""The ops console's event hub: zenoh callbacks only enqueue; one pump thread decodes every sample
+(hexwire.payload against the key's schema), counts what it refuses and fans the rest out to the
+open event streams of the page, rate-limiting the fast ones."""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import queue
+import threading
+import time
+
+from hexwire import payload, schemas
+from hexwire.refusals import Refusals
+
+log = logging.getLogger("hexwire.ops")
+
+SUBSCRIBED = ("sensor_ranges", "sensor_corridor", "mode", "cmd_walk", "brain_decision", "brain_regulation",
+              "edge_stats", "motor_status", "motor_debug", "sim_truth")
+# Fast streams reach the page at most every RATE_LIMIT_S (the latest sample wins); the others
+# (decisions, debug text, mode changes, stats) are events and all of them go through.
+RATE_LIMITED = frozenset({"sensor_ranges", "sensor_corridor", "cmd_walk", "brain_regulation", "motor_status", "sim_truth"})
+RATE_LIMIT_S = 0.04
+CLIENT_QUEUE = 1000
+INBOX_MAX = 20_000             # samples waiting for the pump; beyond, new ones are dropped and counted
+MAX_EVENT_STREAMS = 16         # open /api/events streams at once; more are answered 503
+UNEXPECTED = "unexpected"      # the refusal reason of a sample the pump failed on in a way it did not foresee
+
+
+class EventHub:
+    """Fans samples out to the event-stream clients. Every client gets a snapshot of the latest
+    message of each kind when it joins, then the stream. Every sample is decoded against its
+    key's schema; a refused one is counted by key and reason (`refusals`), logged at most every
+    few seconds per key and reason, and goes no further. Nothing a sample holds can stop the pump:
+    what fails unforeseen is counted too (reason "unexpected"), with its traceback in the log."""
+
+    def __init__(self, rate_limit_s: float = RATE_LIMIT_S, max_streams: int = MAX_EVENT_STREAMS):
+        self.inbox: queue.Queue = queue.Queue(INBOX_MAX)
+        self.rate_limit_s = rate_limit_s
+        self.max_streams = max_streams
+        self.latest: dict[str, dict] = {}
+        self.alive: dict[str, set[str]] = {}
+        self.refusals = Refusals()
+        self.handled = 0
+        self._clients: set[queue.Queue] = set()
+        self._lock = threading.Lock()   # latest, alive, refusals, clients: the pump writes, HTTP threads read
+        self._pending: dict[str, dict] = {}
+        self._sent_at: dict[str, float] = {}
+
+    # zenoh threads: enqueue only
+    def on_sample(self, name: str):
+        def callback(sample) -> None:
+            size = len(sample.payload)
+            if size > payload.MAX_BYTES:  # not even copied: the pump only counts it
+                self._enqueue(name, ("too_large", name, size))
+            else:
+                self._enqueue(name, ("msg", name, sample.payload.to_bytes()))
+        return callback
+
+    def on_alive(self, sample) -> None:
+        import zenoh  # noqa: PLC0415
+
+        self._enqueue("alive", ("alive", str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT))
+
+    def _enqueue(self, name: str, item: tuple) -> None:
+        try:
+            self.inbox.put_nowait(item)
+        except queue.Full:  # a flood faster than the pump: the newest are dropped, and counted
+            self.refuse(name, "inbox_full", f"{INBOX_MAX} samples already wait for the pump")
+
+    def refuse(self, name: str, reason: str, detail: str, exc_info: bool = False) -> None:
+        with self._lock:
+            line = self.refusals.refuse(name, reason, detail, time.monotonic_ns())
+        if line:
+            log.warning("%s", line, exc_info=exc_info)
+
+    # the pump thread
+    def pump(self, stop: threading.Event) -> None:
+        while not stop.is_set():
+            try:
+                now = time.monotonic()
+                waits = [self._sent_at[n] + self.rate_limit_s - now for n in self._pending]
+                try:
+                    item = self.inbox.get(timeout=max(0.0, min(waits, default=0.25)))
+                except queue.Empty:
+                    item = None
+                if item is not None:
+                    self.handle(item)
+                self.flush(time.monotonic())
+            except Exception as exc:  # noqa: BLE001 - handle() catches per sample; this keeps the pump up whatever else fails
+                self.refuse("pump", UNEXPECTED, f"{type(exc).__name__}: {exc}", exc_info=True)
+                self._pending.clear()
+
+    def handle(self, item: tuple) -> None:
+        """One inbox item; never raises (a failure is counted against the item's key)."""
+        name = "alive" if item[0] == "alive" else item[1]
+        try:
+            self._handle(item)
+            self.handled += 1
+        except Exception as exc:  # noqa: BLE001 - one sample must never stop the pump
+            self.refuse(name, UNEXPECTED, f"{type(exc).__name__}: {exc}", exc_info=True)
+
+    def _handle(self, item: tuple) -> None:
+        kind, name = item[0], item[1]
+        if kind == "alive":
+            parts = name.split("/")
+            if len(parts) != 5:
+                return self.refuse("alive", "not_a_token", f"{name[:120]}: not hex/<r>/alive/<role>/<id>")
+            with self._lock:
+                ids = self.alive.setdefault(parts[3], set())
+                (ids.add if item[2] else ids.discard)(parts[4])
+            return self.broadcast({"type": "alive", "alive": self.alive_view()})
+        if kind == "too_large":
+            return self.refuse(name, "too_large", f"{item[2]} bytes (at most {payload.MAX_BYTES})")
+        try:
+            msg = payload.decode(name, item[2])
+        except schemas.MessageError as exc:
+            return self.refuse(name, exc.code, str(exc))
+        with self._lock:
+            self.latest[name] = msg
+        if name in RATE_LIMITED:
+            self._pending[name] = msg
+            self._sent_at.setdefault(name, -math.inf)
+        else:
+            self.broadcast({"type": "msg", "name": name, "msg": msg})
+
+    def flush(self, now: float) -> None:
+        for name in [n for n in self._pending if now - self._sent_at[n] >= self.rate_limit_s]:
+            self._sent_at[name] = now
+            self.broadcast({"type": "msg", "name": name, "msg": self._pending.pop(name)})
+
+    def alive_view(self) -> dict[str, list[str]]:
+        with self._lock:
+            return {role: sorted(ids) for role, ids in sorted(self.alive.items()) if ids}
+
+    def snapshot(self) -> dict:
+        """What /api/state shows of the hub, taken under the lock (the pump keeps writing)."""
+        with self._lock:
+            return {"clients": len(self._clients), "latest": dict(self.latest),
+                    "refused": self.refusals.as_dict(), "handled": self.handled}
+
+    def broadcast(self, event: dict) -> None:
+        text = _event_text(event)
+        with self._lock:
+            clients = list(self._clients)
+        for q in clients:
+            try:
+                q.put_nowait(text)
+            except queue.Full:  # a stalled page: it loses its oldest events, never the newest
+                try:
+                    q.get_nowait()
+                except queue.Empty:
+                    pass
+                q.put_nowait(text)
+
+    def join(self) -> queue.Queue | None:
+        """A new client's queue, primed with the snapshot; None when MAX_EVENT_STREAMS are open."""
+        q: queue.Queue = queue.Queue(CLIENT_QUEUE)
+        q.put_nowait(_event_text({"type": "alive", "alive": self.alive_view()}))
+        with self._lock:
+            if len(self._clients) >= self.max_streams:
+                return None
+            for name, msg in sorted(self.latest.items()):
+                q.put_nowait(_event_text({"type": "msg", "name": name, "msg": msg}))
+            self._clients.add(q)
+        return q
+
+    def leave(self, q: queue.Queue) -> int:
+        """Returns how many clients are left."""
+        with self._lock:
+            self._clients.discard(q)
+            return len(self._clients)
+
+    @property
+    def client_count(self) -> int:
+        with self._lock:
+            return len(self._clients)
+
+
+def _event_text(event: dict) -> str:
+    """One event as a single line of ASCII JSON (newlines and every non-ASCII character escaped,
+    so it fits an SSE `data:` line)."""
+    return json.dumps(event, separators=(",", ":"), allow_nan=False)

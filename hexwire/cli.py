@@ -20,7 +20,7 @@ COMMANDS = {
     "stop": "hexwire.edge.cli",
     "brain": "hexwire.brain.cli",
     "scenario": "hexwire.sim.scenario.cli",
-    "record": "hexwire.record.recorder",
+    "record": "hexwire.record.cli",
     "replay": "hexwire.ops.replay.cli",
     "console": "hexwire.ops.console.cli",
     "tune": "hexwire.ops.tune.cli",

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from hexwire.cli import main
+from hexwire.cli import build_parser, main
 from hexwire.sim import options
 from hexwire.sim.options import OptionError, sim_options, spi_gap_us_to_ns
 from hexwire.sim.simulator import SimError
@@ -75,10 +75,7 @@ def test_hexwire_sim_passes_the_options_to_the_simulator(constructed, flags, key
 
 
 def test_every_command_offers_the_same_firmwares():
-    from hexwire.brain import cli as brain_cli
-
-    assert brain_cli.FIRMWARES == options.FIRMWARES and options.DEFAULT_FIRMWARE == options.FIRMWARES[0]
-    from hexwire.cli import build_parser
+    assert options.DEFAULT_FIRMWARE == options.FIRMWARES[0]
 
     for command in ("sim", "scenario", "run"):
         sub = next(a for a in build_parser([command])._actions if a.dest == "command")

@@ -6,11 +6,14 @@ among the records every reader goes through; they are in `refused`, under their 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 from mcap.reader import make_reader
 
 from hexwire import payload, schemas
 from hexwire.record.mcap_log import NOT_OBJECT
+
+PROGRESS_EVERY = 2000
 
 
 class RecordingError(ValueError):
@@ -61,7 +64,8 @@ def _record(log_time: int, topic: str, data: bytes, refused: str | None = None) 
     return Record(log_time, topic, name, robot, bytes(data), message if isinstance(message, dict) else None, refused)
 
 
-def load(path: str) -> Recording:
+def load(path: str, progress: Callable[[int, int], None] | None = None) -> Recording:
+    """progress(messages read, messages in the file), if given, every PROGRESS_EVERY messages."""
     try:
         f = open(path, "rb")
     except OSError as exc:
@@ -78,7 +82,10 @@ def load(path: str) -> Recording:
             channels = {c.topic: (c.message_encoding, summary.schemas[c.schema_id].name if c.schema_id else None)
                         for c in summary.channels.values()}
             records, refused = [], []
-            for _, c, m in reader.iter_messages(log_time_order=True):
+            total = summary.statistics.message_count if summary.statistics else 0
+            for i, (_, c, m) in enumerate(reader.iter_messages(log_time_order=True)):
+                if progress is not None and i % PROGRESS_EVERY == 0:
+                    progress(i, total)
                 if c.message_encoding == "json":
                     records.append(_record(m.log_time, c.topic, m.data))
                 else:
@@ -89,4 +96,6 @@ def load(path: str) -> Recording:
         except Exception as exc:  # mcap raises several types for a damaged file
             raise RecordingError(f"{path}: not a readable MCAP file ({type(exc).__name__}: {exc}); if it was cut "
                                  f"short, `hexwire record --recover {path} OUT` keeps every complete message") from None
+    if progress is not None:
+        progress(len(records) + len(refused), total)
     return Recording(path, tuple(records), metadata, channels, tuple(refused))

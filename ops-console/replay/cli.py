@@ -8,26 +8,12 @@ import os
 import sys
 import time
 
-from hexwire import schemas
+from hexwire import progress, schemas
 from hexwire.brain import params as brain_params
 from hexwire.ops.replay import core as replay
 from hexwire.record.mcap_log import REFUSED_METADATA, McapLog
 from hexwire.record.recording import RecordingError, load
 from hexwire.zsession import open_session
-
-
-def _progress_printer(path: str):
-    if not sys.stderr.isatty():
-        return None
-    width = 30
-
-    def show(done: int, total: int) -> None:
-        filled = width * done // max(total, 1)
-        sys.stderr.write(f"\rreplay {os.path.basename(path)} [{'#' * filled}{'.' * (width - filled)}] {done}/{total}")
-        if done >= total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
-    return show
 
 
 def bless(recording, result, path: str) -> int:
@@ -89,7 +75,8 @@ def publish(recording, result, robot: str, config: str | None) -> None:
 
 def run_replay(args) -> int:
     try:
-        recording = load(args.file)
+        with progress.bar(f"reading {os.path.basename(args.file)}", " msg") as b:
+            recording = load(args.file, progress.tracker(b))
     except RecordingError as exc:
         print(f"hexwire replay: {exc}", file=sys.stderr)
         return 2
@@ -103,7 +90,8 @@ def run_replay(args) -> int:
     if not recording.robot:
         print(f"hexwire replay: {args.file}: no hexwire messages in it", file=sys.stderr)
         return 2
-    result = replay.run(recording, params, _progress_printer(args.file))
+    with progress.bar(f"replay {os.path.basename(args.file)}", " msg") as b:
+        result = replay.run(recording, params, progress.tracker(b))
     figures = replay.metrics(result)
     first = result.first
     start_ns = recording.records[0].log_time_ns if recording.records else 0

@@ -6,11 +6,12 @@ import argparse
 import contextlib
 import copy
 import json
+import os
 import sys
 import time
 
 from hexwire import payload as hexwire_payload
-from hexwire import schemas
+from hexwire import progress, schemas
 from hexwire.brain import params as brain_params
 from hexwire.ops.replay import core as replay
 from hexwire.ops.tune import loop as tune_loop
@@ -64,19 +65,24 @@ def _params(args):
         raise ModelError(f"--params: {exc}") from None
 
 
+def _fit(path: str, **kw) -> tune_model.Model:
+    with progress.bar(f"reading {os.path.basename(path)}", " msg") as b:
+        return tune_model.fit_recording(path, progress.tracker(b), **kw)
+
+
 def _model(args) -> tune_model.Model:
     if args.model and args.from_recording:
         raise ModelError("give --model or --from-recording, not both")
     if args.model:
         return tune_model.load(args.model)
-    return tune_model.fit_recording(args.from_recording or default_recording())
+    return _fit(args.from_recording or default_recording())
 
 
 def run_model(args) -> int:
     if not args.horizon > 0 or not args.max_delay >= 0:
         return fail(COMMAND, f"--horizon must be > 0 and --max-delay >= 0 (got {args.horizon}, {args.max_delay})")
     try:
-        m = tune_model.fit_recording(args.file, horizon_s=args.horizon, max_delay_s=args.max_delay)
+        m = _fit(args.file, horizon_s=args.horizon, max_delay_s=args.max_delay)
     except ModelError as exc:
         return fail(COMMAND, str(exc))
     print_model(m)
@@ -103,7 +109,8 @@ def run_analyse(args) -> int:
 
 def _replay_recording(path: str):
     try:
-        recording = load(path)
+        with progress.bar(f"reading {os.path.basename(path)}", " msg") as b:
+            recording = load(path, progress.tracker(b))
     except RecordingError as exc:
         raise ModelError(f"--check-replay: {exc}") from None
     if not recording.robot:

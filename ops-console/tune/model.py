@@ -162,9 +162,10 @@ def fit(samples: list[Sample], source: str = "samples", horizon_s: float = DEFAU
     return model
 
 
-def fit_recording(path: str, **kw) -> Model:
+def fit_recording(path: str, progress=None, **kw) -> Model:
+    """progress: as hexwire.record.recording.load's, for reading the file"""
     try:
-        recording = load_recording(path)
+        recording = load_recording(path, progress)
     except RecordingError as exc:
         raise ModelError(str(exc)) from None
     return fit(samples_from_recording(recording), source=path, **kw)

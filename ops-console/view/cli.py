@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 from hexwire import payload as hexwire_payload
-from hexwire import schemas
+from hexwire import progress, schemas
 from hexwire.ops.view.entities import items
 from hexwire.ops.view.rerun_log import Columns, log_item, log_path, log_world, new_stream
 from hexwire.record.recording import RecordingError, load
@@ -212,7 +212,8 @@ def run_view(args) -> int:
     out = args.out or str(Path(args.file).with_suffix(".rrd"))
     try:
         _check_out(out)
-        recording = load(args.file)
+        with progress.bar(f"reading {os.path.basename(args.file)}", " msg") as b:
+            recording = load(args.file, progress.tracker(b))
         maze = args.maze or recorded_maze(recording)
         if args.maze:
             maze_segments(args.maze)  # refuse a bad maze before writing anything

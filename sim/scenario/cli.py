@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+from hexwire import progress
 from hexwire.brain import params
 from hexwire.sim.maze import load as load_maze
 from hexwire.sim.options import DEFAULT_FIRMWARE, FIRMWARES, sim_options
@@ -51,8 +52,10 @@ def run_scenario(args) -> int:
         except OSError as exc:
             return fail(args.command, f"--record {args.record}: {exc.strerror}")
     try:
-        result = harness.run(maze, seed=args.seed, params=p, timeout_s=args.timeout, sensor_hz=args.sensor_hz,
-                              on_message=recorder.on_message if recorder else None, firmware=args.firmware)
+        with progress.bar(f"scenario {maze.name} seed {args.seed}", " sim s") as b:
+            result = harness.run(maze, seed=args.seed, params=p, timeout_s=args.timeout, sensor_hz=args.sensor_hz,
+                                 on_message=recorder.on_message if recorder else None, firmware=args.firmware,
+                                 progress=progress.tracker(b))
     except (ValueError, RuntimeError) as exc:  # a bad seed; a missing or failing AVR image (FirmwareError, AvrFault)
         return fail(args.command, str(exc))
     finally:

@@ -26,6 +26,7 @@ BOOT_S = 2.0          # the motor unit stands up before the start button is pres
 # loses nothing and runs about twice as fast as the live default (0: as fast as the bus allows,
 # about 225 Hz at 25 kHz SPI), whose cost is mostly repeated frames.
 SENSOR_HZ = 50.0
+PROGRESS_EVERY_S = 0.5
 
 
 @dataclass
@@ -44,12 +45,14 @@ class Result:
 
 
 def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.0, robot: str = "hex1",
-        sensor_hz: float = SENSOR_HZ, on_message=None, firmware: str = "host", spi_hz: int | None = None) -> Result:
+        sensor_hz: float = SENSOR_HZ, on_message=None, firmware: str = "host", spi_hz: int | None = None,
+        progress=None) -> Result:
     """Run until the robot has left the maze, the brain has given up, or timeout_s of simulated
     time. sensor_hz: the edge's sensor poll rate (0: as fast as the bus allows, the live
     default). `on_message(name, msg)`, if given, sees every message published on the way.
     firmware: "host" (the host build) or "avr" (the ELFs under simavr); the summary's "firmware".
-    spi_hz: the edge's SPI clock (default: the edge's, within the units' cap)."""
+    spi_hz: the edge's SPI clock (default: the edge's, within the units' cap). progress(simulated s,
+    None), if given, about every PROGRESS_EVERY_S of simulated time."""
 
     sim_kw = sim_options(firmware)  # only what differs from the simulator's defaults
     started = time.perf_counter()
@@ -65,8 +68,12 @@ def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.
     pressed = False
     # sim/truth for on_message (recordings, viewers) at the rate `hexwire sim` publishes it
     truth_period_ns, truth_seq, truth_due = int(1e9 / float(schemas.robot()["sim"]["truth_hz"])), 0, 0
+    progress_due = 0
     while True:
         now = clock.now_ns()
+        if progress is not None and now >= progress_due:
+            progress(now / 1e9, None)
+            progress_due = now + int(PROGRESS_EVERY_S * 1e9)
         if on_message is not None and now >= truth_due:
             on_message("sim_truth", sim.truth(truth_seq))
             truth_seq += 1

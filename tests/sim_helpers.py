@@ -1,4 +1,4 @@
-"""Shared pieces of the simulator tests: the shared mazes, the firmware host libraries, and a
+"""Shared pieces of the simulator tests: the shipped mazes (mazes/), the firmware host libraries, and a
 2016-style SPI master (each write its own transfer, as the 2016 central unit's spidev calls)."""
 
 from __future__ import annotations

@@ -192,7 +192,7 @@ def explore(text, limit=4000):
 
 
 @pytest.mark.parametrize("name", sorted(p.name for p in MAZES.glob("*.maze")))
-def test_every_shared_maze_is_left(name):
+def test_every_shipped_maze_is_left(name):
     """Exploration alone; the closed loop through the simulator is test_brain_scenario.py."""
     exited, walked, _ = explore((MAZES / name).read_text())
     assert exited

@@ -1,7 +1,7 @@
 """Scenario: the simulator (both firmwares in the loop), the edge logic and the brain in one process
 on the simulated clock. The robot must leave each maze without a collision.
 
-The default set covers every shared maze and generated perfect mazes up to 6x6 over several seeds
+The default set covers every shipped maze (mazes/) and generated perfect mazes up to 6x6 over several seeds
 (about three minutes); HEXWIRE_SCENARIO_FULL=1 adds more seeds and braided mazes with loops;
 bench/bench_brain.py prints the figures."""
 
@@ -31,20 +31,21 @@ def check(maze, seed, **kw):
     return r
 
 
-SHARED = [("corridor", 0), ("corridor", 1), ("l-turn", 0), ("l-turn", 1), ("training", 0)]
+SHIPPED = [("corridor", 0), ("corridor", 1), ("l-turn", 0), ("l-turn", 1), ("training", 0)]
 if FULL:
-    SHARED += [("training", 1), ("training", 2), ("l-turn", 2), ("corridor", 2)]
+    SHIPPED += [("training", 1), ("training", 2), ("l-turn", 2), ("corridor", 2)]
 
 
-@pytest.mark.parametrize("name,seed", SHARED)
-def test_shared_maze_is_left_without_collision(name, seed):
+@pytest.mark.parametrize("name,seed", SHIPPED)
+def test_shipped_maze_is_left_without_collision(name, seed):
     r = check(load(MAZES / f"{name}.maze"), seed)
     assert r.summary["path_length_m"] >= r.summary["optimal_path_m"] - 0.4
     assert r.summary["rms_center_offset_m"] < 0.05
 
 
-def test_every_shared_maze_is_in_the_set():
-    assert {p.stem for p in MAZES.glob("*.maze")} <= {n for n, _ in SHARED}
+def test_every_shipped_maze_is_in_the_set():
+    shipped = {p.stem for p in MAZES.glob("*.maze")}
+    assert shipped and shipped <= {n for n, _ in SHIPPED}
 
 
 GENERATED = [(3, 3, 0, 4), (4, 4, 0, 1), (5, 5, 0, 2), (6, 6, 0, 1), (6, 6, 0, 3)]

@@ -1,4 +1,4 @@
-"""Maze files: the shared examples, the wall segments, shortest paths and refused files."""
+"""Maze files: the shipped examples (mazes/), the wall segments, shortest paths and refused files."""
 
 import math
 
@@ -15,7 +15,7 @@ MAZES = MAZES_DIR
     ("l-turn", 2, 4, (1, 0), 0.0, [maze.Exit(0, 3, "n")], 3.6),
     ("training", 4, 5, (2, 0), -math.pi / 2, [maze.Exit(1, 4, "e")], 7.6),
 ])
-def test_shared_mazes(name, rows, cols, start, heading, exits, optimal):
+def test_shipped_mazes(name, rows, cols, start, heading, exits, optimal):
     m = maze.load(MAZES / f"{name}.maze")
     assert (m.name, m.tile, m.rows, m.cols) == (name, 0.8, rows, cols)
     assert m.start == start and m.start_heading == pytest.approx(heading)

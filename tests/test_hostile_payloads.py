@@ -22,6 +22,7 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
+import zenoh
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
@@ -151,7 +152,9 @@ class Stack:
         return callback
 
     def put(self, name: str, data: bytes) -> None:
-        self.session.put(schemas.key(name, ROBOT), data)
+        # BLOCK: zenoh's default drops a put when its send queue is full (a loaded CI machine); this
+        # test counts refusals, so every hostile payload must reach the nodes
+        self.session.put(schemas.key(name, ROBOT), data, congestion_control=zenoh.CongestionControl.BLOCK)
 
     def query(self, data: bytes):
         for _ in range(10):

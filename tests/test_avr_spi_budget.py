@@ -113,7 +113,7 @@ def test_harness_refuses_what_is_not_an_atmega1284p_image(tmp_path):
     assert bad.returncode == 2 and "no such image" in bad.stderr
     host = subprocess.run([str(HARNESS), str(ROOT / "build" / "host" / "libmotor.so"), "16000000", str(VECTORS)],
                           capture_output=True, text=True)
-    assert host.returncode == 2 and "not a 32-bit ELF" in host.stderr
+    assert host.returncode == 2 and "a 64-bit ELF file, not an AVR image" in host.stderr
 
 
 # measured with the engine answering first (issue 12: the plan for the next byte, the load, then

@@ -1,7 +1,7 @@
 /* avr_unit: the real AVR images under simavr, with the board's wires modelled (avr_unit.h). */
 #include "avr_unit.h"
+#include "elf_image.h"
 
-#include <elf.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -17,7 +17,7 @@
 #include "sim_io.h"
 
 /* ATmega1284P, data-space addresses */
-#define RAMEND_1284P 0x40FFu
+#define RAMEND_1284P ELF_IMAGE_RAMEND_1284P
 #define A_DDRD 0x2Au
 #define A_PORTD 0x2Bu
 #define A_SPCR 0x4Cu
@@ -35,7 +35,6 @@
 #define HANG_MS 250u        /* a main loop that does not come round for this long has hung */
 #define MAX_SPI 4096u
 #define UART_Q 512u
-#define MAX_FUNCS 1024u
 
 static const char *const vector_names[N_VECTORS] = {
     "RESET", "INT0", "INT1", "INT2", "PCINT0", "PCINT1", "PCINT2", "PCINT3", "WDT", "TIMER2_COMPA",
@@ -188,12 +187,6 @@ static const char *func_at(const avr_unit *u, uint32_t pc)
     return f ? f->name : "outside any function";
 }
 
-static int by_addr(const void *a, const void *b)
-{
-    const struct func *x = a, *y = b;
-    return x->addr < y->addr ? -1 : x->addr > y->addr;
-}
-
 static void set_fault(avr_unit *u, const char *what)
 {
     if (u->fault[0])
@@ -249,115 +242,31 @@ static void logger(avr_t *avr, const int level, const char *fmt, va_list ap)
 /* ---- the ELF: what it is for, and the symbols the harness needs --------------------------------- */
 static int read_symbols(avr_unit *u, const char *path, char *err, size_t err_len)
 {
-    FILE *f = fopen(path, "rb");
-    long size;
-    uint8_t *b;
-    const Elf32_Ehdr *eh;
-    const Elf32_Shdr *sh;
+    elf_image img;
     unsigned i;
-    char poll[24];
-    int have_spi = 0;
-    uint32_t stack = 0;
-    if (!f) {
-        snprintf(err, err_len, "%s: no such image (build it with `make firmware`)", path);
+    if (elf_image_read_unit(path, u->unit, &img, err, err_len) != 0)
+        return -1;
+    if (!img.end || img.end > RAMEND_1284P) {
+        snprintf(err, err_len, "%s: no _end symbol (the end of .bss) in its symbols", path);
+        elf_image_free(&img);
         return -1;
     }
-    fseek(f, 0, SEEK_END);
-    size = ftell(f);
-    rewind(f);
-    b = size > 0 ? malloc((size_t)size) : NULL;
-    if (!b || fread(b, 1, (size_t)size, f) != (size_t)size) {
-        fclose(f);
-        free(b);
-        snprintf(err, err_len, "%s: cannot read it", path);
-        return -1;
-    }
-    fclose(f);
-    eh = (const Elf32_Ehdr *)b;
-    if (size < (long)sizeof *eh || memcmp(eh->e_ident, ELFMAG, SELFMAG)) {
-        snprintf(err, err_len, "%s: not an ELF file", path);
-        goto bad;
-    }
-    if (eh->e_ident[EI_CLASS] != ELFCLASS32) {
-        snprintf(err, err_len, "%s: a 64-bit ELF file, not an AVR image", path);
-        goto bad;
-    }
-    if (eh->e_machine != EM_AVR) {
-        snprintf(err, err_len, "%s: not an AVR image (ELF machine %u)", path, eh->e_machine);
-        goto bad;
-    }
-    if ((eh->e_flags & 0x7Fu) != 51u) {
-        snprintf(err, err_len, "%s: built for AVR architecture avr%u, not avr51 (the ATmega1284P's)", path,
-                 eh->e_flags & 0x7Fu);
-        goto bad;
-    }
-    if (eh->e_shoff == 0 || eh->e_shoff + (uint64_t)eh->e_shnum * sizeof *sh > (uint64_t)size) {
-        snprintf(err, err_len, "%s: no section table", path);
-        goto bad;
-    }
-    snprintf(poll, sizeof poll, "%s_poll", u->unit);
-    u->funcs = calloc(MAX_FUNCS, sizeof *u->funcs);
+    u->funcs = calloc(img.nfuncs ? img.nfuncs : 1u, sizeof *u->funcs);
     if (!u->funcs) {
         snprintf(err, err_len, "out of memory");
-        goto bad;
-    }
-    sh = (const Elf32_Shdr *)(b + eh->e_shoff);
-    for (i = 0; i < eh->e_shnum; i++) {
-        const Elf32_Sym *s;
-        const char *str;
-        unsigned j, n;
-        if (sh[i].sh_type != SHT_SYMTAB || sh[i].sh_link >= eh->e_shnum)
-            continue;
-        if (sh[i].sh_offset + (uint64_t)sh[i].sh_size > (uint64_t)size ||
-            sh[sh[i].sh_link].sh_offset + (uint64_t)sh[sh[i].sh_link].sh_size > (uint64_t)size)
-            continue;
-        s = (const Elf32_Sym *)(b + sh[i].sh_offset);
-        str = (const char *)(b + sh[sh[i].sh_link].sh_offset);
-        n = sh[i].sh_size / sizeof *s;
-        for (j = 0; j < n; j++) {
-            const char *nm;
-            if (s[j].st_name >= sh[sh[i].sh_link].sh_size)
-                continue;
-            nm = str + s[j].st_name;
-            if (ELF32_ST_TYPE(s[j].st_info) == STT_FUNC && s[j].st_size && u->nfuncs < MAX_FUNCS) {
-                snprintf(u->funcs[u->nfuncs].name, sizeof u->funcs[0].name, "%s", nm);
-                u->funcs[u->nfuncs].addr = s[j].st_value;
-                u->funcs[u->nfuncs].size = s[j].st_size;
-                u->nfuncs++;
-            }
-            if (!strcmp(nm, poll))
-                u->sym_poll = s[j].st_value;
-            else if (!strcmp(nm, "_end"))
-                u->sym_end = s[j].st_value & 0xFFFFu;
-            else if (!strcmp(nm, "__vector_19"))
-                have_spi = 1;
-            else if (!strcmp(nm, "__stack"))
-                stack = s[j].st_value & 0xFFFFu;
-        }
-    }
-    free(b);
-    qsort(u->funcs, u->nfuncs, sizeof *u->funcs, by_addr);
-    if (stack && stack != RAMEND_1284P) {
-        snprintf(err, err_len, "%s: its stack starts at 0x%04x, not at the ATmega1284P's RAMEND 0x%04x: built for "
-                 "another part", path, (unsigned)stack, RAMEND_1284P);
+        elf_image_free(&img);
         return -1;
     }
-    if (!u->sym_poll) {
-        snprintf(err, err_len, "%s: no %s() in its symbols: not the %s unit's image, or stripped", path, poll, u->unit);
-        return -1;
+    for (i = 0; i < img.nfuncs; i++) {  /* sorted by address, as func_of wants them */
+        snprintf(u->funcs[i].name, sizeof u->funcs[i].name, "%s", img.funcs[i].name);
+        u->funcs[i].addr = img.funcs[i].addr;
+        u->funcs[i].size = img.funcs[i].size;
     }
-    if (!have_spi) {
-        snprintf(err, err_len, "%s: no SPI interrupt (__vector_19) in its symbols", path);
-        return -1;
-    }
-    if (!u->sym_end || u->sym_end > RAMEND_1284P) {
-        snprintf(err, err_len, "%s: no _end symbol (the end of .bss) in its symbols", path);
-        return -1;
-    }
+    u->nfuncs = img.nfuncs;
+    u->sym_poll = img.poll;
+    u->sym_end = img.end;
+    elf_image_free(&img);
     return 0;
-bad:
-    free(b);
-    return -1;
 }
 
 /* ---- interrupts, the main loop, the stack ---------------------------------------------------- */

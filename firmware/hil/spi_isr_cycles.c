@@ -40,11 +40,12 @@
  * pulse of W us every 10 ms (a distance of W/10 cm), so the sensor unit's pin-change interrupt
  * runs as on the robot (the replies then carry that distance: not the host build's MISO).
  * Exit status 0 when it ran, 2 on bad input. */
-#include <elf.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+
+#include "elf_image.h"
 
 #include "avr_ioport.h"
 #include "avr_spi.h"
@@ -57,7 +58,6 @@
 #define SCK_HZ 25000u
 #define SPI_VECTOR 19u      /* SPI_STC_vect on the ATmega1284P */
 #define SPDR_ADDR 0x4Eu     /* SPDR in data space */
-#define RAMEND_1284P 0x40FFu
 #define MAX_LENGTH 20u      /* HW_MAX_LENGTH of schemas/messages.json */
 #define MAX_TX 64
 #define MAX_TX_BYTES 64
@@ -113,11 +113,11 @@ static void die(const char *msg, const char *arg)
 }
 
 /* ---- the ELF: machine, architecture and the symbols we need, read with <elf.h> ---------- */
-static uint32_t sym_stack, sym_vector, sym_poll;
+static uint32_t sym_vector, sym_poll;
 static char poll_name[32];
 /* the functions, for the profile (HIL_PROFILE=1: cycles spent in each function while the SPI
  * interrupt runs, per byte) */
-#define MAX_FUNCS 1024
+#define MAX_FUNCS ELF_IMAGE_MAX_FUNCS
 static struct func {
     char name[40];
     uint32_t addr, size;
@@ -184,63 +184,23 @@ static int cmp_cycles(const void *a, const void *b)
 
 static void check_elf(const char *path)
 {
-    FILE *f = fopen(path, "rb");
-    long size;
-    uint8_t *b;
-    const Elf32_Ehdr *eh;
-    const Elf32_Shdr *sh;
+    elf_image img;
+    char err[320];
     unsigned i;
-    if (!f)
-        die("no such image (run make firmware)", path);
-    fseek(f, 0, SEEK_END);
-    size = ftell(f);
-    rewind(f);
-    b = malloc((size_t)size);
-    if (!b || fread(b, 1, (size_t)size, f) != (size_t)size)
-        die("cannot read", path);
-    fclose(f);
-    eh = (const Elf32_Ehdr *)b;
-    if (size < (long)sizeof *eh || memcmp(eh->e_ident, ELFMAG, SELFMAG) || eh->e_ident[EI_CLASS] != ELFCLASS32)
-        die("not a 32-bit ELF file", path);
-    if (eh->e_machine != EM_AVR)
-        die("not an AVR image", path);
-    if ((eh->e_flags & 0x7Fu) != 51u)
-        die("not built for the avr51 architecture (the ATmega1284P's)", path);
-    sh = (const Elf32_Shdr *)(b + eh->e_shoff);
-    for (i = 0; i < eh->e_shnum; i++) {
-        const Elf32_Sym *s;
-        const char *str;
-        unsigned j, n;
-        if (sh[i].sh_type != SHT_SYMTAB)
-            continue;
-        s = (const Elf32_Sym *)(b + sh[i].sh_offset);
-        str = (const char *)(b + sh[sh[i].sh_link].sh_offset);
-        n = sh[i].sh_size / sizeof *s;
-        for (j = 0; j < n; j++) {
-            const char *nm = str + s[j].st_name;
-            if (ELF32_ST_TYPE(s[j].st_info) == STT_FUNC && s[j].st_size && nfuncs < MAX_FUNCS) {
-                snprintf(funcs[nfuncs].name, sizeof funcs[nfuncs].name, "%s", nm);
-                funcs[nfuncs].addr = s[j].st_value;
-                funcs[nfuncs].size = s[j].st_size;
-                nfuncs++;
-            }
-            if (!strcmp(nm, "__stack"))
-                sym_stack = s[j].st_value;
-            else if (!strcmp(nm, "__vector_19"))
-                sym_vector = s[j].st_value;
-            else if (!strcmp(nm, "sensor_poll") || !strcmp(nm, "motor_poll")) {
-                sym_poll = s[j].st_value;
-                snprintf(poll_name, sizeof poll_name, "%s", nm);
-            }
-        }
+    if (elf_image_read_unit(path, NULL, &img, err, sizeof err) != 0) {
+        fprintf(stderr, "spi_isr_cycles: %s\n", err);
+        exit(2);
     }
-    free(b);
-    if ((sym_stack & 0xFFFFu) != RAMEND_1284P)
-        die("not an ATmega1284P image (__stack is not RAMEND 0x40FF)", path);
-    if (!sym_vector)
-        die("the image has no SPI interrupt (__vector_19)", path);
-    if (!sym_poll)
-        die("the image has no sensor_poll or motor_poll", path);
+    for (i = 0; i < img.nfuncs && i < MAX_FUNCS; i++) {
+        snprintf(funcs[i].name, sizeof funcs[i].name, "%s", img.funcs[i].name);
+        funcs[i].addr = img.funcs[i].addr;
+        funcs[i].size = img.funcs[i].size;
+    }
+    nfuncs = i;
+    sym_vector = img.spi_vector;
+    sym_poll = img.poll;
+    snprintf(poll_name, sizeof poll_name, "%s", img.poll_name);
+    elf_image_free(&img);
 }
 
 /* ---- the vector file: valid MOSI frames, 2016 form and v2 form ------------------------- */

@@ -5,9 +5,11 @@ SIMAVR_CFLAGS := -I/usr/include/simavr
 SIMAVR_LIBS   := -lsimavr
 HIL_OUT       := $(BUILD)/hil
 
-$(HIL_OUT)/spi_isr_cycles: firmware/hil/spi_isr_cycles.c
+ELF_IMAGE := firmware/hil/elf_image.c firmware/hil/elf_image.h
+
+$(HIL_OUT)/spi_isr_cycles: firmware/hil/spi_isr_cycles.c $(ELF_IMAGE)
 	@mkdir -p $(dir $@)
-	gcc -O2 -g $(CWARN) -D_DEFAULT_SOURCE $(SIMAVR_CFLAGS) $< -o $@ $(SIMAVR_LIBS)
+	gcc -O2 -g $(CWARN) -D_DEFAULT_SOURCE $(SIMAVR_CFLAGS) $(filter %.c,$^) -o $@ $(SIMAVR_LIBS)
 
 # per unit: the worst and median cycles from the SPI interrupt's entry to its SPDR load
 .PHONY: hil-cycles
@@ -16,9 +18,9 @@ hil-cycles: setup $(HIL_OUT)/spi_isr_cycles $(AVR_OUT)/sensor.elf $(AVR_OUT)/mot
 	@$(HIL_OUT)/spi_isr_cycles $(AVR_OUT)/motor.elf $(MOTOR_F_CPU:UL=) schemas/vectors/frames.txt | grep -v '^miso'
 
 # the simulator's AVR backend (sim/avr.py): both images under simavr with the board's wires
-$(HIL_OUT)/libhexwire_avr.so: firmware/hil/avr_unit.c firmware/hil/avr_unit.h
+$(HIL_OUT)/libhexwire_avr.so: firmware/hil/avr_unit.c firmware/hil/avr_unit.h $(ELF_IMAGE)
 	@mkdir -p $(dir $@)
-	gcc -O2 -g -fPIC -shared $(CWARN) -D_DEFAULT_SOURCE $(SIMAVR_CFLAGS) $< -o $@ $(SIMAVR_LIBS)
+	gcc -O2 -g -fPIC -shared $(CWARN) -D_DEFAULT_SOURCE $(SIMAVR_CFLAGS) $(filter %.c,$^) -o $@ $(SIMAVR_LIBS)
 
 .PHONY: hil-lib
 hil-lib: $(HIL_OUT)/libhexwire_avr.so $(AVR_OUT)/sensor.elf $(AVR_OUT)/motor.elf

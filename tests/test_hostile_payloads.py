@@ -142,6 +142,28 @@ class Stack:
         self.stats: dict[str, dict] = {}
         self._subs = [self.session.declare_subscriber(schemas.key(n, ROBOT), self._keep(n))
                       for n in ("edge_stats", "brain_stats")]
+        self._wait_for_links()
+
+    def _wait_for_links(self) -> None:
+        """Peers link to each other after they meet through the hub, one by one; a put made before
+        this session has its own link to a node never reaches that node (peers do not forward for
+        each other). Wait until every node is alive and this session's peer links have settled."""
+        roles = {"edge", "brain", "recorder", "console"}
+
+        def alive() -> set[str]:
+            replies = self.session.liveliness().get(schemas.key("alive", ROBOT, role="*", id="*"), timeout=2.0)
+            return {str(r.ok.key_expr).split("/")[-2] for r in replies if r.ok is not None}
+        wait_for(lambda: roles <= alive(), timeout=30, what=f"the liveliness of {sorted(roles)}")
+        seen, since = -1, time.monotonic()
+        deadline = since + 30
+        while time.monotonic() < deadline:  # the simulator and the supervisor have sessions too
+            n = len(list(self.session.info.peers_zid()))
+            if n != seen:
+                seen, since = n, time.monotonic()
+            elif n >= len(roles) + 1 and time.monotonic() - since >= 1.0:
+                return
+            time.sleep(0.05)
+        raise AssertionError(f"this session's peer links did not settle ({seen} peers)")
 
     def _keep(self, name):
         def callback(sample):

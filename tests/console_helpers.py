@@ -28,9 +28,12 @@ def ranges(seq: int = 0, **values) -> dict:
 class Robotside:
     """A zenoh session standing in for the edge: publishes telemetry, collects what the console sends."""
 
-    def __init__(self, robot: str = "hex1"):
+    def __init__(self, robot: str = "hex1", edge_token: bool = False):
         self.robot = robot
         self.session = open_session()  # first on the private hub port: the hub
+        # the edge's liveliness token, as the real edge holds it (the page shows the mode only while it is there)
+        self.token = (self.session.liveliness().declare_token(schemas.key("alive", robot, role="edge", id="robotside"))
+                      if edge_token else None)
         self.got: dict[str, queue.SimpleQueue] = {n: queue.SimpleQueue() for n in
                                                   ("cmd_walk", "mode_set", "cmd_neutral", "cmd_servo_speed", "cmd_stop")}
         self._subs = [self.session.declare_subscriber(schemas.key(n, robot), self._collect(n)) for n in self.got]
@@ -59,6 +62,8 @@ class Robotside:
                 return out
 
     def close(self) -> None:
+        if self.token is not None:
+            self.token.undeclare()
         for s in self._subs:
             s.undeclare()
         self.session.close()

@@ -130,9 +130,9 @@ def page(tmp_path_factory):
         pytest.fail(f"{CHROMIUM} is missing: `make setup` installs the Debian package chromium")
     with pytest.MonkeyPatch.context() as mp:
         use_private_hub(mp)
-        robot = Robotside()
+        robot = Robotside(edge_token=True)
         served = ServedConsole(maze=str(MAZES / "l-turn.maze"))
-        wait_for(lambda: "console" in served.console.hub.alive_view(), what="the console's liveliness token")
+        wait_for(lambda: {"console", "edge"} <= set(served.console.hub.alive_view()), what="the liveliness tokens")
         time.sleep(0.3)
         robot.put("mode", {"stamp_ns": 1, "seq": 0, "auto": False, "stopped": False, "reason": "start: manual until asked"})
         robot.put("sensor_ranges", ranges(0, ir_fl=0.42))
@@ -324,7 +324,7 @@ def test_a_refused_command_shows_its_reason_on_the_page(page):
     browser.js("document.getElementById('speed').value = '5000'")
     browser.click("#btn-speed")
     wait_for(lambda: browser.js("!document.getElementById('error').hidden"), timeout=5, what="the error banner")
-    assert "cmd_servo_speed: field 'speed': 5000 is greater than the maximum of 1023" in text(browser, "error-text")
+    assert "cmd_servo_speed: field 'speed': 5000 is greater than the maximum of 511" in text(browser, "error-text")
     assert robot.drain("cmd_servo_speed") == []
     browser.js("document.getElementById('speed').value = '300'")
     browser.click("#btn-speed")

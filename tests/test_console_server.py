@@ -130,7 +130,7 @@ def test_mode_neutral_and_servo_speed(rig):
     ({"kind": "walk", "x": 0, "y": 0, "rotation": 0, "source": "brain"}, "field 'source': is set by the console server"),
     ({"kind": "fly"}, "unknown command kind 'fly': expected one of walk, mode, neutral, servo_speed, stop"),
     ({"kind": ["walk"]}, "unknown command kind ['walk']"),
-    ({"kind": "servo_speed", "speed": 5000}, "cmd_servo_speed: field 'speed': 5000 is greater than the maximum of 1023"),
+    ({"kind": "servo_speed", "speed": 5000}, "cmd_servo_speed: field 'speed': 5000 is greater than the maximum of 511"),
     ({"kind": "mode", "auto": "yes"}, "mode_set: field 'auto': 'yes' is not of type 'boolean'"),
     (b'{"kind": "walk", "x": NaN, "y": 0, "rotation": 0}', "(non_finite): NaN is not a JSON number"),
     (b'{"kind": "walk", "x": 1e400, "y": 0, "rotation": 0}', "(non_finite): the number 1e400 is too large"),

@@ -25,6 +25,10 @@ RATE_LIMIT_S = 0.04
 CLIENT_QUEUE = 1000
 INBOX_MAX = 20_000             # samples waiting for the pump; beyond, new ones are dropped and counted
 MAX_EVENT_STREAMS = 16         # open /api/events streams at once; more are answered 503
+# Messages stamped with the robot's (the edge's) clock: the first one the console receives is the
+# origin of the page's run time (with `hexwire run`, the start of the run)
+ROBOT_CLOCK = frozenset({"sensor_ranges", "sensor_corridor", "mode", "edge_stats", "motor_status", "motor_debug",
+                         "brain_decision", "brain_regulation"})
 UNEXPECTED = "unexpected"      # the refusal reason of a sample the pump failed on in a way it did not foresee
 
 
@@ -41,6 +45,8 @@ class EventHub:
         self.max_streams = max_streams
         self.latest: dict[str, dict] = {}
         self.alive: dict[str, set[str]] = {}
+        self.gone_at: dict[str, float] = {}   # role -> monotonic time its last token went
+        self.origin_ns: int | None = None     # stamp_ns of the first robot-clock message received
         self.refusals = Refusals()
         self.handled = 0
         self._clients: set[queue.Queue] = set()
@@ -109,8 +115,13 @@ class EventHub:
                 return self.refuse("alive", "not_a_token", f"{name[:120]}: not hex/<r>/alive/<role>/<id>")
             with self._lock:
                 ids = self.alive.setdefault(parts[3], set())
+                had = bool(ids)
                 (ids.add if item[2] else ids.discard)(parts[4])
-            return self.broadcast({"type": "alive", "alive": self.alive_view()})
+                if ids:
+                    self.gone_at.pop(parts[3], None)
+                elif had:
+                    self.gone_at[parts[3]] = time.monotonic()
+            return self.broadcast(self.alive_event())
         if kind == "too_large":
             return self.refuse(name, "too_large", f"{item[2]} bytes (at most {payload.MAX_BYTES})")
         try:
@@ -119,6 +130,11 @@ class EventHub:
             return self.refuse(name, exc.code, str(exc))
         with self._lock:
             self.latest[name] = msg
+            first = self.origin_ns is None and name in ROBOT_CLOCK
+            if first:
+                self.origin_ns = msg["stamp_ns"]
+        if first:
+            self.broadcast({"type": "origin", "stamp_ns": msg["stamp_ns"]})
         if name in RATE_LIMITED:
             self._pending[name] = msg
             self._sent_at.setdefault(name, -math.inf)
@@ -134,10 +150,19 @@ class EventHub:
         with self._lock:
             return {role: sorted(ids) for role, ids in sorted(self.alive.items()) if ids}
 
+    def gone_view(self) -> dict[str, float]:
+        """role -> seconds since the last token of a role that had one went (roles alive again are not in it)."""
+        now = time.monotonic()
+        with self._lock:
+            return {role: round(now - t, 3) for role, t in sorted(self.gone_at.items())}
+
+    def alive_event(self) -> dict:
+        return {"type": "alive", "alive": self.alive_view(), "gone": self.gone_view()}
+
     def snapshot(self) -> dict:
         """What /api/state shows of the hub, taken under the lock (the pump keeps writing)."""
         with self._lock:
-            return {"clients": len(self._clients), "latest": dict(self.latest),
+            return {"clients": len(self._clients), "latest": dict(self.latest), "origin_ns": self.origin_ns,
                     "refused": self.refusals.as_dict(), "handled": self.handled}
 
     def broadcast(self, event: dict) -> None:
@@ -157,10 +182,12 @@ class EventHub:
     def join(self) -> queue.Queue | None:
         """A new client's queue, primed with the snapshot; None when MAX_EVENT_STREAMS are open."""
         q: queue.Queue = queue.Queue(CLIENT_QUEUE)
-        q.put_nowait(_event_text({"type": "alive", "alive": self.alive_view()}))
+        q.put_nowait(_event_text(self.alive_event()))
         with self._lock:
             if len(self._clients) >= self.max_streams:
                 return None
+            if self.origin_ns is not None:
+                q.put_nowait(_event_text({"type": "origin", "stamp_ns": self.origin_ns}))
             for name, msg in sorted(self.latest.items()):
                 q.put_nowait(_event_text({"type": "msg", "name": name, "msg": msg}))
             self._clients.add(q)

@@ -24,20 +24,22 @@ from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 
-from hexwire import schemas
+from hexwire import payload, schemas
 from hexwire.ops.console.commands import COMMANDS, MAX_BODY, CommandError, build_command, parse_request
 from hexwire.ops.console.hub import SUBSCRIBED, EventHub
+from hexwire.ops.console.params import ParamsAnalysis, ParamsError, build_change, params_fields
 
 log = logging.getLogger("hexwire.ops")
 
 WEB_DIR = Path(__file__).resolve().parent / "web"
 STATIC_TYPES = {".html": "text/html; charset=utf-8", ".js": "text/javascript; charset=utf-8",
-                ".css": "text/css; charset=utf-8", ".svg": "image/svg+xml"}
+                ".css": "text/css; charset=utf-8", ".svg": "image/svg+xml", ".txt": "text/plain; charset=utf-8"}
 PING_S = 2.0
 GONE_CHECK_S = 0.25
 REQUEST_TIMEOUT_S = 5.0        # any one read or write on a connection (an idle keep-alive ends too)
 REQUEST_DEADLINE_S = 10.0      # a request line, its headers and its body arrive within this, or the connection is cut
 MAX_CONNECTIONS = 64           # open connections at once; more are answered 503 and closed
+PARAMS_TIMEOUT_S = 2.0        # a query on the brain's params/brain
 _LENGTH = re.compile(r"[0-9]{1,9}")
 _JSON_TYPE = re.compile(r"application/json\s*(;.*)?", re.IGNORECASE)
 
@@ -62,6 +64,8 @@ class Console:
         self._token = session.liveliness().declare_token(schemas.key("alive", robot, role="console", id=self.node_id))
         self._lock = threading.Lock()
         self._seq = dict.fromkeys(COMMANDS.values(), 0)
+        self._params_seq = 0
+        self.analysis = ParamsAnalysis()
         self.last_walk: dict | None = None
         self._stop = threading.Event()
         self._pump = threading.Thread(target=self.hub.pump, args=(self._stop,), name="console-pump", daemon=True)
@@ -93,8 +97,37 @@ class Console:
     def state(self) -> dict:
         """/api/state: the robot, the nodes alive, the latest message of each kind, and the
         samples refused by key and reason ("sensor_ranges.non_finite": 3)."""
+        speed = schemas.load("zenoh/cmd_servo_speed.schema.json")["properties"]["speed"]
         return {"robot": self.robot, "node_id": self.node_id, "maze": self.maze is not None,
-                "alive": self.hub.alive_view(), "pump": self._pump.is_alive(), **self.hub.snapshot()}
+                "alive": self.hub.alive_view(), "gone": self.hub.gone_view(), "pump": self._pump.is_alive(),
+                "servo_speed": {"min": speed["minimum"], "max": speed["maximum"]}, **self.hub.snapshot()}
+
+    # ---- the brain's parameters (the queryable hex/<r>/params/brain) ----------------------------
+    def _params_query(self, body: bytes | None, timeout_s: float) -> tuple[str, object]:
+        """One query on params/brain: ("ok", params in force), ("refused", the brain's reason) or
+        ("none", why nothing answered)."""
+        key = schemas.key("params_brain", self.robot)
+        kw = {"payload": body} if body is not None else {}
+        for reply in self.session.get(key, timeout=timeout_s, **kw):
+            if reply.ok is not None:
+                try:  # whatever answered is read like any payload, against the schema
+                    return "ok", payload.decode("params_brain", reply.ok.payload.to_bytes())
+                except schemas.MessageError as exc:
+                    return "none", f"the answer on {key} was refused: {exc}"
+            return "refused", reply.err.payload.to_bytes()[:1000].decode("utf-8", "replace")
+        return "none", f"no brain answered on {key} within {timeout_s:g} s: is the brain running?"
+
+    def params(self, timeout_s: float = PARAMS_TIMEOUT_S) -> tuple[str, object]:
+        return self._params_query(None, timeout_s)
+
+    def change_params(self, request: dict, timeout_s: float = PARAMS_TIMEOUT_S) -> tuple[str, object]:
+        """Validate a page's {"change": {group: {field: value}}} and send it to the brain; raises
+        ParamsError (refused by the console: the schema's reason) before anything is sent."""
+        with self._lock:
+            change = build_change(request, self._params_seq, time.monotonic_ns())
+            self._params_seq += 1
+        log.info("asking the brain to change its parameters: %s", schemas.canonical_json(change).decode())
+        return self._params_query(schemas.canonical_json(change), timeout_s)
 
     def close(self) -> None:
         try:
@@ -248,6 +281,10 @@ class _Handler(BaseHTTPRequestHandler):
             return self._events()
         if path == "/api/state":
             return self._json(HTTPStatus.OK, console.state())
+        if path == "/api/params":
+            return self._params_get()
+        if path == "/api/tune":
+            return self._tune()
         if path == "/api/maze":
             if console.maze is None:
                 return self._json(HTTPStatus.NOT_FOUND, {"error": "no maze: start the console with --maze FILE"})
@@ -258,11 +295,42 @@ class _Handler(BaseHTTPRequestHandler):
             return self._json(HTTPStatus.NOT_FOUND, {"error": f"{path[:120]}: no such page"})
         self._send(HTTPStatus.OK, file.read_bytes(), STATIC_TYPES[file.suffix], PAGE_HEADERS)
 
+    def _params_get(self) -> None:
+        status, got = self.server.console.params()
+        fields = params_fields()
+        if status == "ok":
+            return self._json(HTTPStatus.OK, {"params": got, "fields": fields})
+        self._json(HTTPStatus.GATEWAY_TIMEOUT, {"error": got, "fields": fields})
+
+    def _tune(self) -> None:
+        """The step response of both corridor loops with the gains in force (hexwire tune analyse)."""
+        status, got = self.server.console.params()
+        if status != "ok":
+            return self._json(HTTPStatus.GATEWAY_TIMEOUT, {"error": got})
+        ok, figures = self.server.console.analysis.figures(got)
+        if not ok:
+            return self._json(HTTPStatus.BAD_GATEWAY, {"error": figures})
+        self._json(HTTPStatus.OK, {"figures": figures, "gains": {g: got[g] for g in ("offset_pid", "heading_pid")}})
+
+    def _post_params(self, body: bytes) -> None:
+        try:
+            status, got = self.server.console.change_params(parse_request(body))
+        except (CommandError, ParamsError) as exc:
+            log.warning("refused a parameter change from %s: %s", self.address_string(), exc)
+            return self._json(HTTPStatus.BAD_REQUEST, {"error": str(exc), "by": "console"})
+        if status == "ok":
+            return self._json(HTTPStatus.OK, {"ok": True, "params": got})
+        if status == "refused":
+            return self._json(HTTPStatus.UNPROCESSABLE_ENTITY, {"error": got, "by": "brain"})
+        self._json(HTTPStatus.GATEWAY_TIMEOUT, {"error": got, "by": "console"})
+
     def _post(self) -> None:
-        if self.path != "/api/command":
+        if self.path not in ("/api/command", "/api/params"):
             raise Refused(HTTPStatus.NOT_FOUND, f"{self.path[:120]}: nothing to POST to here")
         body = self._read_body()
         self.server.unwatch(self.connection)
+        if self.path == "/api/params":
+            return self._post_params(body)
         try:
             name, msg = self.server.console.command(parse_request(body))
         except (CommandError, schemas.MessageError) as exc:

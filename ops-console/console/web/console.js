@@ -8,6 +8,9 @@
 const REPEAT_MS = 100;
 const STOP_RESEND_MS = 1000;  // a Stop the edge has not confirmed is sent again this often
 const STOP_TRIES = 5;
+const DEADZONE = 0.15;         // a gamepad stick within this of its centre is at rest
+const PAD_POLL_MS = 50;        // the gamepad is read this often (the Gamepad API has no events for axes)
+const PAD_STOP_BUTTON = 1;     // standard mapping: the right face button (B / circle) is the Stop
 const KEYS = { w: { x: 1 }, s: { x: -1 }, a: { y: 1 }, d: { y: -1 }, q: { rotation: 1 }, e: { rotation: -1 } };
 const RANGES = [  // name, label, full scale of the bar (m)
   ["ir_down", "IR down", 0.3], ["ir_fl", "IR front-left", 1.5], ["ir_bl", "IR back-left", 1.5],
@@ -16,7 +19,11 @@ const ROLES = ["edge", "brain", "recorder"];
 const $ = (id) => document.getElementById(id);
 const state = { auto: null, stopped: false, stopReason: "", stopWanted: null, stopTimer: null, stopUnconfirmed: false,
                 held: new Set(), walking: false, timer: null, inflight: 0, seenAt: {}, alive: {},
-                trail: [], maze: null, decisions: [], debug: [] };
+                trail: [], maze: null, decisions: [], debug: [], gone: {}, origin: null,
+                pad: { x: 0, y: 0, rotation: 0 }, padIndex: null, padStopDown: false };
+const telemetryListeners = [];  // (name, msg) for every telemetry message: the charts (charts.js)
+// Run time: seconds since the first robot-clock message the console received (the server's origin)
+const runTime = (stampNs) => (state.origin === null ? null : (stampNs - state.origin) / 1e9);
 
 // ---- commands ------------------------------------------------------------------------------
 function showError(text) { $("error-text").textContent = text; $("error").hidden = false; }
@@ -59,13 +66,15 @@ function heldWalk() {
   const gain = Number($("gain").value);
   const w = { x: 0, y: 0, rotation: 0 };
   for (const k of state.held) for (const [axis, v] of Object.entries(KEYS[k])) w[axis] += v;
+  for (const axis in w) w[axis] += state.pad[axis];
   for (const axis in w) w[axis] = Math.round(Math.max(-1, Math.min(1, w[axis])) * gain * 100) / 100;
   return { kind: "walk", ...w };
 }
 
+const padActive = () => state.pad.x !== 0 || state.pad.y !== 0 || state.pad.rotation !== 0;
 function drive() {
   for (const b of document.querySelectorAll("#pad button[data-key]")) b.classList.toggle("held", state.held.has(b.dataset.key));
-  if (state.held.size) {
+  if (state.held.size || padActive()) {
     state.walking = true;
     send(heldWalk());
     if (!state.timer) state.timer = setInterval(() => { if (state.inflight < 3) send(heldWalk()); }, REPEAT_MS);
@@ -78,6 +87,7 @@ function drive() {
 
 function releaseAll() {  // nothing held any more: a zero walk if the page was driving
   state.held.clear();
+  state.pad = { x: 0, y: 0, rotation: 0 };
   drive();
 }
 
@@ -86,6 +96,7 @@ function releaseAll() {  // nothing held any more: a zero walk if the page was d
 // ignored, so no walk can overtake it. It is sent again until the edge's mode message confirms it.
 function stopLatch() {
   state.held.clear();
+  state.pad = { x: 0, y: 0, rotation: 0 };
   clearInterval(state.timer);
   state.timer = null;
   state.walking = false;
@@ -143,6 +154,45 @@ for (const b of document.querySelectorAll("#pad button[data-key]")) {
   b.addEventListener("pointerdown", (ev) => { b.setPointerCapture(ev.pointerId); press(b.dataset.key); });
   for (const t of ["pointerup", "pointercancel", "lostpointercapture"]) b.addEventListener(t, () => release(b.dataset.key));
 }
+// ---- the gamepad (the browser's Gamepad API) ---------------------------------------------------
+// Left stick: translation (up = forward, left = left); right stick: rotation (left = counter-
+// clockwise); the deadzone keeps a stick at rest still. The stick's walk joins the keys' and goes
+// out through the same repeat (REPEAT_MS) and the same server path; back to rest sends the zero
+// walk, as a released key does. B (button 1) is the latched Stop. A pad that disconnects while it
+// drives stops the walk at once.
+const dead = (v) => (typeof v === "number" && Math.abs(v) > DEADZONE ? Math.sign(v) * (Math.abs(v) - DEADZONE) / (1 - DEADZONE) : 0);
+function readPad() {
+  const pads = navigator.getGamepads ? Array.from(navigator.getGamepads() || []) : [];
+  let gp = state.padIndex === null ? null : pads.find((p) => p && p.index === state.padIndex && p.connected);
+  if (!gp) {
+    if (state.padIndex !== null) {  // it went away
+      state.padIndex = null;
+      $("gamepad").textContent = "Gamepad disconnected: walk stopped.";
+      if (padActive()) { state.pad = { x: 0, y: 0, rotation: 0 }; drive(); }
+    }
+    gp = pads.find((p) => p && p.connected && p.mapping === "standard") || pads.find((p) => p && p.connected);
+    if (!gp) return;
+    state.padIndex = gp.index;
+    state.padStopDown = false;
+  }
+  const stopDown = Boolean(gp.buttons[PAD_STOP_BUTTON] && gp.buttons[PAD_STOP_BUTTON].pressed);
+  if (stopDown && !state.padStopDown) stopLatch();
+  state.padStopDown = stopDown;
+  const want = { x: -dead(gp.axes[1]), y: -dead(gp.axes[0]), rotation: -dead(gp.axes[2]) };
+  for (const k in want) want[k] = Math.round(want[k] * 100) / 100 || 0;
+  const moving = want.x !== 0 || want.y !== 0 || want.rotation !== 0;
+  const blocked = state.stopped ? "the Stop is engaged: release it first" : state.auto === true ? "auto mode: the brain drives" : "";
+  $("gamepad").textContent = `Gamepad ${gp.id.slice(0, 40)}: ` + (blocked && moving ? `ignored, ${blocked}.`
+    : moving ? `walk x ${want.x} y ${want.y} rotation ${want.rotation}` : "at rest (left stick walks, right stick turns, B stops)");
+  const next = blocked ? { x: 0, y: 0, rotation: 0 } : want;
+  const changed = next.x !== state.pad.x || next.y !== state.pad.y || next.rotation !== state.pad.rotation;
+  const was = padActive();
+  state.pad = next;
+  if (changed && (was !== padActive() || !state.timer)) drive();  // start, or stop; the repeat sends the rest
+}
+setInterval(readPad, PAD_POLL_MS);
+window.addEventListener("gamepaddisconnected", readPad);
+
 $("btn-stop").onclick = stopLatch;
 $("btn-release").onclick = () => wantStop(false);
 window.addEventListener("blur", () => { if (state.held.size) releaseAll(); });
@@ -187,6 +237,7 @@ const show = {
     }
   },
   mode(m) {
+    state.lastMode = m;
     state.auto = m.auto;
     state.stopped = m.stopped;
     state.stopReason = m.reason;
@@ -200,6 +251,7 @@ const show = {
     $("drive-hint").textContent = m.stopped ? "The Stop is engaged: the edge ignores every walk. Release it first."
       : m.auto ? "Auto mode: the brain drives; Space or Stop stops it." : "Hold W/S, A/D, Q/E (or a pad button) to walk; Space stops (latched).";
     renderStop();
+    renderNodes();  // without the edge's token the mode is unknown, whatever its last message said
   },
   cmd_walk(m) { $("walk").textContent = `x ${fmt(m.x, 2)} y ${fmt(m.y, 2)} rotation ${fmt(m.rotation, 2)} from ${m.source}`; },
   brain_decision(m) {
@@ -208,7 +260,8 @@ const show = {
     const where = m.tile ? ` at tile ${m.tile.join(",")} facing ${m.facing}` : "";
     const open = m.openings ? " | open: " + ["left", "ahead", "right"].map((s) => `${s} ${fmt(m.openings[s])}`).join(", ") : "";
     $("decision-reason").textContent = m.reason + where + open;
-    state.decisions.unshift(`${(m.stamp_ns / 1e9).toFixed(1)} s ${m.decision}: ${m.reason}`);
+    const t = runTime(m.stamp_ns);
+    state.decisions.unshift(`${t === null ? "?" : t.toFixed(1)} s ${m.decision}: ${m.reason}`);
     state.decisions.length = Math.min(state.decisions.length, 20);
     $("decisions").innerHTML = state.decisions.map((d) => `<li>${escapeHtml(d)}</li>`).join("");
   },
@@ -280,22 +333,48 @@ function drawMaze(m) {
 
 function onEvent(ev) {
   const e = JSON.parse(ev.data);
-  if (e.type === "alive") { state.alive = e.alive; renderNodes(); return; }
-  if (e.type === "msg" && show[e.name]) { state.seenAt[e.name] = Date.now(); show[e.name](e.msg); }
+  if (e.type === "alive") {
+    state.alive = e.alive;
+    state.gone = {};
+    for (const [role, s] of Object.entries(e.gone || {})) state.gone[role] = Date.now() - 1000 * s;
+    renderNodes();
+    return;
+  }
+  if (e.type === "origin") { state.origin = e.stamp_ns; return; }
+  if (e.type === "msg" && show[e.name]) {
+    state.seenAt[e.name] = Date.now();
+    if (e.name === "sensor_ranges" || e.name === "edge_stats") state.lastStamp = e.msg.stamp_ns;
+    show[e.name](e.msg);
+    for (const f of telemetryListeners) f(e.name, e.msg);
+  }
 }
 
 function age(name) {
   const t = state.seenAt[name];
   return t === undefined ? null : (Date.now() - t) / 1000;
 }
+// A node's chip is green while it holds a liveliness token, grey with "last seen N s ago" once its
+// token has gone, grey "not seen" when it never had one. The mode is the edge's: unknown without it.
+const ago = (t) => `${Math.max(0, Math.round((Date.now() - t) / 1000))} s ago`;
 function renderNodes() {
   const chips = ROLES.map((role) => {
     const up = (state.alive[role] || []).length > 0;
-    return `<span class="chip ${up ? "ok" : "bad"}" id="node-${role}">${role}</span>`;
+    const label = up ? role : state.gone[role] !== undefined ? `${role} last seen ${ago(state.gone[role])}` : `${role} not seen`;
+    return `<span class="chip ${up ? "ok" : "gone"}" id="node-${role}">${label}</span>`;
   });
   const truth = age("sim_truth");
-  chips.push(`<span class="chip ${truth !== null && truth < 1 ? "ok" : "warn"}" id="node-sim">sim</span>`);
+  chips.push(`<span class="chip ${truth !== null && truth < 1 ? "ok" : "gone"}" id="node-sim">` +
+    `${truth === null ? "sim not seen" : truth < 1 ? "sim" : `sim last seen ${truth.toFixed(0)} s ago`}</span>`);
   $("nodes").innerHTML = chips.join(" ");
+  const edgeUp = (state.alive.edge || []).length > 0;
+  if (!edgeUp && state.auto !== undefined) {
+    $("mode-chip").textContent = "mode unknown (edge gone)";
+    $("mode-chip").className = "chip gone";
+    $("mode-reason").textContent = state.gone.edge !== undefined ? `the edge was last seen ${ago(state.gone.edge)}` : "no edge seen";
+  } else if (edgeUp && state.lastMode && $("mode-chip").classList.contains("gone")) show.mode(state.lastMode);
+  const t = state.lastStamp === undefined ? null : runTime(state.lastStamp);
+  $("runtime").textContent = t === null ? "run time —" : `run time ${t.toFixed(0)} s`;
+  $("runtime").className = "chip " + (t === null || !edgeUp ? "gone" : "");
   const label = (id, name) => { const a = age(name); $(id).textContent = a === null ? "(none yet)" : a < 1 ? "" : `(${a.toFixed(0)} s old)`; };
   label("ranges-age", "sensor_ranges");
   label("stats-age", "edge_stats");
@@ -311,6 +390,11 @@ function connect() {
 
 fetch("api/state").then((r) => r.json()).then((s) => {
   $("robot").textContent = s.robot;
+  if (s.servo_speed) {
+    $("speed").min = s.servo_speed.min;
+    $("speed").max = s.servo_speed.max;
+    $("speed-hint").textContent = `AX-12 units, ${s.servo_speed.min}..${s.servo_speed.max} (the motor unit's range)`;
+  }
   document.title = `hexwire ${s.robot} ops console`;
   if (s.maze) fetch("api/maze").then((r) => r.json()).then(drawMaze);
 }).catch((err) => showError("the console server did not answer: " + err));

@@ -1,0 +1,116 @@
+// hexwire ops console: the brain's parameters. GET api/params asks the brain's queryable
+// (params/brain) for the parameters in force and gives the schema's fields with their ranges;
+// Apply posts only the changed fields to api/params, which the console checks against the schema
+// and the brain checks again (relations between fields too): a refusal is shown with its reason
+// and who refused. Beside them, api/tune: the step response of the gains in force (hexwire tune
+// analyse). Loaded after console.js ($, escapeHtml, fmt).
+"use strict";
+
+const paramsState = { fields: [], inForce: null };
+
+function bounds(f) {
+  const lo = f.exclusive_minimum !== null ? `${f.exclusive_minimum} <` : f.minimum !== null ? `${f.minimum} ≤` : "";
+  const hi = f.exclusive_maximum !== null ? `< ${f.exclusive_maximum}` : f.maximum !== null ? `≤ ${f.maximum}` : "";
+  return `${lo} x ${hi}`.trim();
+}
+const inputId = (f) => `param-${f.group}-${f.field}`;
+
+function renderParams() {
+  const rowsHtml = [];
+  let group = null;
+  for (const f of paramsState.fields) {
+    if (f.group !== group) { group = f.group; rowsHtml.push(`<tr><th colspan="3">${escapeHtml(group)}</th></tr>`); }
+    const v = paramsState.inForce ? paramsState.inForce[f.group][f.field] : "";
+    const min = f.minimum ?? f.exclusive_minimum, max = f.maximum ?? f.exclusive_maximum;
+    rowsHtml.push(`<tr title="${escapeHtml(f.description)}"><td class="name">${escapeHtml(f.field)}</td>` +
+      `<td><input id="${inputId(f)}" type="number" step="${f.type === "integer" ? 1 : "any"}"` +
+      `${min !== null && min !== undefined ? ` min="${min}"` : ""}${max !== null && max !== undefined ? ` max="${max}"` : ""} value="${v}"></td>` +
+      `<td class="muted range">${escapeHtml(bounds(f))}</td></tr>`);
+  }
+  $("params").innerHTML = rowsHtml.join("");
+  for (const f of paramsState.fields) $(inputId(f)).addEventListener("input", markChanged);
+}
+
+function markChanged() {
+  for (const f of paramsState.fields) {
+    const el = $(inputId(f));
+    el.classList.toggle("changed", paramsState.inForce !== null && Number(el.value) !== paramsState.inForce[f.group][f.field]);
+  }
+}
+
+function paramsStatus(text, bad) {
+  $("params-status").textContent = text;
+  $("params-status").className = bad ? "refused" : "muted";
+}
+
+async function loadParams() {
+  paramsStatus("asking the brain…", false);
+  try {
+    const r = await fetch("api/params");
+    const answer = await r.json();
+    paramsState.fields = answer.fields || paramsState.fields;
+    if (!r.ok) { paramsState.inForce = null; renderParams(); paramsStatus(answer.error, true); return; }
+    paramsState.inForce = answer.params;
+    renderParams();
+    paramsStatus("the parameters in force", false);
+    loadTune();
+  } catch (err) {
+    paramsStatus("the console server did not answer: " + err, true);
+  }
+}
+
+function change() {
+  const out = {};
+  for (const f of paramsState.fields) {
+    const text = $(inputId(f)).value.trim();
+    const old = paramsState.inForce ? paramsState.inForce[f.group][f.field] : undefined;
+    const v = /^-?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$/.test(text) ? Number(text) : text;  // anything else: the server says why
+    if (v === old) continue;
+    (out[f.group] = out[f.group] || {})[f.field] = v;
+  }
+  return out;
+}
+
+async function applyParams() {
+  const c = change();
+  if (!Object.keys(c).length) { paramsStatus("nothing changed", false); return; }
+  paramsStatus("sending to the brain…", false);
+  try {
+    const r = await fetch("api/params", { method: "POST", headers: { "Content-Type": "application/json" },
+                                          body: JSON.stringify({ change: c }) });
+    const answer = await r.json();
+    if (!r.ok) { paramsStatus(`refused by the ${answer.by || "console"}: ${answer.error}`, true); return; }
+    paramsState.inForce = answer.params;
+    renderParams();
+    paramsStatus(`applied: ${Object.entries(c).map(([g, o]) => Object.entries(o).map(([k, v]) => `${g}.${k} = ${v}`).join(", ")).join(", ")}`, false);
+    loadTune();
+  } catch (err) {
+    paramsStatus("the console server did not answer: " + err, true);
+  }
+}
+
+const FIGURES = [["stable", "stable", (v) => (v ? "yes" : "NO")], ["rise_time_s", "rise time", (v) => `${fmt(v, 2)} s`],
+  ["overshoot_pct", "overshoot", (v) => `${fmt(v, 1)} %`], ["settling_time_s", "settling (2 %)", (v) => `${fmt(v, 2)} s`],
+  ["steady_state_error", "steady-state error", (v) => fmt(v, 4)], ["gain_margin_db", "gain margin", (v) => `${fmt(v, 1)} dB`],
+  ["phase_margin_deg", "phase margin", (v) => `${fmt(v, 1)}°`]];
+
+async function loadTune() {
+  $("tune").innerHTML = `<tr><td class="muted">analysing (hexwire tune analyse)…</td></tr>`;
+  try {
+    const r = await fetch("api/tune");
+    const answer = await r.json();
+    if (!r.ok) { $("tune").innerHTML = `<tr><td class="refused">${escapeHtml(answer.error)}</td></tr>`; return; }
+    const g = answer.gains;
+    const gains = (p) => `kp ${p.kp} ki ${p.ki} kd ${p.kd}`;
+    $("tune").innerHTML = `<tr><th></th><th>offset loop</th><th>heading loop</th></tr>` +
+      `<tr><td class="name">gains</td><td>${escapeHtml(gains(g.offset_pid))}</td><td>${escapeHtml(gains(g.heading_pid))}</td></tr>` +
+      FIGURES.map(([k, label, f]) => `<tr><td class="name">${label}</td><td id="tune-offset-${k}">${escapeHtml(f(answer.figures.offset[k]))}</td>` +
+        `<td id="tune-heading-${k}">${escapeHtml(f(answer.figures.heading[k]))}</td></tr>`).join("");
+  } catch (err) {
+    $("tune").innerHTML = `<tr><td class="refused">${escapeHtml(String(err))}</td></tr>`;
+  }
+}
+
+$("btn-params-load").onclick = loadParams;
+$("btn-params-apply").onclick = applyParams;
+loadParams();

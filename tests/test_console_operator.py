@@ -1,0 +1,264 @@
+"""The operator station of issue 15 in Debian's chromium (driven as in test_console_browser.py):
+the parameters page against a real `hexwire brain` process (the parameters in force, a change
+applied, one refused by the console's schema check and one by the brain itself, each with its
+reason, and the step response from `hexwire tune analyse`); a simulated gamepad (navigator.getGamepads
+overridden in the page) driving through the same server path as the keys, its deadzone, release
+and disconnect stopping, B engaging the latch; the charts taking every reading at >= 10 Hz with
+null readings as gaps while the page keeps its frame rate; and the node chips going grey with
+"last seen" within 3 s of a node process killed, the mode unknown without the edge. Screenshots
+params.png, gamepad.png, charts-mock.png, chips.png in the test session's base folder."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+from console_helpers import MAZES, Robotside, ServedConsole, ranges
+from test_console_browser import CHROMIUM, Browser, text
+from zenoh_helpers import use_private_hub, wait_for
+
+HOLD_TOKEN = ("import sys, time\nfrom hexwire import schemas\nfrom hexwire.zsession import open_session\n"
+              "s = open_session()\nt = s.liveliness().declare_token(schemas.key('alive', 'hex1', role=sys.argv[1], id='proc'))\n"
+              "print('up', flush=True)\ntime.sleep(600)\n")
+PAD = """(() => {
+  window.__pad = { id: "test pad (standard)", index: 0, connected: true, mapping: "standard", timestamp: 0,
+                   axes: [0, 0, 0, 0], buttons: Array.from({ length: 17 }, () => ({ pressed: false, touched: false, value: 0 })) };
+  window.__pads = [window.__pad];
+  Object.defineProperty(navigator, "getGamepads", { configurable: true, value: () => window.__pads });
+  return true;
+})()"""
+
+
+def axes(browser, *values) -> None:
+    browser.js(f"window.__pad.axes = {json.dumps(list(values))}")
+
+
+def click(browser, selector: str) -> None:
+    """A real mouse click, on the element scrolled into view first (a click outside the viewport hits nothing)."""
+    browser.js(f"document.querySelector({json.dumps(selector)}).scrollIntoView({{block: 'center'}})")
+    browser.click(selector)
+
+
+def shot(browser, path, element_id: str | None = None) -> None:
+    if element_id:
+        browser.js(f"document.getElementById({json.dumps(element_id)}).scrollIntoView()")
+        time.sleep(0.3)
+    browser.screenshot(path)
+
+
+@pytest.fixture(scope="module")
+def station(tmp_path_factory):
+    if not os.path.exists(CHROMIUM):
+        pytest.fail(f"{CHROMIUM} is missing: `make setup` installs the Debian package chromium")
+    with pytest.MonkeyPatch.context() as mp:
+        use_private_hub(mp)
+        robot = Robotside()
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        brain = subprocess.Popen([sys.executable, "-m", "hexwire.cli", "brain", "--robot", "hex1"], env=env,
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        edge = subprocess.Popen([sys.executable, "-c", HOLD_TOKEN, "edge"], env=env, stdout=subprocess.PIPE,
+                                stderr=subprocess.DEVNULL, text=True)
+        served = ServedConsole(maze=str(MAZES / "l-turn.maze"))
+        browser = None
+        try:
+            assert edge.stdout.readline().strip() == "up"
+            wait_for(lambda: {"console", "edge", "brain"} <= set(served.console.hub.alive_view()), timeout=20,
+                     what="the liveliness tokens of console, edge and brain")
+            robot.put("mode", {"stamp_ns": 1, "seq": 0, "auto": False, "stopped": False, "reason": "start: manual until asked"})
+            robot.put("sensor_ranges", ranges(0))
+            wait_for(lambda: "sensor_ranges" in served.console.hub.latest, what="the console got the ranges")
+            browser = Browser(tmp_path_factory.mktemp("chromium-profile"))
+            browser.call("Page.navigate", session=True, url=served.url)
+            wait_for(lambda: browser.js("document.readyState") == "complete" and text(browser, "link") == "connected",
+                     timeout=15, what="the page connected")
+            yield browser, robot, served, {"brain": brain, "edge": edge}, tmp_path_factory.getbasetemp()
+        finally:
+            if browser:
+                browser.close()
+            for p in (brain, edge):
+                if p.poll() is None:
+                    p.send_signal(signal.SIGTERM)
+                try:
+                    p.wait(10)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait()
+            served.close()
+            robot.close()
+
+
+def param(browser, group: str, field: str):
+    return browser.js(f"document.getElementById('param-{group}-{field}')?.value ?? null")
+
+
+def set_param(browser, group: str, field: str, value: str) -> None:
+    browser.js(f"(() => {{ const el = document.getElementById('param-{group}-{field}'); el.value = {json.dumps(value)}; "
+               "el.dispatchEvent(new Event('input')); })()")
+
+
+def test_the_parameters_page_applies_a_change_and_shows_both_kinds_of_refusal(station):
+    browser, _, served, _, shots = station
+    wait_for(lambda: param(browser, "offset_pid", "kp") == "2", timeout=10, what="the parameters in force on the page")
+    assert text(browser, "params-status") == "the parameters in force"
+    # the schema's ranges beside each field
+    assert browser.js("document.getElementById('param-offset_pid-out_limit').closest('tr').querySelector('.range').textContent") == "0 < x ≤ 1"
+    assert browser.js("document.getElementById('param-motion-max_observe_frames').max") == "100"
+    wait_for(lambda: text(browser, "tune-offset-stable") == "yes", timeout=60, what="the step response of the gains in force")
+
+    set_param(browser, "offset_pid", "kp", "1.5")
+    click(browser, "#btn-params-apply")
+    wait_for(lambda: text(browser, "params-status").startswith("applied"), timeout=10,
+             what=f"the change applied (the page says {text(browser, 'params-status')!r})")
+    assert text(browser, "params-status") == "applied: offset_pid.kp = 1.5"
+    status, in_force = served.console.params()
+    assert status == "ok" and in_force["offset_pid"]["kp"] == 1.5, in_force
+    wait_for(lambda: "kp 1.5 " in (browser.js("document.getElementById('tune').textContent") or ""), timeout=60,
+             what="the step response of the new gains")
+
+    set_param(browser, "offset_pid", "kp", "-1")  # beyond the schema's range: the console refuses, nothing is sent
+    click(browser, "#btn-params-apply")
+    wait_for(lambda: text(browser, "params-status").startswith("refused"), timeout=10, what="the refusal")
+    assert text(browser, "params-status") == \
+        "refused by the console: params_brain: field 'offset_pid.kp': -1 is less than the minimum of 0"
+
+    set_param(browser, "offset_pid", "kp", "1.5")
+    set_param(browser, "thresholds", "lidar_stop_m", "0.8")  # within its range, but not below front_wall_m: the brain refuses
+    click(browser, "#btn-params-apply")
+    wait_for(lambda: "by the brain" in text(browser, "params-status"), timeout=10, what="the brain's refusal")
+    assert text(browser, "params-status") == ("refused by the brain: params: field 'thresholds.lidar_stop_m': 0.8 must be "
+                                              "below thresholds.front_wall_m (0.7)")
+    status, in_force = served.console.params()
+    assert in_force["thresholds"]["lidar_stop_m"] == 0.2 and in_force["offset_pid"]["kp"] == 1.5
+    shot(browser, shots / "params.png", "params-box")
+    click(browser, "#btn-params-load")
+    wait_for(lambda: param(browser, "thresholds", "lidar_stop_m") == "0.2", timeout=10, what="the parameters reloaded")
+
+
+def walks_for(robot, seconds: float) -> list[dict]:
+    time.sleep(seconds)
+    return robot.drain("cmd_walk")
+
+
+def test_a_gamepad_drives_through_the_server_and_release_and_disconnect_stop(station):
+    browser, robot, _, _, shots = station
+    browser.js("window.scrollTo(0, 0)")
+    assert browser.js(PAD)
+    wait_for(lambda: "test pad" in text(browser, "gamepad"), timeout=5, what="the page seeing the gamepad")
+    robot.drain("cmd_walk")
+
+    axes(browser, 0.05, -0.1, 0.12, 0)  # inside the deadzone: nothing
+    assert walks_for(robot, 0.5) == []
+
+    axes(browser, 0, -1, 0, 0)  # left stick full forward: x = command size 0.5, repeated every 100 ms
+    walks = walks_for(robot, 0.7)
+    assert len(walks) >= 5, f"{len(walks)} walks in 0.7 s: not repeated every 100 ms"
+    assert all((w["x"], w["y"], w["rotation"], w["source"]) == (0.5, 0, 0, "console") for w in walks), walks
+    shot(browser, shots / "gamepad.png")
+
+    axes(browser, 0, 0, 0, 0)  # released: one zero walk, then nothing
+    time.sleep(0.4)
+    walks = robot.drain("cmd_walk")
+    assert walks and (walks[-1]["x"], walks[-1]["y"], walks[-1]["rotation"]) == (0, 0, 0), walks
+    assert walks_for(robot, 0.4) == [], "walk commands went on after the stick was released"
+
+    axes(browser, -1, 0, 1, 0)  # left stick left, right stick right: y left, rotation clockwise
+    wait_for(lambda: any((w["y"], w["rotation"]) == (0.5, -0.5) for w in robot.drain("cmd_walk")), timeout=3,
+             what="a walk left while turning clockwise")
+    browser.js("window.__pads = []")  # the pad disconnects while it drives
+    time.sleep(0.4)
+    walks = robot.drain("cmd_walk")
+    assert walks and (walks[-1]["x"], walks[-1]["y"], walks[-1]["rotation"]) == (0, 0, 0), walks
+    assert walks_for(robot, 0.4) == [], "walk commands went on after the gamepad disconnected"
+    assert "disconnected" in text(browser, "gamepad")
+
+    browser.js("window.__pads = [window.__pad]; window.__pad.axes = [0, 0, 0, 0]")
+    robot.drain("cmd_stop")
+    browser.js("window.__pad.buttons[1] = { pressed: true, touched: true, value: 1 }")  # B: the latched Stop
+    stop = robot.next("cmd_stop")
+    assert (stop["engaged"], stop["source"]) == (True, "console")
+    browser.js("window.__pad.buttons[1] = { pressed: false, touched: false, value: 0 }")
+    robot.put("mode", {"stamp_ns": 50, "seq": 50, "auto": False, "stopped": True, "reason": "Stop engaged by the console"})
+    wait_for(lambda: text(browser, "stopped-title") == "STOPPED", timeout=5, what="the latch on the page")
+    axes(browser, 0, -1, 0, 0)  # latched: the stick does nothing and the page says why
+    assert walks_for(robot, 0.5) == []
+    assert "ignored, the Stop is engaged" in text(browser, "gamepad")
+    axes(browser, 0, 0, 0, 0)
+    click(browser, "#btn-release")
+    assert robot.next("cmd_stop")["engaged"] is False
+    robot.put("mode", {"stamp_ns": 51, "seq": 51, "auto": False, "stopped": False, "reason": "Stop released"})
+    wait_for(lambda: browser.js("document.getElementById('stopped').hidden"), timeout=5, what="the banner gone")
+
+
+def test_the_charts_take_every_reading_at_10_hz_with_gaps_for_null_and_keep_the_frame_rate(station):
+    browser, robot, _, _, shots = station
+    halt = threading.Event()
+
+    def publish():
+        seq = 100
+        while not halt.is_set():
+            stamp = 40_000_000 * seq  # 25 Hz of robot time
+            robot.put("sensor_ranges", ranges(seq, stamp_ns=stamp, ir_fl=0.3 + 0.2 * ((seq % 50) / 50),
+                                              lidar=None if seq % 25 < 5 else 1.0))
+            if seq % 25 == 0:
+                robot.put("edge_stats", {"stamp_ns": stamp, "seq": seq, "frames": seq, "parity_failures": 0,
+                                         "fails": 0, "retries": 0, "dropped_commands": 0,
+                                         "poll_hz": {"motor": 20.0, "sensor": 40.0}, "bus_use": {"motor": 0.1, "sensor": 0.2}})
+            seq += 1
+            halt.wait(0.04)
+    thread = threading.Thread(target=publish, daemon=True)
+    thread.start()
+    try:
+        browser.js("document.getElementById('charts-box').scrollIntoView()")
+        time.sleep(1.0)
+        n0 = browser.js("hexwireCharts.charts.ranges.cols[0].length")
+        fps = browser.js("new Promise((done) => { let n = 0; const t0 = performance.now(); const f = () => { n++; "
+                         "if (performance.now() - t0 < 2000) requestAnimationFrame(f); else done(n / ((performance.now() - t0) / 1000)); }; "
+                         "requestAnimationFrame(f); })")
+        n1 = browser.js("hexwireCharts.charts.ranges.cols[0].length")
+        rate = browser.js("hexwireCharts.state.rate")
+        shot(browser, shots / "charts-mock.png")
+    finally:
+        halt.set()
+        thread.join(2)
+    print(f"charts: {n1 - n0} range readings in about 2 s, {rate:.1f} redraws/s, the page at {fps:.0f} frames/s")
+    assert n1 - n0 >= 20, f"{n1 - n0} readings charted in 2 s: under 10 Hz"
+    assert rate >= 9, f"the charts redraw {rate:.1f} times a second"
+    assert fps >= 30, f"the page draws {fps:.0f} frames a second while the charts update"
+    lidar = browser.js("hexwireCharts.charts.ranges.cols[6].slice(-100)")
+    assert None in lidar and 1.0 in lidar and 0 not in lidar, "a null LIDAR reading must be a gap, never a zero"
+    poll = browser.js("hexwireCharts.charts.poll.cols[2].slice(-3)")
+    assert poll and all(v == 40.0 for v in poll), poll
+    # Pause freezes the window while readings keep coming; the slider scrolls back
+    click(browser, "#btn-pause")
+    assert text(browser, "btn-pause") == "Resume"
+    assert browser.js("!document.getElementById('scroll-label').hidden")
+    click(browser, "#btn-pause")
+
+
+def test_chips_grey_within_3_s_of_a_node_killed_and_the_mode_unknown_without_the_edge(station):
+    browser, _, served, procs, shots = station
+    browser.js("window.scrollTo(0, 0)")
+    wait_for(lambda: text(browser, "node-brain") == "brain" and text(browser, "node-edge") == "edge", timeout=5,
+             what="brain and edge chips green")
+    assert text(browser, "mode-chip") == "MANUAL"
+    killed = time.monotonic()
+    procs["brain"].send_signal(signal.SIGKILL)
+    procs["edge"].send_signal(signal.SIGKILL)
+    wait_for(lambda: "last seen" in (text(browser, "node-brain") or "") and "last seen" in (text(browser, "node-edge") or ""),
+             timeout=3, interval=0.05, what="the brain and edge chips grey with last seen")
+    took = time.monotonic() - killed
+    assert browser.js("document.getElementById('node-brain').classList.contains('gone')")
+    assert browser.js("document.getElementById('node-edge').classList.contains('gone')")
+    wait_for(lambda: text(browser, "mode-chip") == "mode unknown (edge gone)", timeout=1, what="the mode unknown")
+    print(f"chips grey {took:.2f} s after the kill")
+    time.sleep(2.2)
+    assert "last seen 2 s ago" in text(browser, "node-brain") or "last seen 3 s ago" in text(browser, "node-brain")
+    assert "edge was last seen" in text(browser, "mode-reason")
+    shot(browser, shots / "chips.png")

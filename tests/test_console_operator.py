@@ -262,3 +262,67 @@ def test_chips_grey_within_3_s_of_a_node_killed_and_the_mode_unknown_without_the
     assert "last seen 2 s ago" in text(browser, "node-brain") or "last seen 3 s ago" in text(browser, "node-brain")
     assert "edge was last seen" in text(browser, "mode-reason")
     shot(browser, shots / "chips.png")
+
+
+def test_on_a_real_run_the_gamepad_walks_the_robot_the_charts_follow_and_release_stops_it(tmp_path, tmp_path_factory, monkeypatch):
+    """`hexwire run` in the corridor: the simulated gamepad walks the simulated robot (its truth
+    moves), the range and bus charts take the readings while it walks; the stick released, the
+    body is still within 0.6 s; in auto the regulation charts fill from the brain."""
+    from hexwire.sim.firmware import host_lib_dir
+    from hexwire.zsession import open_session
+    from test_console_stop_in_browser import URL
+    from test_stop_latch import STILL_M, Watcher, shut_down
+    from zenoh_helpers import free_port
+
+    if not os.path.exists(CHROMIUM):
+        pytest.fail(f"{CHROMIUM} is missing: `make setup` installs the Debian package chromium")
+    if not (host_lib_dir() / "libmotor.so").exists():
+        pytest.fail("the firmware host libraries are missing: run `make host-libs` first")
+    monkeypatch.setenv("HEXWIRE_ZENOH_PORT", str(free_port()))
+    proc = subprocess.Popen([sys.executable, "-m", "hexwire.cli", "run", "--maze", str(MAZES / "corridor.maze"),
+                             "--port", str(free_port()), "--record-dir", str(tmp_path / "rec")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    session = watcher = browser = None
+    shots = tmp_path_factory.getbasetemp()
+    try:
+        found = URL.search(proc.stdout.readline())
+        assert found, "hexwire run did not come up"
+        session = open_session()
+        watcher = Watcher(session)
+        browser = Browser(tmp_path / "profile")
+        browser.call("Page.navigate", session=True, url=found[1])
+        wait_for(lambda: browser.js("document.readyState") == "complete" and text(browser, "link") == "connected",
+                 timeout=15, what="the page connected")
+        wait_for(lambda: watcher.truth, timeout=10, what="the simulator's truth")
+        wait_for(lambda: text(browser, "mode-chip") == "MANUAL", timeout=10, what="manual mode on the page")
+        assert browser.js(PAD)
+        wait_for(lambda: "test pad" in text(browser, "gamepad"), timeout=5, what="the page seeing the gamepad")
+        browser.js("document.getElementById('charts-box').scrollIntoView()")
+        n0 = browser.js("hexwireCharts.charts.ranges.cols[0].length")
+        pushed = time.monotonic()
+        axes(browser, 0, -1, 0, 0)
+        wait_for(lambda: watcher.moved_since(pushed) > 0.03, timeout=15, what="the robot walking on the gamepad")
+        time.sleep(1.0)
+        n1 = browser.js("hexwireCharts.charts.ranges.cols[0].length")
+        walked_s = time.monotonic() - pushed
+        shot(browser, shots / "charts-walking.png")
+        assert (n1 - n0) / walked_s >= 10, f"{n1 - n0} range readings charted in {walked_s:.1f} s while walking"
+        assert browser.js("hexwireCharts.charts.bus.cols[0].length") >= 1
+        released = time.monotonic()
+        axes(browser, 0, 0, 0, 0)
+        time.sleep(1.6)
+        assert watcher.moved_since(released + 0.6) < STILL_M, "the robot moved on after the stick was released"
+
+        click(browser, "#btn-auto")  # the brain walks the corridor: the regulation charts fill
+        wait_for(lambda: browser.js("hexwireCharts.charts.errors.cols[0].length") >= 20, timeout=40,
+                 what="regulation on the charts while the brain walks")
+        time.sleep(2.0)
+        shot(browser, shots / "charts-auto.png", "charts-box")
+        terms = browser.js("hexwireCharts.charts.terms.cols[1].filter((v) => v !== null).length")
+        assert terms >= 10, f"{terms} offset p terms charted"
+    finally:
+        if browser:
+            browser.close()
+        code, err = shut_down(proc, session, watcher)
+    assert code == 0, err[-3000:]

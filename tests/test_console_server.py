@@ -93,7 +93,10 @@ def test_liveliness_of_the_nodes_reaches_the_page(rig):
     try:
         stream.wait_for(lambda e: e["type"] == "alive" and e["alive"].get("edge") == ["e1"], what="edge alive")
         token.undeclare()
-        stream.wait_for(lambda e: e["type"] == "alive" and "edge" not in e["alive"], what="edge gone")
+        gone = stream.wait_for(lambda e: e["type"] == "alive" and "edge" not in e["alive"], what="edge gone")
+        assert 0 <= gone["gone"]["edge"] < 1, gone  # seconds since its last token went: the page's "last seen"
+        time.sleep(0.3)
+        assert served.console.state()["gone"]["edge"] >= 0.3
     finally:
         stream.close()
 
@@ -569,3 +572,123 @@ def test_a_flood_faster_than_the_pump_is_dropped_and_counted_and_a_huge_sample_i
     assert item == ("too_large", "mode", payload.MAX_BYTES + 1)  # the size only, not the bytes
     hub.handle(item)
     assert hub.refusals.as_dict()["mode.too_large"] == 1
+
+
+# ---- the brain's parameters (/api/params, /api/tune) ---------------------------------------------
+@pytest.fixture
+def brain(rig):
+    import threading
+
+    from hexwire.brain import initial_state
+    from hexwire.brain.node import BrainNode
+    from hexwire.zsession import open_session
+
+    node = BrainNode(initial_state(), open_session(None), "hex1", "console-test")
+    thread = threading.Thread(target=node.run, daemon=True)
+    thread.start()
+    wait_for(lambda: served_params(rig[1])[0] == 200, timeout=10, what="the brain answering params/brain")
+    yield node
+    node.stop()
+    thread.join(5)
+    node.close()
+
+
+def served_params(served):
+    status, _, body = served.get("/api/params")
+    return status, json.loads(body)
+
+
+def post_params(served, body, headers: dict | None = None):
+    import http.client
+
+    conn = http.client.HTTPConnection("127.0.0.1", served.port, timeout=10)
+    data = body if isinstance(body, bytes) else json.dumps(body).encode()
+    conn.request("POST", "/api/params", data, {"Content-Type": "application/json", **(headers or {})})
+    r = conn.getresponse()
+    out = (r.status, json.loads(r.read()))
+    conn.close()
+    return out
+
+
+def test_params_are_the_brain_s_in_force_with_the_schema_s_fields(rig, brain):
+    _, served = rig
+    status, answer = served_params(served)
+    assert status == 200
+    assert answer["params"]["offset_pid"] == brain.state.params["offset_pid"]
+    kp = next(f for f in answer["fields"] if (f["group"], f["field"]) == ("offset_pid", "out_limit"))
+    assert (kp["exclusive_minimum"], kp["maximum"], kp["type"]) == (0, 1, "number")
+    assert len(answer["fields"]) == sum(len(g) for k, g in brain.state.params.items() if isinstance(g, dict))
+
+
+def test_a_param_change_is_applied_by_the_brain(rig, brain):
+    _, served = rig
+    status, answer = post_params(served, {"change": {"heading_pid": {"kd": 0.25}}})
+    assert status == 200 and answer["params"]["heading_pid"]["kd"] == 0.25
+    assert brain.state.params["heading_pid"]["kd"] == 0.25
+
+
+@pytest.mark.parametrize("body, by, says", [
+    ({"change": {"offset_pid": {"kp": -1}}}, "console", "params_brain: field 'offset_pid.kp': -1 is less than the minimum of 0"),
+    ({"change": {"offset_pid": {"kq": 1}}}, "console", "params_brain: field 'offset_pid.kq': is not a field of this message"),
+    ({"change": {"motion": {"max_observe_frames": 2.5}}}, "console", "field 'motion.max_observe_frames'"),
+    ({"change": {"offset_pid": {"kp": "2"}}}, "console", "field 'offset_pid.kp'"),
+    ({"change": {}}, "console", "the change is empty"),
+    ({"change": {"seq": 3, "offset_pid": {"kp": 1}}}, "console", "field 'seq': is set by the console server"),
+    ({"change": [1]}, "console", "field 'change': must be an object"),
+    ({"offset_pid": {"kp": 1}}, "console", "field 'offset_pid': is not part of a parameter change"),
+    (b'{"change": {"offset_pid": {"kp": NaN}}}', "console", "not JSON hexwire accepts (non_finite)"),
+    ({"change": {"thresholds": {"lidar_stop_m": 0.8}}}, "brain",
+     "params: field 'thresholds.lidar_stop_m': 0.8 must be below thresholds.front_wall_m (0.7)"),
+])
+def test_a_bad_param_change_is_refused_with_the_reason_and_who_refused(rig, brain, body, by, says):
+    _, served = rig
+    before = json.loads(json.dumps(brain.state.params))
+    status, answer = post_params(served, body)
+    assert status == (422 if by == "brain" else 400), answer
+    assert answer["by"] == by and says in answer["error"], answer
+    assert {k: v for k, v in brain.state.params.items() if k not in ("stamp_ns", "seq")} == \
+        {k: v for k, v in before.items() if k not in ("stamp_ns", "seq")}
+
+
+def test_a_param_change_from_another_origin_is_refused_and_never_reaches_the_brain(rig, brain):
+    _, served = rig
+    status, answer = post_params(served, {"change": {"offset_pid": {"kp": 0.7}}}, {"Origin": "http://evil.example"})
+    assert status == 403 and "is not this console" in answer["error"]
+    status, answer = post_params(served, {"change": {"offset_pid": {"kp": 0.7}}}, {"Sec-Fetch-Site": "cross-site"})
+    assert status == 403
+    status, answer = post_params(served, b"offset_pid.kp=0.7", {"Content-Type": "text/plain"})
+    assert status == 415
+    assert brain.state.params["offset_pid"]["kp"] != 0.7
+
+
+def test_without_a_brain_params_says_so(rig):
+    _, served = rig
+    status, answer = served_params(served)
+    assert status == 504 and "no brain answered on hex/hex1/params/brain" in answer["error"]
+    assert answer["fields"]
+    status, answer = post_params(served, {"change": {"offset_pid": {"kp": 1}}})
+    assert status == 504 and answer["by"] == "console" and "no brain answered" in answer["error"]
+
+
+def test_tune_gives_the_step_response_of_the_gains_in_force(rig, brain):
+    _, served = rig
+    status, _, body = served.get("/api/tune")
+    answer = json.loads(body)
+    assert status == 200, answer
+    assert set(answer["figures"]) == {"offset", "heading"} and answer["figures"]["heading"]["stable"] is True
+    assert answer["gains"]["offset_pid"] == brain.state.params["offset_pid"]
+
+
+def test_a_failing_analysis_is_an_error_with_its_reason(rig, brain, monkeypatch):
+    _, served = rig
+    from hexwire.ops.console.params import ParamsAnalysis
+    import sys
+    monkeypatch.setattr(served.console, "analysis", ParamsAnalysis([sys.executable, "-c", "import sys; sys.exit('no model here')"]))
+    status, _, body = served.get("/api/tune")
+    assert status == 502 and "hexwire tune analyse failed (exit 1): no model here" in json.loads(body)["error"]
+
+
+def test_the_servo_speed_range_is_the_motor_unit_s():
+    speed = schemas.load("zenoh/cmd_servo_speed.schema.json")["properties"]["speed"]
+    robot = schemas.robot()["motor"]["servo_speed"]
+    assert (speed["minimum"], speed["maximum"]) == (robot["min"], robot["max"]) == (1, 511)

@@ -17,6 +17,15 @@ function series(labels) {
                                    value: (u, v) => (v === null || v === undefined ? "—" : v.toFixed(3)) }))];
 }
 
+// The y range of the values in view, padded, never narrower than MIN_SPAN (uPlot's default
+// for values that are all 0 is 0..100, which would flatten a regulator holding the centre).
+const MIN_SPAN = 0.02;
+function yRange(u, lo, hi) {
+  if (lo === null || hi === null || !Number.isFinite(lo) || !Number.isFinite(hi)) return [0, 1];
+  const pad = Math.max((hi - lo) * 0.08, (MIN_SPAN - (hi - lo)) / 2, 0);
+  return [lo - pad, hi + pad];
+}
+
 class Rolling {
   // One chart: its columns (x, then one per series) and its uPlot.
   constructor(el, labels, extract) {
@@ -25,7 +34,7 @@ class Rolling {
     this.cols = [[], ...labels.map(() => [])];
     this.dirty = false;
     this.plot = new uPlot({ width: Math.max(300, el.clientWidth), height: 170, series: series(labels),
-                            scales: { x: { time: false } }, legend: { live: true }, cursor: { drag: { x: true, y: false } } },
+                            scales: { x: { time: false }, y: { range: yRange } }, legend: { live: true }, cursor: { drag: { x: true, y: false } } },
                           this.cols, el);
   }
   add(t, values) {

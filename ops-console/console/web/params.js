@@ -89,7 +89,7 @@ async function applyParams() {
   }
 }
 
-const FIGURES = [["stable", "stable", (v) => (v ? "yes" : "NO")], ["rise_time_s", "rise time", (v) => `${fmt(v, 2)} s`],
+const FIGURES = [["stable", "stable", (v) => (v ? "yes" : "NO: unstable")], ["rise_time_s", "rise time", (v) => `${fmt(v, 2)} s`],
   ["overshoot_pct", "overshoot", (v) => `${fmt(v, 1)} %`], ["settling_time_s", "settling (2 %)", (v) => `${fmt(v, 2)} s`],
   ["steady_state_error", "steady-state error", (v) => fmt(v, 4)], ["gain_margin_db", "gain margin", (v) => `${fmt(v, 1)} dB`],
   ["phase_margin_deg", "phase margin", (v) => `${fmt(v, 1)}°`]];

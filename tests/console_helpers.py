@@ -78,10 +78,10 @@ class ServedConsole:
         self.port = self.server.server_address[1]
         self.url = self.server.url
 
-    def post(self, body, headers: dict | None = None) -> tuple[int, dict]:
+    def post(self, body, headers: dict | None = None, path: str = "/api/command") -> tuple[int, dict]:
         conn = http.client.HTTPConnection("127.0.0.1", self.port, timeout=5)
         data = body if isinstance(body, bytes) else json.dumps(body).encode()
-        conn.request("POST", "/api/command", data, {"Content-Type": "application/json", **(headers or {})})
+        conn.request("POST", path, data, {"Content-Type": "application/json", **(headers or {})})
         r = conn.getresponse()
         out = (r.status, json.loads(r.read()))
         conn.close()

@@ -326,3 +326,91 @@ def test_on_a_real_run_the_gamepad_walks_the_robot_the_charts_follow_and_release
             browser.close()
         code, err = shut_down(proc, session, watcher)
     assert code == 0, err[-3000:]
+
+
+def test_with_three_robots_the_picker_lists_them_and_switching_shows_and_drives_the_other(tmp_path, tmp_path_factory, monkeypatch):
+    """`hexwire run --robots 3`: three simulators, edges and brains (hex1..hex3), one recorder, one
+    console. The page's picker lists the three; choosing hex2 puts it in the URL, the page shows
+    hex2's telemetry, and W on the page walks hex2 (its truth moves) while hex1 stands still."""
+    from hexwire import payload, schemas
+    from hexwire.sim.firmware import host_lib_dir
+    from hexwire.zsession import open_session
+    from test_console_stop_in_browser import URL
+    from test_stop_latch import STILL_M, shut_down
+    from zenoh_helpers import free_port
+
+    if not os.path.exists(CHROMIUM):
+        pytest.fail(f"{CHROMIUM} is missing: `make setup` installs the Debian package chromium")
+    if not (host_lib_dir() / "libmotor.so").exists():
+        pytest.fail("the firmware host libraries are missing: run `make host-libs` first")
+    monkeypatch.setenv("HEXWIRE_ZENOH_PORT", str(free_port()))
+    proc = subprocess.Popen([sys.executable, "-m", "hexwire.cli", "run", "--robots", "3", "--maze", str(MAZES / "corridor.maze"),
+                             "--port", str(free_port()), "--record-dir", str(tmp_path / "rec")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    session = browser = None
+    truth: dict[str, list[tuple[float, tuple]]] = {"hex1": [], "hex2": [], "hex3": []}
+    subs = []
+    shots = tmp_path_factory.getbasetemp()
+
+    def keep(robot):
+        def callback(sample):
+            m = payload.decode("sim_truth", sample.payload.to_bytes())
+            truth[robot].append((time.monotonic(), (m["x"], m["y"], m["heading"])))
+        return callback
+
+    def moved_since(robot, t0):
+        poses = [p for t, p in list(truth[robot]) if t >= t0]
+        return max((max(abs(a - b) for a, b in zip(p, poses[0])) for p in poses), default=0.0)
+
+    try:
+        line = proc.stdout.readline()
+        found = URL.search(line)
+        assert found, f"hexwire run --robots 3 did not come up: {line!r}"
+        assert "robots hex1, hex2, hex3" in line
+        session = open_session()
+        subs = [session.declare_subscriber(schemas.key("sim_truth", r), keep(r)) for r in truth]
+        browser = Browser(tmp_path / "profile")
+        browser.call("Page.navigate", session=True, url=found[1])
+        wait_for(lambda: browser.js("document.readyState") == "complete" and text(browser, "link") == "connected",
+                 timeout=15, what="the page connected")
+        wait_for(lambda: browser.js("[...document.querySelectorAll('#robot-pick option')].map((o) => o.value)") ==
+                 ["hex1", "hex2", "hex3"], timeout=10, what="the picker listing three robots")
+        assert browser.js("document.getElementById('robot-pick').value") == "hex1"
+        assert text(browser, "robot") == "hex1"
+        shot(browser, shots / "robots-hex1.png")
+
+        browser.js("(() => { const p = document.getElementById('robot-pick'); p.value = 'hex2'; "
+                   "p.dispatchEvent(new Event('change')); })()")
+        wait_for(lambda: browser.js("location.search") == "?robot=hex2" and browser.js("document.readyState") == "complete",
+                 timeout=10, what="the page of hex2")
+        wait_for(lambda: text(browser, "robot") == "hex2" and text(browser, "link") == "connected", timeout=10,
+                 what="the page showing hex2")
+        wait_for(lambda: text(browser, "mode-chip") == "MANUAL", timeout=10, what="hex2's mode on the page")
+        wait_for(lambda: (text(browser, "range-ir_down") or "—") != "—", timeout=10, what="hex2's ranges on the page")
+        assert browser.js("document.getElementById('robot-pick').value") == "hex2"
+        wait_for(lambda: truth["hex1"] and truth["hex2"], timeout=10, what="truth of hex1 and hex2")
+
+        pressed = time.monotonic()
+        browser.key("keyDown", "w")
+        wait_for(lambda: moved_since("hex2", pressed) > 0.03, timeout=15, what="hex2 walking on the page's W")
+        browser.key("keyUp", "w")
+        assert moved_since("hex1", pressed) < STILL_M, "hex1 moved: the page drove the wrong robot"
+        assert moved_since("hex3", pressed) < STILL_M, "hex3 moved: the page drove the wrong robot"
+        time.sleep(1.0)  # the walk has ended; the page shows hex2's pose, not hex1's
+
+        def page_x():
+            shown = text(browser, "truth") or ""
+            return float(shown.split()[1]) if shown.startswith("x ") else None
+        x2, x1 = truth["hex2"][-1][1][0], truth["hex1"][-1][1][0]
+        assert abs(x2 - x1) > 0.02, (x1, x2)
+        wait_for(lambda: page_x() is not None and abs(page_x() - x2) < 0.005, timeout=5,
+                 what=f"hex2's x {x2:.3f} on the page (hex1 is at {x1:.3f})")
+        shot(browser, shots / "robots-hex2.png")
+    finally:
+        if browser:
+            browser.close()
+        for s in subs:
+            s.undeclare()
+        code, err = shut_down(proc, session, None)
+    assert code == 0, err[-3000:]

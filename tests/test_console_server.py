@@ -692,3 +692,44 @@ def test_the_servo_speed_range_is_the_motor_unit_s():
     speed = schemas.load("zenoh/cmd_servo_speed.schema.json")["properties"]["speed"]
     robot = schemas.robot()["motor"]["servo_speed"]
     assert (speed["minimum"], speed["maximum"]) == (robot["min"], robot["max"]) == (1, 511)
+
+
+def test_the_console_lists_the_robots_it_sees_and_a_robot_that_goes_is_gone_never_live(rig):
+    robot, served = rig
+    tokens = [robot.session.liveliness().declare_token(schemas.key("alive", "hex7", role=role, id="t"))
+              for role in ("edge", "brain")]
+    try:
+        def hex7():
+            status, _, body = served.get("/api/robots")
+            return next((r for r in json.loads(body)["robots"] if r["robot"] == "hex7"), None)
+        wait_for(lambda: hex7() and hex7()["live"], what="hex7 listed live")
+        assert hex7()["roles"] == ["brain", "edge"] and hex7()["gone_s"] is None
+        tokens.pop().undeclare()
+        time.sleep(0.3)
+        assert hex7()["live"] is True  # its edge is still there
+        status, _, body = served.get("/api/state?robot=hex7")
+        assert status == 200 and json.loads(body)["robot"] == "hex7"
+        assert served.console.hub.alive_view().get("brain") is None  # hex1's view holds nothing of hex7
+        tokens.pop().undeclare()
+        wait_for(lambda: hex7()["live"] is False, what="hex7 gone")
+        assert hex7()["gone_s"] is not None and hex7()["gone_s"] >= 0
+    finally:
+        for t in tokens:
+            t.undeclare()
+
+
+@pytest.mark.parametrize("query, status, says", [
+    ("robot=hex8", 404, "robot 'hex8' is not seen by this console (robots seen: "),
+    ("robot=HEX1", 400, "is not a robot id"),
+    ("robot=hex1&robot=hex2", 400, "name one robot"),
+    ("bot=hex1", 400, "query parameter 'bot' is unknown"),
+    ("robot", 400, "is not name=value pairs"),
+])
+def test_a_request_for_a_robot_the_console_does_not_serve_is_refused(rig, query, status, says):
+    robot, served = rig
+    for path in ("/api/state", "/api/events", "/api/params"):
+        got, _, body = served.get(f"{path}?{query}")
+        assert got == status and says in json.loads(body)["error"], (path, got, body)
+    code, answer = served.post({"kind": "neutral"}, path=f"/api/command?{query}")
+    assert code == status and says in answer["error"]
+    assert robot.drain("cmd_neutral") == []

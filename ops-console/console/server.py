@@ -20,6 +20,7 @@ import select
 import socket
 import threading
 import time
+import urllib.parse
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
@@ -40,6 +41,7 @@ REQUEST_TIMEOUT_S = 5.0        # any one read or write on a connection (an idle 
 REQUEST_DEADLINE_S = 10.0      # a request line, its headers and its body arrive within this, or the connection is cut
 MAX_CONNECTIONS = 64           # open connections at once; more are answered 503 and closed
 PARAMS_TIMEOUT_S = 2.0        # a query on the brain's params/brain
+_ROBOT_ID = re.compile(r"[a-z0-9-]{1,32}")
 _LENGTH = re.compile(r"[0-9]{1,9}")
 _JSON_TYPE = re.compile(r"application/json\s*(;.*)?", re.IGNORECASE)
 
@@ -140,6 +142,77 @@ class Console:
                 d.undeclare()
             for p in self._publishers.values():
                 p.undeclare()
+
+
+MAX_ROBOTS = 16                # robots one console serves pages for at once
+ROBOT_ROLES = ("edge", "brain", "sim")   # a robot is live while one of these holds a token (not consoles, not the recorder)
+
+
+class Station:
+    """The robots this console sees (liveliness tokens on hex/*/alive/*/*) and one Console per robot
+    a page has asked for, all on the first console's session. The first console's robot is the
+    default; another is served once the console has seen a liveliness token of it."""
+
+    def __init__(self, first: Console):
+        self.first = first
+        self.consoles: dict[str, Console] = {first.robot: first}
+        self._roles: dict[str, dict[str, set[str]]] = {}   # robot -> role -> ids
+        self._gone_at: dict[str, float] = {}               # robot -> when its last robot-side token went
+        self._lock = threading.Lock()
+        self._sub = first.session.liveliness().declare_subscriber("hex/*/alive/*/*", self._on_alive, history=True)
+
+    def _on_alive(self, sample) -> None:  # a zenoh thread: a dict update, nothing more
+        import zenoh  # noqa: PLC0415
+
+        parts = str(sample.key_expr).split("/")
+        if len(parts) != 5 or not _ROBOT_ID.fullmatch(parts[1]):
+            return
+        robot, role, node = parts[1], parts[3], parts[4]
+        with self._lock:
+            was = self._live(robot)
+            ids = self._roles.setdefault(robot, {}).setdefault(role, set())
+            (ids.add if sample.kind == zenoh.SampleKind.PUT else ids.discard)(node)
+            if self._live(robot):
+                self._gone_at.pop(robot, None)
+            elif was:
+                self._gone_at[robot] = time.monotonic()
+
+    def _live(self, robot: str) -> bool:
+        return any(self._roles.get(robot, {}).get(r) for r in ROBOT_ROLES)
+
+    def robots(self) -> list[dict]:
+        """Every robot seen: {"robot", "live", "roles" (alive now), "gone_s" (since it went; None while live or never live)}."""
+        now = time.monotonic()
+        with self._lock:
+            names = sorted(set(self._roles) | {self.first.robot})
+            return [{"robot": r, "live": self._live(r),
+                     "roles": sorted(role for role, ids in self._roles.get(r, {}).items() if ids),
+                     "gone_s": round(now - self._gone_at[r], 1) if r in self._gone_at else None} for r in names]
+
+    def get(self, robot: str) -> Console:
+        """The Console of this robot, made on first use. Raises ValueError (not a robot id) or
+        LookupError (never seen, or MAX_ROBOTS served already)."""
+        with self._lock:
+            if robot in self.consoles:
+                return self.consoles[robot]
+            if not _ROBOT_ID.fullmatch(robot):
+                raise ValueError(f"robot {robot[:40]!r} is not a robot id (lowercase letters, digits and '-')")
+            if robot not in self._roles:
+                seen = ", ".join(sorted(set(self._roles) | {self.first.robot}))
+                raise LookupError(f"robot {robot!r} is not seen by this console (robots seen: {seen})")
+            if len(self.consoles) >= MAX_ROBOTS:
+                raise LookupError(f"this console serves {MAX_ROBOTS} robots already")
+            first = self.first
+            console = self.consoles[robot] = Console(first.session, robot, first.maze, first.node_id)
+            log.info("serving robot %s too", robot)
+            return console
+
+    def close(self) -> None:
+        """The consoles this station made (the first one is its owner's to close)."""
+        self._sub.undeclare()
+        for robot, console in list(self.consoles.items()):
+            if console is not self.first:
+                console.close()
 
 
 class Refused(Exception):
@@ -273,10 +346,37 @@ class _Handler(BaseHTTPRequestHandler):
     def do_POST(self) -> None:  # noqa: N802
         self._guarded(self._post)
 
+    def _target(self) -> Console:
+        """The console of the robot the request names (`?robot=ID`; none: the console's own robot).
+        Raises Refused: 400 for a query that is not one robot=ID, 404 for a robot not seen."""
+        query = self.path.partition("?")[2]
+        station = self.server.station
+        if not query:
+            return station.first
+        try:
+            params = urllib.parse.parse_qs(query, keep_blank_values=True, strict_parsing=True, max_num_fields=4)
+        except ValueError as exc:
+            raise Refused(HTTPStatus.BAD_REQUEST, f"the query {query[:80]!r} is not name=value pairs: {exc}") from None
+        extra = sorted(set(params) - {"robot"})
+        if extra:
+            raise Refused(HTTPStatus.BAD_REQUEST, f"query parameter {extra[0][:40]!r} is unknown: the only one is robot=ID")
+        if len(params["robot"]) != 1:
+            raise Refused(HTTPStatus.BAD_REQUEST, "name one robot (robot=ID once)")
+        try:
+            return station.get(params["robot"][0])
+        except ValueError as exc:
+            raise Refused(HTTPStatus.BAD_REQUEST, str(exc)) from None
+        except LookupError as exc:
+            raise Refused(HTTPStatus.NOT_FOUND, str(exc)) from None
+
     def _get(self) -> None:
         self.server.unwatch(self.connection)  # the request is in; an event stream may last for hours
         path = self.path.split("?", 1)[0]
-        console = self.server.console
+        if path == "/api/robots":
+            return self._json(HTTPStatus.OK, {"robots": self.server.station.robots(), "default": self.server.console.robot})
+        if path.startswith("/api/"):
+            self.console = self._target()
+        console = getattr(self, "console", None)
         if path == "/api/events":
             return self._events()
         if path == "/api/state":
@@ -296,7 +396,7 @@ class _Handler(BaseHTTPRequestHandler):
         self._send(HTTPStatus.OK, file.read_bytes(), STATIC_TYPES[file.suffix], PAGE_HEADERS)
 
     def _params_get(self) -> None:
-        status, got = self.server.console.params()
+        status, got = self.console.params()
         fields = params_fields()
         if status == "ok":
             return self._json(HTTPStatus.OK, {"params": got, "fields": fields})
@@ -304,7 +404,7 @@ class _Handler(BaseHTTPRequestHandler):
 
     def _tune(self) -> None:
         """The step response of both corridor loops with the gains in force (hexwire tune analyse)."""
-        status, got = self.server.console.params()
+        status, got = self.console.params()
         if status != "ok":
             return self._json(HTTPStatus.GATEWAY_TIMEOUT, {"error": got})
         ok, figures = self.server.console.analysis.figures(got)
@@ -314,7 +414,7 @@ class _Handler(BaseHTTPRequestHandler):
 
     def _post_params(self, body: bytes) -> None:
         try:
-            status, got = self.server.console.change_params(parse_request(body))
+            status, got = self.console.change_params(parse_request(body))
         except (CommandError, ParamsError) as exc:
             log.warning("refused a parameter change from %s: %s", self.address_string(), exc)
             return self._json(HTTPStatus.BAD_REQUEST, {"error": str(exc), "by": "console"})
@@ -325,14 +425,16 @@ class _Handler(BaseHTTPRequestHandler):
         self._json(HTTPStatus.GATEWAY_TIMEOUT, {"error": got, "by": "console"})
 
     def _post(self) -> None:
-        if self.path not in ("/api/command", "/api/params"):
+        path = self.path.split("?", 1)[0]
+        if path not in ("/api/command", "/api/params"):
             raise Refused(HTTPStatus.NOT_FOUND, f"{self.path[:120]}: nothing to POST to here")
+        self.console = self._target()
         body = self._read_body()
         self.server.unwatch(self.connection)
-        if self.path == "/api/params":
+        if path == "/api/params":
             return self._post_params(body)
         try:
-            name, msg = self.server.console.command(parse_request(body))
+            name, msg = self.console.command(parse_request(body))
         except (CommandError, schemas.MessageError) as exc:
             log.warning("refused a command from %s: %s", self.address_string(), exc)
             return self._json(HTTPStatus.BAD_REQUEST, {"error": str(exc)})
@@ -347,7 +449,7 @@ class _Handler(BaseHTTPRequestHandler):
             return True
 
     def _events(self) -> None:
-        console = self.server.console
+        console = self.console
         q = console.hub.join()
         if q is None:
             raise Refused(HTTPStatus.SERVICE_UNAVAILABLE, f"{console.hub.max_streams} event streams are open already: "
@@ -398,6 +500,7 @@ class ConsoleServer(ThreadingHTTPServer):
 
     def __init__(self, console: Console, host: str = "127.0.0.1", port: int = 8470):
         self.console = console
+        self.station = Station(console)
         self.stopping = threading.Event()
         self.static = {p.name: p for p in WEB_DIR.iterdir() if p.suffix in STATIC_TYPES}
         self._watched: dict[socket.socket, float] = {}
@@ -484,3 +587,4 @@ class ConsoleServer(ThreadingHTTPServer):
         self.stopping.set()
         self.shutdown()
         self.server_close()
+        self.station.close()

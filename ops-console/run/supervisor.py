@@ -45,6 +45,7 @@ STOP_TIMEOUT_S = 10.0
 # The console first (it sends a stop), the edge while the simulator still answers its stop, the
 # recorder after the last messages, the simulator last.
 STOP_ORDER = ("console", "brain", "edge", "recorder", "sim")
+MAX_ROBOTS = 8       # --robots N: hex1..hexN, each its own simulator, edge and brain
 STALL_S = 5.0        # a child showing no sign of work for this long has stopped answering
 PROBE_EVERY_S = 1.0  # how often the brain, the console and the recorder are asked
 SIGNS = {  # what counts as a sign of work, per child
@@ -266,7 +267,7 @@ def _port_free(port: int) -> bool:
 class _Watch:
     """This process's zenoh session (the hub): which roles hold liveliness tokens, whether truth flows."""
 
-    def __init__(self, session, robot: str, beats: Heartbeats | None = None):
+    def __init__(self, session, robot: str, beats: Heartbeats | None = None, suffix: str = ""):
         self.roles: dict[str, set[str]] = collections.defaultdict(set)
         self.truth = threading.Event()
         self.ranges = threading.Event()
@@ -275,9 +276,9 @@ class _Watch:
         live = session.liveliness()
         self._subs = [
             live.declare_subscriber(schemas.key("alive", robot, role="*", id="*"), self._on_alive, history=True),
-            session.declare_subscriber(schemas.key("sim_truth", robot), lambda _s: self._sign(self.truth, "sim")),
-            session.declare_subscriber(schemas.key("sensor_ranges", robot), lambda _s: self._sign(self.ranges, "edge")),
-            session.declare_subscriber(schemas.key("edge_stats", robot), lambda _s: self._beats.beat("edge")),
+            session.declare_subscriber(schemas.key("sim_truth", robot), lambda _s: self._sign(self.truth, "sim" + suffix)),
+            session.declare_subscriber(schemas.key("sensor_ranges", robot), lambda _s: self._sign(self.ranges, "edge" + suffix)),
+            session.declare_subscriber(schemas.key("edge_stats", robot), lambda _s: self._beats.beat("edge" + suffix)),
         ]
 
     def _sign(self, event: threading.Event, name: str) -> None:
@@ -379,6 +380,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "and the ops console; prints the console's address; Ctrl-C or SIGTERM stops them all.")
     p.add_argument("--maze", default=None, metavar="FILE", help=f"maze file (default {DEFAULT_MAZE})")
     p.add_argument("--robot", default="hex1", metavar="ID", help="robot id (default hex1)")
+    p.add_argument("--robots", type=int, default=1, metavar="N", help=f"simulated robots hex1..hexN (1..{MAX_ROBOTS}), "
+                   "each its own simulator, edge and brain, with one recorder and one console (default 1)")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="simulator seed (default 0)")
     p.add_argument("--firmware", choices=FIRMWARES, default=DEFAULT_FIRMWARE,
                    help="the units' firmware in the simulator, passed to `hexwire sim --firmware`: host (its host "
@@ -400,6 +403,11 @@ def run(args) -> int:
         schemas.key("alive", args.robot, role="run", id="x")
     except ValueError as exc:
         return fail("run", str(exc))
+    if not 1 <= args.robots <= MAX_ROBOTS:
+        return fail("run", f"--robots {args.robots}: from 1 to {MAX_ROBOTS}")
+    if args.robots > 1 and args.robot != "hex1":
+        return fail("run", f"--robots {args.robots} names its robots hex1..hex{args.robots}: give --robot or --robots, not both")
+    robots = [args.robot] if args.robots == 1 else [f"hex{k}" for k in range(1, args.robots + 1)]
     if args.firmware == "avr":
         missing = [str(p) for p in missing_elfs()]
         if missing:
@@ -428,7 +436,10 @@ def run(args) -> int:
         return fail("run", f"cannot make a temporary folder under {run_dirs_parent()}: {exc.strerror or exc}")
     session = open_session()  # the first session on the hub port: the hub the children join
     beats = Heartbeats()
-    watch = _Watch(session, args.robot, beats)
+    # the first robot's children are "sim", "brain", "edge"; the others' "sim-hex2", ...
+    suffix = {r: "" if k == 0 else f"-{r}" for k, r in enumerate(robots)}
+    watches = {r: _Watch(session, r, beats, suffix[r]) for r in robots}
+    watch = watches[robots[0]]
     probes: list[Probe] = []
     recorded: list[dict] = []
 
@@ -442,54 +453,67 @@ def run(args) -> int:
     for d in run_dir.removed:
         print(f"hexwire run: removed {d}, left behind by a run that is gone", file=sys.stderr, flush=True)
     tmp = run_dir.path
-    spi_dir = tmp / "spi"
-    summary_file = tmp / "summary.json"
+    spi_dirs = {r: tmp / f"spi{suffix[r]}" for r in robots}
+    summaries = {r: tmp / f"summary{suffix[r]}.json" for r in robots}
+    summary_file = summaries[robots[0]]
     status_file = tmp / "recorder-status.json"
     robot = ["--robot", args.robot]
+    stop_order = (["console"] + [f"brain{suffix[r]}" for r in robots] + [f"edge{suffix[r]}" for r in robots] + ["recorder"]
+                  + [f"sim{suffix[r]}" for r in robots])
     code = 0
     try:
-        sup.start("sim", HEXWIRE + sim_argv(maze, spi_dir, args.seed, summary_file, args.firmware) + robot)
-        sup.start("brain", HEXWIRE + ["brain"] + robot)
-        steps = [
-            (lambda: (spi_dir / "spi0.0.sock").exists() and (spi_dir / "spi1.0.sock").exists(), "the simulator's SPI sockets"),
-            (lambda: watch.alive("brain"), "the brain's liveliness token"),
-        ]
+        steps = []
+        for k, r in enumerate(robots):
+            sup.start(f"sim{suffix[r]}", HEXWIRE + sim_argv(maze, spi_dirs[r], args.seed + k, summaries[r], args.firmware)
+                      + ["--robot", r])
+            sup.start(f"brain{suffix[r]}", HEXWIRE + ["brain", "--robot", r])
+            steps += [
+                (lambda d=spi_dirs[r]: (d / "spi0.0.sock").exists() and (d / "spi1.0.sock").exists(), f"the simulator's SPI sockets ({r})"),
+                (lambda w=watches[r]: w.alive("brain"), f"the brain's liveliness token ({r})"),
+            ]
         if all(sup.wait(ready, what) for ready, what in steps):
-            sup.start("edge", HEXWIRE + ["edge", "--bus", "sim", "--spi-dir", str(spi_dir), "--no-button"] + robot)
+            for r in robots:
+                sup.start(f"edge{suffix[r]}", HEXWIRE + ["edge", "--bus", "sim", "--spi-dir", str(spi_dirs[r]), "--no-button",
+                                                         "--robot", r])
             sup.start("recorder", HEXWIRE + ["record", "--out", f"{record_dir}{os.sep}", "--meta", f"maze={maze.stem}",
                                              "--meta", f"seed={args.seed}", "--meta", f"firmware={args.firmware}",
                                              "--meta", "started_by=hexwire run",
                                              "--status", str(status_file)] + robot,
                       on_line=recorder_line)
             sup.start("console", HEXWIRE + ["console", "--port", str(args.port), "--maze", str(maze)] + robot)
-            steps = [(watch.truth.is_set, "the simulator's truth on zenoh"),
-                     (lambda: watch.alive("edge"), "the edge's liveliness token"),
-                     (watch.ranges.is_set, "the edge's sensor ranges"),
-                     (lambda: watch.alive("recorder"), "the recorder's liveliness token"),
-                     (lambda: _console_answers(args.port), "the console answering HTTP")]
+            steps = []
+            for r in robots:
+                w = watches[r]
+                steps += [(w.truth.is_set, f"the simulator's truth on zenoh ({r})"),
+                          (lambda w=w: w.alive("edge"), f"the edge's liveliness token ({r})"),
+                          (w.ranges.is_set, f"the edge's sensor ranges ({r})")]
+            steps += [(lambda: watch.alive("recorder"), "the recorder's liveliness token"),
+                      (lambda: _console_answers(args.port), "the console answering HTTP")]
             if all(sup.wait(ready, what) for ready, what in steps):
                 beats.start(sup.children)
-                probes += [Probe("brain", lambda: _brain_answers(session, args.robot), beats),
-                           Probe("console", lambda: _console_answers(args.port), beats),
+                probes += [Probe(f"brain{suffix[r]}", lambda r=r: _brain_answers(session, r), beats) for r in robots]
+                probes += [Probe("console", lambda: _console_answers(args.port), beats),
                            Probe("recorder", lambda: _status_age(status_file), beats)]
-                print(f"hexwire run: {maze.stem} maze, robot {args.robot}, {args.firmware} firmware; ops console at "
+                which = f"robot {args.robot}" if len(robots) == 1 else f"robots {', '.join(robots)}"
+                print(f"hexwire run: {maze.stem} maze, {which}, {args.firmware} firmware; ops console at "
                       f"http://127.0.0.1:{args.port}/ (Ctrl-C stops everything)", flush=True)
                 ended = sup.watch(beats)
                 if isinstance(ended, Stall):
                     code = _report_stall(ended)
                 elif ended is not None:
-                    code = _report_exit(ended, summary_file)
+                    code = _report_exit(ended, summaries.get(ended.name.partition("-")[2], summary_file))
     except ChildDied as exc:
-        code = _report_exit(exc.child, summary_file)
+        code = _report_exit(exc.child, summaries.get(exc.child.name.partition("-")[2], summary_file))
     except TimeoutError as exc:
         print(f"hexwire run: {exc}; stopping", file=sys.stderr, flush=True)
         code = 1
     finally:
         for p in probes:
             p.close()
-        print("hexwire run: stopping " + ", ".join(n for n in STOP_ORDER if n in sup.children), file=sys.stderr, flush=True)
-        codes = sup.stop_all()
-        watch.close()
+        print("hexwire run: stopping " + ", ".join(n for n in stop_order if n in sup.children), file=sys.stderr, flush=True)
+        codes = sup.stop_all(stop_order)
+        for w in watches.values():
+            w.close()
         session.close()
         bad = {n: c for n, c in codes.items() if c not in (0, -signal.SIGTERM)}
         if bad and code == 0:
@@ -499,9 +523,12 @@ def run(args) -> int:
             refused, dropped = sum(r.get("refused", {}).values()), r.get("dropped", 0)
             print(f"hexwire run: recorded {r.get('messages')} messages to {', '.join(r.get('files', []))} "
                   f"({refused} refused payloads kept raw, {dropped} dropped)", flush=True)
-        if summary_file.is_file():
-            s = json.loads(summary_file.read_text())
-            print(f"hexwire run: simulator ({s.get('firmware', args.firmware)} firmware): {s.get('sim_time_s', 0):.1f} s, "
+        for r, file in summaries.items():
+            if not file.is_file():
+                continue
+            s = json.loads(file.read_text())
+            which = "" if len(robots) == 1 else f" of {r}"
+            print(f"hexwire run: simulator{which} ({s.get('firmware', args.firmware)} firmware): {s.get('sim_time_s', 0):.1f} s, "
                   f"exited {s.get('exited')}, "
                   f"collisions {s.get('collisions')}, path {s.get('path_length_m', 0):.2f} m", file=sys.stderr, flush=True)
         run_dir.close()
@@ -525,7 +552,7 @@ def _report_stall(stall: Stall) -> int:
 
 def _report_exit(child: Child, summary_file: Path) -> int:
     code = child.proc.returncode
-    if child.name == "sim" and code == 0:
+    if child.name.partition("-")[0] == "sim" and code == 0:
         left = summary_file.is_file() and json.loads(summary_file.read_text()).get("exited")
         why = "the robot left the maze" if left else "it stopped by itself"
         print(f"hexwire run: the simulator finished ({why}); stopping the rest", file=sys.stderr, flush=True)

@@ -17,6 +17,9 @@ const RANGES = [  // name, label, full scale of the bar (m)
   ["ir_fr", "IR front-right", 1.5], ["ir_br", "IR back-right", 1.5], ["lidar", "LIDAR", 5.0]];
 const ROLES = ["edge", "brain", "recorder"];
 const $ = (id) => document.getElementById(id);
+// The robot this page shows and drives: the URL names it (?robot=hex2); none is the console's own.
+const ROBOT = new URLSearchParams(location.search).get("robot");
+const api = (path) => (ROBOT ? `api/${path}?robot=${encodeURIComponent(ROBOT)}` : `api/${path}`);
 const state = { auto: null, stopped: false, stopReason: "", stopWanted: null, stopTimer: null, stopUnconfirmed: false,
                 held: new Set(), walking: false, timer: null, inflight: 0, seenAt: {}, alive: {},
                 trail: [], maze: null, decisions: [], debug: [], gone: {}, origin: null,
@@ -42,7 +45,7 @@ function send(cmd) {
 
 async function post(cmd) {
   try {
-    const r = await fetch("api/command", { method: "POST", headers: { "Content-Type": "application/json" },
+    const r = await fetch(api("command"), { method: "POST", headers: { "Content-Type": "application/json" },
                                            body: JSON.stringify(cmd) });
     const answer = await r.json();
     if (!r.ok) { showError("refused: " + answer.error); return false; }
@@ -198,7 +201,7 @@ $("btn-release").onclick = () => wantStop(false);
 window.addEventListener("blur", () => { if (state.held.size) releaseAll(); });
 document.addEventListener("visibilitychange", () => { if (document.hidden && state.held.size) releaseAll(); });
 window.addEventListener("pagehide", () => {  // keepalive: the request outlives the page; JSON as every command
-  if (state.walking) fetch("api/command", { method: "POST", keepalive: true, headers: { "Content-Type": "application/json" },
+  if (state.walking) fetch(api("command"), { method: "POST", keepalive: true, headers: { "Content-Type": "application/json" },
                                             body: JSON.stringify({ kind: "walk", x: 0, y: 0, rotation: 0 }) });
 });
 
@@ -382,13 +385,15 @@ function renderNodes() {
 setInterval(renderNodes, 500);
 
 function connect() {
-  const es = new EventSource("api/events");
+  const es = new EventSource(api("events"));
   es.onopen = () => { $("link").textContent = "connected"; $("link").className = "chip ok"; };
   es.onerror = () => { $("link").textContent = "console server unreachable, retrying"; $("link").className = "chip bad"; };
   es.onmessage = onEvent;
 }
 
-fetch("api/state").then((r) => r.json()).then((s) => {
+fetch(api("state")).then(async (r) => {
+  const s = await r.json();
+  if (!r.ok) throw new Error(s.error);
   $("robot").textContent = s.robot;
   if (s.servo_speed) {
     $("speed").min = s.servo_speed.min;
@@ -396,7 +401,29 @@ fetch("api/state").then((r) => r.json()).then((s) => {
     $("speed-hint").textContent = `AX-12 units, ${s.servo_speed.min}..${s.servo_speed.max} (the motor unit's range)`;
   }
   document.title = `hexwire ${s.robot} ops console`;
-  if (s.maze) fetch("api/maze").then((r) => r.json()).then(drawMaze);
+  if (s.maze) fetch(api("maze")).then((r) => r.json()).then(drawMaze);
 }).catch((err) => showError("the console server did not answer: " + err));
 connect();
 renderNodes();
+
+// ---- several robots: the ones the console sees by liveliness, and a switch between them ------------
+// A robot whose edge, brain and simulator tokens have all gone is listed as gone, never as live.
+async function renderRobots() {
+  try {
+    const r = await fetch("api/robots");
+    const answer = await r.json();
+    const current = ROBOT || answer.default;
+    const pick = $("robot-pick");
+    pick.innerHTML = answer.robots.map((b) => {
+      const label = b.live ? b.robot : b.gone_s !== null ? `${b.robot} (gone, last seen ${Math.round(b.gone_s)} s ago)` : `${b.robot} (not live)`;
+      return `<option value="${escapeHtml(b.robot)}"${b.robot === current ? " selected" : ""} class="${b.live ? "live" : "gone"}">${escapeHtml(label)}</option>`;
+    }).join("");
+    pick.title = `${answer.robots.filter((b) => b.live).length} robots live`;
+  } catch (err) { /* the link chip says the server is unreachable */ }
+}
+$("robot-pick").onchange = () => {
+  releaseAll();  // never leave the robot we drove walking
+  location.search = `?robot=${encodeURIComponent($("robot-pick").value)}`;
+};
+renderRobots();
+setInterval(renderRobots, 2000);

@@ -46,7 +46,7 @@ function paramsStatus(text, bad) {
 async function loadParams() {
   paramsStatus("asking the brain…", false);
   try {
-    const r = await fetch("api/params");
+    const r = await fetch(api("params"));
     const answer = await r.json();
     paramsState.fields = answer.fields || paramsState.fields;
     if (!r.ok) { paramsState.inForce = null; renderParams(); paramsStatus(answer.error, true); return; }
@@ -76,7 +76,7 @@ async function applyParams() {
   if (!Object.keys(c).length) { paramsStatus("nothing changed", false); return; }
   paramsStatus("sending to the brain…", false);
   try {
-    const r = await fetch("api/params", { method: "POST", headers: { "Content-Type": "application/json" },
+    const r = await fetch(api("params"), { method: "POST", headers: { "Content-Type": "application/json" },
                                           body: JSON.stringify({ change: c }) });
     const answer = await r.json();
     if (!r.ok) { paramsStatus(`refused by the ${answer.by || "console"}: ${answer.error}`, true); return; }
@@ -97,7 +97,7 @@ const FIGURES = [["stable", "stable", (v) => (v ? "yes" : "NO: unstable")], ["ri
 async function loadTune() {
   $("tune").innerHTML = `<tr><td class="muted">analysing (hexwire tune analyse)…</td></tr>`;
   try {
-    const r = await fetch("api/tune");
+    const r = await fetch(api("tune"));
     const answer = await r.json();
     if (!r.ok) { $("tune").innerHTML = `<tr><td class="refused">${escapeHtml(answer.error)}</td></tr>`; return; }
     const g = answer.gains;

@@ -306,6 +306,10 @@ def test_bad_arguments_name_what_is_wrong(capsys, tmp_path):
     assert f"maze file {tmp_path / 'nowhere.maze'} does not exist" in capsys.readouterr().err
     assert main(["run", "--robot", "HEX"]) == 2
     assert "only lowercase letters" in capsys.readouterr().err
+    assert main(["run", "--robots", "0"]) == 2
+    assert "--robots 0: from 1 to 8" in capsys.readouterr().err
+    assert main(["run", "--robots", "2", "--robot", "bob"]) == 2
+    assert "give --robot or --robots, not both" in capsys.readouterr().err
     with __import__("socket").socket() as s:
         s.bind(("127.0.0.1", 0))
         s.listen()

@@ -391,12 +391,16 @@ def test_with_three_robots_the_picker_lists_them_and_switching_shows_and_drives_
         assert browser.js("document.getElementById('robot-pick').value") == "hex2"
         wait_for(lambda: truth["hex1"] and truth["hex2"], timeout=10, what="truth of hex1 and hex2")
 
+        # the robots settle after standing up (a started simulator moves its body for a moment)
+        wait_for(lambda: all(moved_since(r, time.monotonic() - 1.0) < STILL_M for r in truth), timeout=20,
+                 what="the three robots standing still")
         pressed = time.monotonic()
         browser.key("keyDown", "w")
         wait_for(lambda: moved_since("hex2", pressed) > 0.03, timeout=15, what="hex2 walking on the page's W")
         browser.key("keyUp", "w")
-        assert moved_since("hex1", pressed) < STILL_M, "hex1 moved: the page drove the wrong robot"
-        assert moved_since("hex3", pressed) < STILL_M, "hex3 moved: the page drove the wrong robot"
+        walked = moved_since("hex2", pressed)
+        for other in ("hex1", "hex3"):  # a walk moves a body by centimetres; the others stay within a hair
+            assert moved_since(other, pressed) < 0.1 * walked, f"{other} moved: the page drove the wrong robot"
         time.sleep(1.0)  # the walk has ended; the page shows hex2's pose, not hex1's
 
         def page_x():

@@ -378,6 +378,7 @@ def test_with_three_robots_the_picker_lists_them_and_switching_shows_and_drives_
                  ["hex1", "hex2", "hex3"], timeout=10, what="the picker listing three robots")
         assert browser.js("document.getElementById('robot-pick').value") == "hex1"
         assert text(browser, "robot") == "hex1"
+        wait_for(lambda: browser.js("document.querySelectorAll('#walls line').length") > 0, timeout=5, what="the maze drawn")
         shot(browser, shots / "robots-hex1.png")
 
         browser.js("(() => { const p = document.getElementById('robot-pick'); p.value = 'hex2'; "
@@ -410,6 +411,7 @@ def test_with_three_robots_the_picker_lists_them_and_switching_shows_and_drives_
         assert abs(x2 - x1) > 0.02, (x1, x2)
         wait_for(lambda: page_x() is not None and abs(page_x() - x2) < 0.005, timeout=5,
                  what=f"hex2's x {x2:.3f} on the page (hex1 is at {x1:.3f})")
+        assert browser.js("document.querySelectorAll('#walls line').length") > 0, "hex2's page drew no maze"
         shot(browser, shots / "robots-hex2.png")
     finally:
         if browser:

@@ -14,6 +14,7 @@ from hexwire.edge.clock import MonotonicClock
 from hexwire.edge.node import EdgeNode
 from hexwire.edge.runner import EdgeRunner
 from hexwire.record.recorder import Recorder, default_metadata
+from hexwire.tlsconfig import TlsFileError, prepare
 from hexwire.usage import fail
 from hexwire.zsession import open_session
 
@@ -69,8 +70,17 @@ def run_edge(args) -> int:
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s edge %(levelname)s %(message)s")
     try:
+        # robot.json5 of `hexwire keys` turns zenoh's access control on: then each command's source
+        # must fit the roles allowed to put its key (DESIGN.md's key table)
+        prepared = prepare(args.zenoh_config) if args.zenoh_config else None
+    except TlsFileError as exc:
+        return fail(args.command, str(exc))
+    except ValueError:
+        prepared = None  # a config zenoh cannot read: open_session below says so
+    secure = prepared is not None and prepared.access_control
+    try:
         cfg = EdgeConfig.defaults(robot=args.robot, spi_hz=args.spi_hz, deadman_ms=args.deadman_ms,
-                                  sensor_hz=args.sensor_hz, protocol=args.protocol)
+                                  sensor_hz=args.sensor_hz, protocol=args.protocol, source_roles=secure or None)
         buses = open_buses(args.bus, cfg.spi_hz, args.spi_dir)
     except (ValueError, BusError) as exc:
         return fail(args.command, str(exc))
@@ -81,12 +91,14 @@ def run_edge(args) -> int:
                             "bus": args.bus, "spi_hz": str(cfg.spi_hz)}), int(args.rotate_mb * 1e6))
     try:
         node = EdgeNode(EdgeRunner(buses, clock, cfg), open_session(args.zenoh_config), args.node_id,
-                        None if args.no_button else schemas.robot()["edge"]["button_pin"], recorder)
+                        None if args.no_button else schemas.robot()["edge"]["button_pin"], recorder,
+                        prepared.subjects if secure else None)
     except Exception as exc:  # zenoh.ZError: e.g. the listen port is taken
         return fail(args.command, f"cannot start the zenoh session: {exc}")
     signal.signal(signal.SIGTERM, lambda *_: node.stop())
-    logging.getLogger("hexwire.edge").info("edge %s for robot %s on %s bus at %d Hz, %s frames", node.node_id,
-                                           cfg.robot, args.bus, cfg.spi_hz, cfg.protocol)
+    logging.getLogger("hexwire.edge").info("edge %s for robot %s on %s bus at %d Hz, %s frames%s", node.node_id,
+                                           cfg.robot, args.bus, cfg.spi_hz, cfg.protocol,
+                                           ", zenoh access control on (sources checked against roles)" if secure else "")
     until = None if args.duration is None else clock.now_ns() + int(args.duration * 1e9)
     try:
         node.run(until)

@@ -27,6 +27,9 @@ class EdgeConfig:
     stats_period_ms: int
     slave_stale_ms: int
     protocol: str  # "v2" (frames with a CRC, negotiated per unit) or "2016" (the 2016 frames as they were)
+    # under the secure config (zenoh access control on): a command's source must be one that a
+    # role allowed to put its key may claim (hexwire/roles.py), else it is refused (source_role)
+    source_roles: bool = False
 
     @classmethod
     def defaults(cls, **overrides) -> "EdgeConfig":

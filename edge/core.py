@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from hexwire import schemas
 from hexwire.frame import by_name
 from hexwire.refusals import Refusals
+from hexwire.roles import allowed_sources
 from hexwire.schemas import MessageError
 
 from . import messages
@@ -45,6 +46,17 @@ class Liveliness:
 
     key: str
     alive: bool
+
+
+@dataclass(frozen=True)
+class TlsClient:
+    """A TLS link to the edge's router opened (connected) or closed: the client certificate's
+    common name and the role the edge's access control gives it (None: no subject, nothing)."""
+
+    cn: str
+    role: str | None
+    connected: bool
+    address: str = ""
 
 
 @dataclass(frozen=True)
@@ -160,6 +172,8 @@ class EdgeCore:
             return self.on_message(item.name, item.payload, now_ns)
         if isinstance(item, Liveliness):
             return self.on_liveliness(item.key, item.alive, now_ns)
+        if isinstance(item, TlsClient):
+            return self.on_tls_client(item)
         if isinstance(item, ButtonPress):
             if self.stopped:
                 self.errors["button.stopped"] += 1
@@ -176,6 +190,12 @@ class EdgeCore:
             self.dropped += 1
             self.errors[f"{name}.refused.{exc.code}"] += 1
             line = self.refusals.refuse(name, exc.code, str(exc), now_ns)
+            return [Log("warning", line)] if line else []
+        if self.cfg.source_roles and msg["source"] not in allowed_sources(name):
+            self.dropped += 1
+            self.errors[f"{name}.refused.source_role"] += 1
+            line = self.refusals.refuse(name, "source_role", f"source {msg['source']!r}: no role allowed to put {name} "
+                                        f"sends it (it may claim {', '.join(sorted(allowed_sources(name)))})", now_ns)
             return [Log("warning", line)] if line else []
         if name == "cmd_stop":
             return self._on_stop(msg["engaged"], msg["source"], now_ns)
@@ -241,6 +261,19 @@ class EdgeCore:
         self.halted = False
         self.mode_reason = f"{source} asked for {asked}; robot stopped first"
         return self._mode_out(now_ns) + [Log("info", f"mode {asked} ({source}); robot stopped first")]
+
+    def on_tls_client(self, c: TlsClient) -> list:
+        """Zenoh tells the edge who connects (the certificate's common name, per link), not who sent
+        a sample, nor what its access control dropped: a client with no subject is counted here
+        (acl.no_subject: revoked, or issued after the edge started), the rest is logged."""
+        if not c.connected:
+            return [Log("info", f"TLS client '{c.cn}' ({c.role or 'no role'}) left")]
+        if c.role is None:
+            self.errors["acl.no_subject"] += 1
+            return [Log("warning", f"TLS client '{c.cn}' connected from {c.address}: its certificate is signed by this "
+                                   "robot's CA but has no role in the access control (revoked?): it gets nothing")]
+        self.errors[f"acl.connected.{c.role}"] += 1
+        return [Log("info", f"TLS client '{c.cn}' connected from {c.address} as {c.role}")]
 
     def on_liveliness(self, key: str, alive: bool, now_ns: int) -> list:
         parts = key.split("/")

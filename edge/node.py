@@ -13,7 +13,7 @@ import zenoh
 from hexwire import schemas
 from hexwire.stopflag import StopFlag
 
-from .core import INPUTS, ButtonPress, Liveliness, Log, Message, Publish
+from .core import INPUTS, ButtonPress, Liveliness, Log, Message, Publish, TlsClient
 from .gpio_button import GpioButton
 from .runner import EdgeRunner
 
@@ -23,9 +23,11 @@ _WAKE = object()  # put by stop() to end an idle wait; never reaches the core
 
 class EdgeNode:
     def __init__(self, runner: EdgeRunner, session: zenoh.Session, node_id: str | None = None,
-                 button_pin: int | None = None, recorder=None):
+                 button_pin: int | None = None, recorder=None, subjects: dict[str, str] | None = None):
         """`session` becomes the node's: close() closes it. `recorder` (a hexwire.record.recorder
-        Recorder), if given, gets every message the edge publishes and every input it takes."""
+        Recorder), if given, gets every message the edge publishes and every input it takes.
+        `subjects` (certificate common name -> role, from the access control of the secure config):
+        each TLS client link is reported to the core with its role."""
         self.recorder = recorder
         self.runner = runner
         self.robot = runner.cfg.robot
@@ -41,6 +43,9 @@ class EdgeNode:
         alive = schemas.key("alive", self.robot, role="*", id="*")
         self._declared.append(self.session.liveliness().declare_subscriber(alive, self._on_alive, history=True))
         self._token = self.session.liveliness().declare_token(schemas.key("alive", self.robot, role="edge", id=self.node_id))
+        self.subjects = subjects
+        if subjects is not None:
+            self._declared.append(self.session.info.declare_link_events_listener(self._on_link, history=True))
         self.button = GpioButton(button_pin, lambda: self.inbox.put(ButtonPress())) if button_pin else None
         self._stop = StopFlag()  # stop() runs in a signal handler
 
@@ -48,6 +53,11 @@ class EdgeNode:
         def callback(sample: zenoh.Sample) -> None:
             self.inbox.put(Message(name, sample.payload.to_bytes()))
         return callback
+
+    def _on_link(self, event) -> None:
+        cn = event.link.auth_identifier
+        if cn:
+            self.inbox.put(TlsClient(cn, self.subjects.get(cn), event.kind == zenoh.SampleKind.PUT, event.link.dst))
 
     def _on_alive(self, sample: zenoh.Sample) -> None:
         self.inbox.put(Liveliness(str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT))

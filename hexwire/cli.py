@@ -10,6 +10,7 @@ import importlib
 import sys
 
 from . import __version__
+from .usage import fail
 
 # command -> the module whose register(subparsers) adds it
 COMMANDS = {
@@ -26,6 +27,7 @@ COMMANDS = {
     "tune": "hexwire.ops.tune.cli",
     "view": "hexwire.ops.view.cli",
     "frame": "hexwire.frame.cli",
+    "keys": "hexwire.keys.cli",
 }
 
 
@@ -68,6 +70,14 @@ def main(argv: list[str] | None = None) -> int:
     args, unknown = parser.parse_known_args(argv)
     if unknown:  # the subcommand's usage, not the top level's
         _chosen(parser, args).error(f"unrecognized arguments: {' '.join(unknown)}")
+    if getattr(args, "zenoh_config", None):  # its TLS files, checked before any command starts
+        tls = importlib.import_module("hexwire.tlsconfig")  # zenoh and cryptography: only when asked for
+        try:
+            tls.prepare(args.zenoh_config)
+        except tls.TlsFileError as exc:
+            return fail(args.command, str(exc))
+        except ValueError:
+            pass  # the command reports a config zenoh cannot read in its own words
     return args.run(args)
 
 

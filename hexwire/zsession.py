@@ -4,7 +4,8 @@ Default (no config file): peer mode, multicast scouting off, nothing beyond loop
 hexwire process on the machine binds the well-known hub endpoint tcp/127.0.0.1:<port> (7447, or
 HEXWIRE_ZENOH_PORT); every later one listens on a free loopback port and connects to the hub, and
 gossip links the peers to each other. A standard zenoh config file (--zenoh-config) replaces all
-of this, e.g. to reach a robot over WiFi.
+of this, e.g. to reach a robot over WiFi; the TLS files it names are resolved against its folder
+and checked first (hexwire/tlsconfig.py: a TlsFileError names the file and the reason).
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ import json
 import os
 
 import zenoh
+
+from .tlsconfig import TlsFileError, prepare
 
 DEFAULT_PORT = 7447
 
@@ -41,9 +44,11 @@ def open_session(config_file: str | None = None) -> zenoh.Session:
     # zenoh raises its own error type for every failure; each is turned into one with the context
     if config_file:
         try:
-            conf = zenoh.Config.from_file(config_file)
-        except Exception as exc:
-            raise ZenohSessionError(f"zenoh config {config_file}: {exc}") from None
+            conf = prepare(config_file).config
+        except TlsFileError:
+            raise
+        except ValueError as exc:
+            raise ZenohSessionError(str(exc)) from None
         try:
             return zenoh.open(conf)
         except Exception as exc:

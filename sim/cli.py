@@ -7,6 +7,7 @@ import argparse
 import json
 import signal
 import sys
+import threading
 from pathlib import Path
 
 from hexwire import schemas
@@ -97,11 +98,17 @@ def run(args: argparse.Namespace) -> int:
     publisher = None
     session = None
     try:
-        try:
-            publisher, session = _open_truth(args.zenoh_config, args.robot)
-        except Exception as exc:  # zenoh's own error types
-            print(f"hexwire sim: zenoh: {exc}", file=sys.stderr)
-            return 2
+        opener = None
+        if args.zenoh_config:
+            # with a config (the secure one: a client of the edge's router) the session opens beside the
+            # loop, so the SPI bus the edge needs at its start is served while the client waits for it
+            opener = _TruthOpener(args.zenoh_config, args.robot)
+        else:
+            try:
+                publisher, session = _open_truth(args.zenoh_config, args.robot)
+            except Exception as exc:  # zenoh's own error types
+                print(f"hexwire sim: zenoh: {exc}", file=sys.stderr)
+                return 2
         print(f"hexwire sim: {maze.name}: {args.firmware} firmware, motor on {server.paths['motor']}, sensor on "
               f"{server.paths['sensor']}, truth on {schemas.key('sim_truth', args.robot)} at {truth_hz:g} Hz, "
               f"{args.rate:g}x real time", file=sys.stderr, flush=True)
@@ -117,9 +124,15 @@ def run(args: argparse.Namespace) -> int:
                 stop.reason = "a unit's firmware failed"
                 print(f"hexwire sim: {fault}", file=sys.stderr, flush=True)
                 break
+            if opener is not None and publisher is None:
+                if opener.error is not None:
+                    print(f"hexwire sim: zenoh: {opener.error}", file=sys.stderr)
+                    return 2
+                publisher, session = opener.publisher, opener.session
             if sim.t_ns >= next_truth:
                 msg = schemas.validate("sim_truth", sim.truth(seq))
-                publisher.put(schemas.canonical_json(msg))
+                if publisher is not None:
+                    publisher.put(schemas.canonical_json(msg))
                 seq += 1
                 next_truth = sim.t_ns - sim.t_ns % period_ns + period_ns
             if sim.exited:
@@ -143,6 +156,22 @@ def run(args: argparse.Namespace) -> int:
             session.close()
         for s, h in old.items():
             signal.signal(s, h)
+
+
+class _TruthOpener:
+    """_open_truth in a thread: publisher and session once open, or the error."""
+
+    def __init__(self, config_file: str, robot: str):
+        self.publisher = self.session = self.error = None
+        threading.Thread(target=self._open, args=(config_file, robot), daemon=True).start()
+
+    def _open(self, config_file: str, robot: str) -> None:
+        try:
+            publisher, session = _open_truth(config_file, robot)
+        except Exception as exc:  # zenoh's own error types
+            self.error = exc
+            return
+        self.session, self.publisher = session, publisher  # publisher last: the loop reads it first
 
 
 def _open_truth(config_file: str | None, robot: str):

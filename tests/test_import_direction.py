@@ -20,7 +20,7 @@ REPO = Path(__file__).resolve().parents[1]
 LAYERS = [
     ("ground", ["hexwire"]),
     ("recording", ["hexwire.record"]),
-    ("parts", ["hexwire.sim", "hexwire.brain", "hexwire.edge"]),
+    ("parts", ["hexwire.sim", "hexwire.brain", "hexwire.edge", "hexwire.keys"]),
     ("harness", ["hexwire.sim.scenario"]),
     ("laptop tools", ["hexwire.ops.replay", "hexwire.ops.view", "hexwire.ops.console"]),
     ("tuning", ["hexwire.ops.tune"]),

@@ -1,0 +1,1 @@
+"""`hexwire keys`: the certificates, keys and zenoh configs of a secure deployment."""

@@ -1,0 +1,240 @@
+"""The secure deployment (issue 14) over real sessions on loopback TLS (tls/127.0.0.1:<port>):
+`hexwire keys` makes the certificates in tmp_path, `hexwire sim` and `hexwire edge --bus sim
+--zenoh-config robot.json5` run as processes, and each role's client session gets exactly what its
+rules give it: an observer sees and moves nothing, an operator drives the simulated robot, a client
+without a certificate, with a revoked one or with another robot's gets nothing."""
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import zenoh
+
+from hexwire import schemas
+from hexwire.sim.maze import MAZES_DIR
+from hexwire.tlsconfig import TlsFileError, prepare
+
+from zenoh_helpers import free_port
+
+HEXWIRE = [sys.executable, "-m", "hexwire.cli"]
+LIBS = Path(__file__).resolve().parents[1] / "build" / "host"
+
+
+def keys(*args) -> subprocess.CompletedProcess:
+    return subprocess.run(HEXWIRE + ["keys", *map(str, args)], capture_output=True, text=True, timeout=30)
+
+
+def unchecked(config: Path) -> zenoh.Config:
+    """The config as zenoh would take it with hexwire's file checks bypassed (names resolved only)."""
+    conf = zenoh.Config.from_file(str(config))
+    for name in ("root_ca_certificate", "connect_certificate", "connect_private_key"):
+        value = json.loads(conf.get_json(f"transport/link/tls/{name}"))
+        if value:
+            conf.insert_json5(f"transport/link/tls/{name}", json.dumps(str(config.parent / value)))
+    return conf
+
+
+class Client:
+    """A client session of one role, recording every hex/hex1/** sample."""
+
+    def __init__(self, conf: zenoh.Config):
+        self.session = zenoh.open(conf)
+        self.samples = []
+        self.sub = self.session.declare_subscriber("hex/hex1/**", lambda s: self.samples.append(
+            (time.monotonic(), str(s.key_expr), s.payload.to_bytes())))
+
+    def of(self, suffix, since=0.0):
+        return [json.loads(p) for t, k, p in list(self.samples) if k == f"hex/hex1/{suffix}" and t >= since]
+
+    def wait_for(self, suffix, pred=lambda m: True, timeout=10.0, since=0.0):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            for m in self.of(suffix, since):
+                if pred(m):
+                    return m
+            time.sleep(0.02)
+        raise AssertionError(f"no {suffix} sample matching within {timeout} s")
+
+    def put(self, name, body, seq=0):
+        self.session.put(schemas.key(name, "hex1"),
+                         schemas.canonical_json({"stamp_ns": time.monotonic_ns(), "seq": seq, **body}))
+
+    def close(self):
+        self.session.close()
+
+
+@pytest.fixture(scope="module")
+def deployment(tmp_path_factory):
+    d = tmp_path_factory.mktemp("keys")
+    endpoint = f"tls/127.0.0.1:{free_port()}"
+    assert keys("init", d, "--robot", "hex1", "--listen", endpoint).returncode == 0
+    for name, role in (("op", "operator"), ("obs", "observer"), ("simulator", "sim"), ("gone", "operator")):
+        r = keys("issue", d, name, "--role", role)
+        assert r.returncode == 0, r.stderr
+    assert keys("revoke", d, "gone").returncode == 0
+    other = tmp_path_factory.mktemp("other")
+    assert keys("init", other, "--robot", "hex2", "--listen", endpoint).returncode == 0
+    assert keys("issue", other, "op", "--role", "operator").returncode == 0
+    return d, other, endpoint
+
+
+@pytest.fixture(scope="module")
+def robot(deployment, tmp_path_factory):
+    d, _, _ = deployment
+    if not (LIBS / "libsensor.so").exists():
+        pytest.fail("the firmware host libraries are missing: run `make host-libs` first")
+    spi = tmp_path_factory.mktemp("spi")
+    # the simulator first (it serves the SPI bus; its client waits for the edge's router), then the edge
+    sim = subprocess.Popen(HEXWIRE + ["sim", "--maze", str(MAZES_DIR / "l-turn.maze"), "--spi-dir", str(spi),
+                                      "--duration", "90", "--zenoh-config", str(d / "simulator.json5")],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 20
+    while not (spi / "spi1.0.sock").exists():
+        assert time.monotonic() < deadline and sim.poll() is None, sim.stderr.read()
+        time.sleep(0.05)
+    edge = subprocess.Popen(HEXWIRE + ["edge", "--bus", "sim", "--spi-dir", str(spi), "--no-button", "--node-id", "tls",
+                                       "--zenoh-config", str(d / "robot.json5")], stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 20
+    while True:  # until the edge's router listens
+        try:
+            op = Client(prepare(d / "op.json5").config)
+            break
+        except zenoh.ZError:
+            if time.monotonic() > deadline or edge.poll() is not None:
+                sim.terminate()
+                edge.terminate()
+                raise AssertionError(edge.stderr.read()) from None
+            time.sleep(0.2)
+    obs = Client(prepare(d / "obs.json5").config)
+    try:
+        obs.wait_for("sensor/ranges", timeout=20)
+    except AssertionError:
+        for p in (sim, edge):
+            p.terminate()
+        raise AssertionError(edge.stderr.read() + sim.stderr.read()) from None
+    yield op, obs
+    op.close()
+    obs.close()
+    for p in (sim, edge):
+        p.terminate()
+    for p in (sim, edge):
+        p.wait(10)
+    log = edge.stderr.read()
+    assert edge.returncode == 0 and "Traceback" not in log, log
+
+
+def stats(client, since):
+    return client.wait_for("edge/stats", since=since, timeout=3)["errors"]
+
+
+def test_keys_files_are_0600_and_never_printed(deployment, tmp_path):
+    d, _, _ = deployment
+    for key in d.glob("*.key"):
+        assert key.stat().st_mode & 0o777 == 0o600, key
+    r = keys("issue", d, "laptop", "--role", "observer")
+    listing = keys("list", d, "--json")
+    doc = json.loads(listing.stdout)
+    assert {c["name"]: (c["role"], c["revoked"]) for c in doc["certificates"]} == {
+        "hex1": ("robot", False), "op": ("operator", False), "obs": ("observer", False), "simulator": ("sim", False),
+        "gone": ("operator", True), "laptop": ("observer", False)}
+    for out in (r.stdout, listing.stdout, keys("list", d).stdout):
+        assert "PRIVATE KEY" not in out
+    again = keys("issue", d, "gone", "--role", "operator")
+    assert again.returncode == 2 and "revoked" in again.stderr
+    conf = (d / "robot.json5").read_text()
+    assert '"gone"' not in conf and '"op"' in conf and '"enable_mtls": true' in conf
+
+
+def test_observer_sees_the_ranges_and_its_commands_move_nothing(robot):
+    op, obs = robot
+    t0 = time.monotonic()
+    obs.wait_for("sensor/ranges", since=t0)
+    x0 = obs.wait_for("sim/truth", since=t0)["x"]
+    mode0 = obs.wait_for("mode", since=t0)
+    for k in range(15):
+        obs.put("mode_set", {"auto": True, "source": "console"}, k)
+        obs.put("cmd_walk", {"x": 1.0, "y": 0.0, "rotation": 0.0, "source": "console"}, k)
+        time.sleep(0.1)
+    time.sleep(0.5)
+    later = obs.of("sim/truth", since=time.monotonic() - 0.3)
+    assert later and abs(later[-1]["x"] - x0) < 0.01
+    assert not obs.wait_for("mode", since=time.monotonic())["auto"] and not mode0["auto"]
+    errors = stats(obs, time.monotonic())
+    # zenoh's access control dropped them before any callback of the edge (DESIGN.md): nothing of
+    # them reached the edge's core; the edge saw the observer connect with its role
+    assert not any(k.startswith(("cmd_walk.", "mode_set.")) for k in errors), errors
+    assert errors.get("acl.connected.observer", 0) >= 1 and errors.get("acl.connected.operator", 0) >= 1
+
+
+def test_operator_drives_the_simulated_robot_and_lies_about_its_source_are_refused(robot):
+    op, obs = robot
+    op.put("mode_set", {"auto": False, "source": "console"})
+    x0 = op.wait_for("sim/truth", since=time.monotonic())["x"]
+    end = time.monotonic() + 8
+    k = 0
+    while time.monotonic() < end:
+        op.put("cmd_walk", {"x": 1.0, "y": 0.0, "rotation": 0.0, "source": "console"}, k)
+        k += 1
+        time.sleep(0.1)
+        if op.of("sim/truth", since=time.monotonic() - 0.2)[-1:] and op.of("sim/truth")[-1]["x"] > x0 + 0.05:
+            break
+    assert op.of("sim/truth")[-1]["x"] > x0 + 0.05, "the operator's walk did not move the body"
+    # an operator claiming a source no role allowed on the key sends: refused and counted
+    op.put("cmd_neutral", {"source": "brain"})
+    op.put("cmd_neutral", {"source": "brain"}, 1)
+    errors = stats(op, time.monotonic() + 0.1)
+    assert errors.get("cmd_neutral.refused.source_role", 0) >= 2, errors
+
+
+def test_a_client_without_certificate_cannot_open_a_session(deployment, robot):
+    d, _, endpoint = deployment
+    conf = zenoh.Config.from_json5(json.dumps({
+        "mode": "client", "connect": {"endpoints": [endpoint]}, "scouting": {"multicast": {"enabled": False}},
+        "transport": {"link": {"tls": {"root_ca_certificate": str(d / "ca.pem")}}}}))
+    with pytest.raises(zenoh.ZError):
+        zenoh.open(conf)
+    plain = zenoh.Config.from_json5(json.dumps({"mode": "client", "scouting": {"multicast": {"enabled": False}},
+                                                "connect": {"endpoints": [endpoint.replace("tls/", "tcp/")]}}))
+    with pytest.raises(zenoh.ZError):
+        zenoh.open(plain)
+
+
+def test_a_revoked_certificate_is_refused_at_start_and_by_the_edge(deployment, robot):
+    d, _, _ = deployment
+    r = subprocess.run(HEXWIRE + ["stop", "--zenoh-config", str(d / "gone.json5"), "--timeout", "1"],
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2 and f"{d / 'gone.pem'}: certificate of 'gone' revoked" in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr
+    with pytest.raises(TlsFileError, match="revoked"):
+        prepare(d / "gone.json5")
+    # the file check bypassed: TLS lets it in (the CA signed it), the edge's access control gives it nothing
+    gone = Client(unchecked(d / "gone.json5"))
+    try:
+        time.sleep(1.5)
+        assert gone.samples == []
+        gone.put("cmd_stop", {"engaged": True, "source": "console"})
+        time.sleep(0.5)
+        op, _ = robot
+        assert not op.wait_for("mode", since=time.monotonic())["stopped"]
+        # what zenoh lets the edge know: a link with that certificate's common name, which has no subject
+        assert stats(op, time.monotonic()).get("acl.no_subject", 0) >= 1
+    finally:
+        gone.close()
+
+
+def test_another_robots_certificate_is_refused_at_start_and_by_tls(deployment, robot, tmp_path):
+    d, other, endpoint = deployment
+    # hex2's operator config, pointed at hex1's CA: hexwire refuses it before zenoh sees it
+    mixed = tmp_path / "mixed.json5"
+    for name in ("op.pem", "op.key"):
+        (tmp_path / name).write_bytes((other / name).read_bytes())
+    (tmp_path / "ca.pem").write_bytes((d / "ca.pem").read_bytes())
+    mixed.write_text((other / "op.json5").read_text())
+    r = subprocess.run(HEXWIRE + ["console", "--zenoh-config", str(mixed)], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2 and f"{tmp_path / 'op.pem'}: not signed by the CA in {tmp_path / 'ca.pem'}" in r.stderr
+    # forced through with its own CA: the TLS handshake with hex1's edge fails
+    with pytest.raises(zenoh.ZError):
+        zenoh.open(unchecked(other / "op.json5"))

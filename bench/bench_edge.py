@@ -6,7 +6,10 @@
    every message it publishes; the slave is a replay of recorded answers, so its emulation is not
    counted), and CPU / bus as a ratio;
 2. the latency from a frame's last byte to its zenoh sample in another session on loopback
-   (median and p99), with the edge node live on scripted buses paced in real time.
+   (median and p99), with the edge node live on scripted buses paced in real time, on the plain
+   path (peers on tcp, the default) and on the secure one (the edge a router with robot.json5 of
+   `hexwire keys`: TLS, client certificates, access control; the watcher an observer client),
+   side by side.
 
     .venv/bin/python bench/bench_edge.py [--seconds S]
 """
@@ -16,8 +19,10 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import statistics
+import tempfile
 import threading
 import time
+from pathlib import Path
 
 import zenoh
 
@@ -32,6 +37,8 @@ from hexwire.edge.runner import EdgeRunner
 from hexwire.edge.scripted import scripted_buses
 from hexwire.edge.transactions import Job, reply_head_len
 from hexwire.frame import to_v2
+from hexwire.keys.store import Deployment
+from hexwire.tlsconfig import prepare
 
 CYCLE = [("sensor", Job.request("sensor_data", 0x24)), ("motor", Job.request("busy_rotating", 0x03)),
          ("motor", Job("keepalive", walk_frame(0.5, 0.0, 0.0, False)))]
@@ -81,15 +88,28 @@ def cycle_figures(hz: int, cycles: int) -> tuple[float, float]:
     return bus, cpu
 
 
-def latency(seconds: float, hz: int) -> dict[str, list[float]]:
-    """Last byte -> sample, in ms, per key, with the node live on real-time scripted buses."""
+def sessions(tls: bool, folder: Path) -> tuple[zenoh.Config, zenoh.Config]:
+    """(the edge's config, the watcher's): plain peers on tcp, or robot.json5 and an observer's
+    config made by `hexwire keys` in `folder`."""
     with __import__("socket").socket() as s:
         s.bind(("127.0.0.1", 0))
-        endpoint = f"tcp/127.0.0.1:{s.getsockname()[1]}"
+        port = s.getsockname()[1]
+    if not tls:
+        endpoint = f"tcp/127.0.0.1:{port}"
+        return zconfig.load(listen=[endpoint]), zconfig.load(connect=[endpoint])
+    d = Deployment(folder / f"keys-{port}")
+    d.init("hex1", f"tls/127.0.0.1:{port}")
+    d.issue("bench", "observer")
+    return prepare(d.dir / "robot.json5").config, prepare(d.dir / "bench.json5").config
+
+
+def latency(seconds: float, hz: int, tls: bool = False, folder: Path | None = None) -> dict[str, list[float]]:
+    """Last byte -> sample, in ms, per key, with the node live on real-time scripted buses."""
+    edge_conf, watcher_conf = sessions(tls, folder)
     cfg = edge_config(hz)
     clock = MonotonicClock()
     node = EdgeNode(EdgeRunner(scripted_buses(clock, hz, real_time=True), clock, cfg),
-                    zenoh.open(zconfig.load(listen=[endpoint])), node_id="bench")
+                    zenoh.open(edge_conf), node_id="bench")
     thread = threading.Thread(target=node.run, daemon=True)
     thread.start()
     got: dict[str, list[float]] = {}
@@ -101,7 +121,7 @@ def latency(seconds: float, hz: int) -> dict[str, list[float]]:
         with lock:
             got.setdefault(str(sample.key_expr).split("/", 2)[2], []).append((arrived - msg["stamp_ns"]) / 1e6)
 
-    watcher = zenoh.open(zconfig.load(connect=[endpoint]))
+    watcher = zenoh.open(watcher_conf)
     watcher.declare_subscriber("hex/hex1/**", on)
     time.sleep(1.0)  # connect, then measure
     with lock:
@@ -135,14 +155,19 @@ def main() -> None:
     for hz in (25_000, 1_000_000):
         bus, cpu = cycle_figures(hz, args.cycles)
         print(f"{hz / 1000:>8g}kHz {bus * 1e3:>12.3f} ms {cpu * 1e3:>12.3f} ms {cpu / bus:>8.3f} {1 / (bus + cpu):>13.0f}")
-    for hz in (25_000, 1_000_000):
-        lat = latency(args.seconds, hz)
-        print(f"latency, last byte -> zenoh sample at {hz / 1000:g} kHz (loopback, {args.seconds:g} s):")
-        for key in ("sensor/ranges", "spi/sensor/frame", "motor/status", "spi/motor/frame"):
-            v = lat.get(key, [])
-            if v:
-                print(f"  {key:<18} n={len(v):>5}  median {statistics.median(v):6.3f} ms  p99 {pct(v, 0.99):6.3f} ms")
-
+    with tempfile.TemporaryDirectory() as tmp:
+        for hz in (25_000, 1_000_000):
+            plain = latency(args.seconds, hz)
+            tls = latency(args.seconds, hz, tls=True, folder=Path(tmp))
+            print(f"latency, last byte -> zenoh sample at {hz / 1000:g} kHz (loopback, {args.seconds:g} s each): "
+                  "plain (tcp peers)  |  TLS (router with robot.json5, observer client)")
+            for key in ("sensor/ranges", "spi/sensor/frame", "motor/status", "spi/motor/frame"):
+                row = []
+                for lat in (plain, tls):
+                    v = lat.get(key, [])
+                    row.append(f"n={len(v):>5}  median {statistics.median(v):6.3f} ms  p99 {pct(v, 0.99):6.3f} ms"
+                               if v else f"{'no samples':<40}")
+                print(f"  {key:<18} {row[0]}  |  {row[1]}")
 
 if __name__ == "__main__":
     main()

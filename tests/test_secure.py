@@ -71,7 +71,8 @@ def deployment(tmp_path_factory):
     d = tmp_path_factory.mktemp("keys")
     endpoint = f"tls/127.0.0.1:{free_port()}"
     assert keys("init", d, "--robot", "hex1", "--listen", endpoint).returncode == 0
-    for name, role in (("op", "operator"), ("obs", "observer"), ("simulator", "sim"), ("gone", "operator")):
+    for name, role in (("op", "operator"), ("obs", "observer"), ("simulator", "sim"), ("gone", "operator"),
+                       ("br", "brain")):
         r = keys("issue", d, name, "--role", role)
         assert r.returncode == 0, r.stderr
     assert keys("revoke", d, "gone").returncode == 0
@@ -139,7 +140,7 @@ def test_keys_files_are_0600_and_never_printed(deployment, tmp_path):
     doc = json.loads(listing.stdout)
     assert {c["name"]: (c["role"], c["revoked"]) for c in doc["certificates"]} == {
         "hex1": ("robot", False), "op": ("operator", False), "obs": ("observer", False), "simulator": ("sim", False),
-        "gone": ("operator", True), "laptop": ("observer", False)}
+        "gone": ("operator", True), "br": ("brain", False), "laptop": ("observer", False)}
     for out in (r.stdout, listing.stdout, keys("list", d).stdout):
         assert "PRIVATE KEY" not in out
     again = keys("issue", d, "gone", "--role", "operator")
@@ -238,3 +239,38 @@ def test_another_robots_certificate_is_refused_at_start_and_by_tls(deployment, r
     # forced through with its own CA: the TLS handshake with hex1's edge fails
     with pytest.raises(zenoh.ZError):
         zenoh.open(unchecked(other / "op.json5"))
+
+
+def test_each_role_gets_exactly_its_rules_through_the_edge(deployment, robot):
+    """The brain's queryable, outputs and token through the edge's router: the operator queries the
+    gains and sees the token, the observer sees the outputs but gets no reply, and nobody but the
+    edge publishes the edge's keys."""
+    d, _, _ = deployment
+    op, obs = robot
+    br = Client(prepare(d / "br.json5").config)
+    try:
+        queryable = br.session.declare_queryable(schemas.key("params_brain", "hex1"),
+                                                 lambda q: q.reply(q.key_expr, b'{"kp": 1.0}'))
+        token = br.session.liveliness().declare_token(schemas.key("alive", "hex1", role="brain", id="b1"))
+        obs_token = obs.session.liveliness().declare_token(schemas.key("alive", "hex1", role="console", id="o1"))
+        time.sleep(0.5)
+        replies = [r.ok.payload.to_bytes() for r in op.session.get(schemas.key("params_brain", "hex1"), timeout=2.0) if r.ok]
+        assert replies == [b'{"kp": 1.0}']
+        assert [r for r in obs.session.get(schemas.key("params_brain", "hex1"), timeout=1.0)] == []
+        alive = [str(r.ok.key_expr) for r in op.session.liveliness().get("hex/hex1/alive/**", timeout=1.0) if r.ok]
+        assert "hex/hex1/alive/brain/b1" in alive and "hex/hex1/alive/edge/tls" in alive
+        assert "hex/hex1/alive/console/o1" not in alive  # an observer holds no token
+        t0 = time.monotonic()
+        br.put("brain_stats", {"ticks": 1})
+        br.session.put(schemas.key("sensor_ranges", "hex1"), b'{"forged": true}')
+        op.session.put(schemas.key("mode", "hex1"), b'{"forged": true}')
+        time.sleep(0.5)
+        assert [k for t, k, _ in obs.samples if t >= t0 and k == "hex/hex1/brain/stats"] == ["hex/hex1/brain/stats"]
+        forged = [(k, who) for who, c in (("obs", obs), ("op", op)) for t, k, p in list(c.samples)
+                  if t >= t0 and b"forged" in p]
+        assert forged == [("hex/hex1/mode", "op")]  # the operator's own, delivered in its own session only
+        token.undeclare()
+        obs_token.undeclare()
+        queryable.undeclare()
+    finally:
+        br.close()

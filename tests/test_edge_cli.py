@@ -142,19 +142,23 @@ def test_systemd_unit_runs_a_command_line_the_edge_accepts():
     parser = argparse.ArgumentParser()
     cli.register(parser.add_subparsers())
     args = parser.parse_args(argv[1:])
-    assert args.bus == "spidev" and args.zenoh_config == "/etc/hexwire/zenoh-edge.json5"
+    assert args.bus == "spidev" and args.zenoh_config == "/etc/hexwire/robot.json5"  # of `hexwire keys init`
     assert unit["Service"]["Restart"] == "always"
     assert "spi" in unit["Service"]["SupplementaryGroups"].split()
 
 
-@pytest.mark.parametrize("name,listen,connect", [
-    ("zenoh-edge.json5", ["tcp/0.0.0.0:7447"], []),
-    ("zenoh-laptop.json5", ["tcp/127.0.0.1:0"], ["tcp/192.168.4.1:7447"]),
-])
-def test_deploy_zenoh_configs_load_and_keep_multicast_off(name, listen, connect):
+def test_the_robot_config_of_hexwire_keys_is_a_tls_router_with_access_control(tmp_path):
+    """deploy/ ships no zenoh config: `hexwire keys init` makes the one the unit points at."""
     import json
-    conf = zenoh.Config.from_file(str(ROOT / "deploy" / name))
-    assert json.loads(conf.get_json("mode")) == "peer"
-    assert json.loads(conf.get_json("listen/endpoints")) == listen
-    assert json.loads(conf.get_json("connect/endpoints")) == connect
+    from hexwire.keys.store import Deployment
+    from hexwire.tlsconfig import prepare
+    assert not list((ROOT / "deploy").glob("*.json5"))
+    d = Deployment(tmp_path / "k")
+    d.init("hex1")
+    conf = prepare(d.dir / "robot.json5").config
+    assert json.loads(conf.get_json("mode")) == "router"
+    assert json.loads(conf.get_json("listen/endpoints")) == ["tls/0.0.0.0:7447"]
+    assert json.loads(conf.get_json("transport/link/tls/enable_mtls")) is True
+    assert json.loads(conf.get_json("transport/link/protocols")) == ["tls"]
+    assert json.loads(conf.get_json("access_control/default_permission")) == "deny"
     assert json.loads(conf.get_json("scouting/multicast/enabled")) is False

@@ -274,3 +274,42 @@ def test_each_role_gets_exactly_its_rules_through_the_edge(deployment, robot):
         queryable.undeclare()
     finally:
         br.close()
+
+
+def test_the_brain_and_stop_as_processes_with_their_certificates(deployment, robot):
+    """`hexwire brain` with a brain certificate serves its gains to the operator and drives the robot
+    in auto; `hexwire stop` with the operator's engages and releases the Stop."""
+    d, _, _ = deployment
+    op, obs = robot
+    brain = subprocess.Popen(HEXWIRE + ["brain", "--zenoh-config", str(d / "br.json5"), "--node-id", "b2"],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 15
+        while not [r for r in op.session.liveliness().get("hex/hex1/alive/brain/b2", timeout=0.5) if r.ok]:
+            assert time.monotonic() < deadline and brain.poll() is None, brain.stderr.read() if brain.poll() else "no token"
+        gains = [r.ok.payload.to_bytes() for r in op.session.get(schemas.key("params_brain", "hex1"), timeout=2) if r.ok]
+        assert len(gains) == 1
+        schemas.validate("params_brain", json.loads(gains[0]))
+        truth0 = op.wait_for("sim/truth", since=time.monotonic())
+        op.put("mode_set", {"auto": True, "source": "console"})
+        assert op.wait_for("mode", lambda m: m["auto"], since=time.monotonic() - 0.5)["auto"]
+        op.wait_for("brain/decision", since=time.monotonic(), timeout=10)
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:
+            t = op.of("sim/truth")[-1]
+            if abs(t["x"] - truth0["x"]) + abs(t["y"] - truth0["y"]) + abs(t["heading"] - truth0["heading"]) > 0.05:
+                break
+            time.sleep(0.1)
+        else:
+            raise AssertionError("the brain's walk did not move the body in auto")
+    finally:
+        brain.terminate()
+        brain.wait(10)
+    for flags, stopped in (([], True), (["--release"], False)):
+        r = subprocess.run(HEXWIRE + ["stop", "--zenoh-config", str(d / "op.json5"), *flags], capture_output=True,
+                           text=True, timeout=30)
+        assert r.returncode == 0, r.stderr
+        obs.wait_for("mode", lambda m: m["stopped"] is stopped, since=time.monotonic() - 1)  # the observer sees it
+    r = subprocess.run(HEXWIRE + ["stop", "--zenoh-config", str(d / "obs.json5"), "--timeout", "1"],
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2 and "no edge daemon confirmed the Stop" in r.stderr  # an observer's Stop is denied

@@ -15,7 +15,7 @@ import os
 
 import zenoh
 
-from .tlsconfig import TlsFileError, prepare
+from .tlsconfig import prepare
 
 DEFAULT_PORT = 7447
 
@@ -35,8 +35,8 @@ def _loopback_config(listen: list[str], connect: list[str]) -> zenoh.Config:
 
 
 class ZenohSessionError(ValueError):
-    """No session: the config file is unreadable or invalid, or zenoh refused to open (e.g. a bad
-    endpoint or a port that is taken); the message says which."""
+    """No session: the config file is unreadable or invalid, a TLS file it names is bad, or zenoh
+    refused to open (e.g. a bad endpoint or a port that is taken); the message says which."""
 
 
 def open_session(config_file: str | None = None) -> zenoh.Session:
@@ -45,9 +45,7 @@ def open_session(config_file: str | None = None) -> zenoh.Session:
     if config_file:
         try:
             conf = prepare(config_file).config
-        except TlsFileError:
-            raise
-        except ValueError as exc:
+        except ValueError as exc:  # a TlsFileError says "<file>: <reason>"
             raise ZenohSessionError(str(exc)) from None
         try:
             return zenoh.open(conf)

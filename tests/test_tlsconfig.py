@@ -10,6 +10,7 @@ import pytest
 
 from hexwire.keys.store import Deployment
 from hexwire.tlsconfig import TlsFileError, prepare
+from hexwire.zsession import ZenohSessionError, open_session
 
 HEXWIRE = [sys.executable, "-m", "hexwire.cli"]
 NOW = dt.datetime.now(dt.timezone.utc)
@@ -99,3 +100,9 @@ def test_keys_refuses_bad_input(d, tmp_path):
     assert r.returncode == 2 and "issued already" in r.stderr
     r = subprocess.run(HEXWIRE + ["keys", "issue", str(d), "Bad_Name", "--role", "observer"], capture_output=True, text=True)
     assert r.returncode == 2 and "NAME 'Bad_Name'" in r.stderr
+
+
+def test_open_session_refuses_a_bad_file_before_zenoh_sees_it(d):
+    (d / "op.key").unlink()
+    with pytest.raises(ZenohSessionError, match=f"^{d / 'op.key'}: no such file$"):
+        open_session(str(d / "op.json5"))

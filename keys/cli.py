@@ -71,6 +71,9 @@ def _written(paths) -> None:
 def _init(args) -> int:
     d = Deployment(args.dir)
     _written(d.init(args.robot, args.listen, args.host))
+    connect = d.load()["connect"]
+    print(f"the robot's certificate names {', '.join(d.load()['hosts'])}; issued configs connect to {connect}"
+          + ("" if args.host else " (give the robot's address with --host, or --connect to issue)"))
     print(f"next: hexwire keys issue {args.dir} NAME --role operator; the edge: hexwire edge --zenoh-config "
           f"{d.dir / 'robot.json5'}")
     return 0

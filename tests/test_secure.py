@@ -14,6 +14,7 @@ import pytest
 import zenoh
 
 from hexwire import schemas
+from hexwire.keys.store import Deployment
 from hexwire.sim.maze import MAZES_DIR
 from hexwire.tlsconfig import TlsFileError, prepare
 
@@ -313,3 +314,25 @@ def test_the_brain_and_stop_as_processes_with_their_certificates(deployment, rob
     r = subprocess.run(HEXWIRE + ["stop", "--zenoh-config", str(d / "obs.json5"), "--timeout", "1"],
                        capture_output=True, text=True, timeout=30)
     assert r.returncode == 2 and "no edge daemon confirmed the Stop" in r.stderr  # an observer's Stop is denied
+
+
+def test_clients_check_the_robots_name_against_its_certificate(tmp_path):
+    """verify_name_on_connect: a client reaches the robot only by a name or address of `--host`."""
+    port = free_port()
+    wrong = Deployment(tmp_path / "a")
+    wrong.init("hex1", f"tls/127.0.0.1:{port}", ["10.9.9.9"])
+    wrong.issue("lap", "observer", connect=f"tls/localhost:{port}")
+    router = zenoh.open(prepare(wrong.dir / "robot.json5").config)
+    try:
+        with pytest.raises(zenoh.ZError):
+            zenoh.open(prepare(wrong.dir / "lap.json5").config)
+    finally:
+        router.close()
+    right = Deployment(tmp_path / "b")
+    right.init("hex1", f"tls/127.0.0.1:{port}")  # the default hosts: localhost, 127.0.0.1, hex1, hex1.local
+    right.issue("lap", "observer", connect=f"tls/localhost:{port}")
+    router = zenoh.open(prepare(right.dir / "robot.json5").config)
+    try:
+        zenoh.open(prepare(right.dir / "lap.json5").config).close()
+    finally:
+        router.close()

@@ -21,7 +21,7 @@ def register(sub) -> None:
                       description="Creates a certificate authority for the robot, the robot's certificate and key, "
                       "DIR/keys.json and DIR/robot.json5, the edge's zenoh config: a router on TLS with client "
                       "certificates required and access control on, deny by default.")
-    i.add_argument("dir", metavar="DIR", help="the deployment folder (made 0700; must not hold one already)")
+    i.add_argument("dir", metavar="DIR", help="the deployment folder (made 0700 if new; must not hold a deployment already)")
     i.add_argument("--robot", metavar="R", required=True, help="the robot id (the certificate's common name)")
     i.add_argument("--listen", metavar="ENDPOINT", default=DEFAULT_LISTEN, help=f"where the edge listens (default {DEFAULT_LISTEN})")
     i.add_argument("--host", metavar="NAME_OR_IP", action="append", help="a name or address the laptops reach the "

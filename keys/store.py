@@ -96,8 +96,9 @@ class Deployment:
         hosts = list(dict.fromkeys(hosts))
         if self.state_path.exists() or (self.dir / "ca.key").exists():
             raise KeysError(f"{self.dir}: already holds a deployment (keys.json or ca.key); use another folder")
-        self.dir.mkdir(parents=True, exist_ok=True)
-        os.chmod(self.dir, 0o700)
+        if not self.dir.exists():
+            self.dir.parent.mkdir(parents=True, exist_ok=True)
+            self.dir.mkdir(mode=0o700)  # a folder of yours given as DIR keeps its mode
         ca_key = pki.new_key()
         ca = pki.make_ca(robot, ca_key)
         pki.write_private(self.dir / "ca.key", ca_key)

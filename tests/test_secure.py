@@ -255,7 +255,16 @@ def test_each_role_gets_exactly_its_rules_through_the_edge(deployment, robot):
         token = br.session.liveliness().declare_token(schemas.key("alive", "hex1", role="brain", id="b1"))
         obs_token = obs.session.liveliness().declare_token(schemas.key("alive", "hex1", role="console", id="o1"))
         time.sleep(0.5)
-        replies = [r.ok.payload.to_bytes() for r in op.session.get(schemas.key("params_brain", "hex1"), timeout=2.0) if r.ok]
+        # an operator's own queryable on the brain's key is not declared to anyone else
+        fake = op.session.declare_queryable(schemas.key("params_brain", "hex1"), lambda q: q.reply(q.key_expr, b"fake"))
+        time.sleep(0.3)
+        op2 = Client(prepare(d / "op.json5").config)
+        try:
+            replies = [r.ok.payload.to_bytes() for r in op2.session.get(schemas.key("params_brain", "hex1"), timeout=2.0)
+                       if r.ok]
+        finally:
+            op2.close()
+            fake.undeclare()
         assert replies == [b'{"kp": 1.0}']
         assert [r for r in obs.session.get(schemas.key("params_brain", "hex1"), timeout=1.0)] == []
         alive = [str(r.ok.key_expr) for r in op.session.liveliness().get("hex/hex1/alive/**", timeout=1.0) if r.ok]

@@ -25,6 +25,7 @@ COMMANDS = {
     "console": "hexwire.ops.console.cli",
     "tune": "hexwire.ops.tune.cli",
     "view": "hexwire.ops.view.cli",
+    "foxglove": "hexwire.ops.foxglove.cli",
     "frame": "hexwire.frame.cli",
 }
 

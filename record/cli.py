@@ -1,5 +1,9 @@
 """`hexwire record`: every zenoh message under a key expression to MCAP files (recorder.py), and
-`--recover` of a file a crash left behind (recover.py)."""
+`--recover` of a file a crash left behind (recover.py).
+
+This command line sits above the simulator in the layering (tests/test_import_direction.py): it
+finds the walls of the maze `--meta maze=NAME` names among the shipped mazes (hexwire.sim.maze)
+for the recording's Foxglove scene; the recorder itself only takes the wall segments."""
 
 from __future__ import annotations
 
@@ -22,8 +26,23 @@ from hexwire.record.recorder import (
     write_status,
 )
 from hexwire.record.recover import RecoverError, recover
+from hexwire.sim.maze import MAZES_DIR, MazeError
+from hexwire.sim.maze import load as load_maze
 from hexwire.usage import fail
 from hexwire.zsession import ZenohSessionError, open_session
+
+
+def shipped_maze_walls(name: str | None) -> tuple[list | None, str]:
+    """The wall segments of the shipped maze NAME (mazes/NAME.maze), and what to say about it."""
+    if not name:
+        return None, "no --meta maze=NAME: the Foxglove scene has the robot and its rays, no walls"
+    path = MAZES_DIR / f"{name}.maze"
+    if "/" in name or not path.is_file():
+        return None, f"maze {name!r} is not one of the shipped mazes: the Foxglove scene has no walls"
+    try:
+        return list(load_maze(path).segments), f"Foxglove scene: the walls of {path.name}"
+    except MazeError as exc:
+        return None, f"maze {name!r}: {exc}: the Foxglove scene has no walls"
 
 
 def run_record(args) -> int:
@@ -52,9 +71,11 @@ def run_record(args) -> int:
         return fail("record", str(exc))
     params = query_brain_params(session, args.robot)
     extra.setdefault("brain_params", params if params is not None else "none (no brain answered)")
+    walls, said = shipped_maze_walls(extra.get("maze"))
+    log_line(said)
     rec = Recorder(args.out, default_metadata(args.robot, extra),
                    int(args.rotate_mb * 1e6) if args.rotate_mb else None,
-                   int(args.rotate_s * 1e9) if args.rotate_s else None)
+                   int(args.rotate_s * 1e9) if args.rotate_s else None, walls=walls)
     inbox = Inbox()
     sub = session.declare_subscriber(
         args.keys, lambda s: inbox.offer(str(s.key_expr), len(s.payload), s.payload.to_bytes, time.time_ns()))

@@ -21,8 +21,10 @@ from mcap.records import Channel, Schema
 from mcap.writer import CompressionType, Writer
 
 from hexwire import __version__, payload, schemas
+from hexwire.record import foxglove
 
 CHUNK_SIZE = 256 * 1024
+FOXGLOVE_ENCODING = "protobuf"             # the Foxglove channels (foxglove.py), topics under /foxglove/
 RAW_ENCODING = "application/octet-stream"  # payloads refused by hexwire.payload or not a JSON object
 REFUSED_PREFIX = "hexwire/refused/"
 NOT_OBJECT = "not_object"                  # valid JSON, but an array, a string, a number, ...
@@ -47,9 +49,16 @@ def classify(data: bytes) -> tuple[dict | None, str | None, str]:
 
 class McapLog:
     """`metadata` becomes the `hexwire` metadata record (None: none, e.g. when recovering a file,
-    whose records are copied with add_metadata)."""
+    whose records are copied with add_metadata).
 
-    def __init__(self, stream: BinaryIO, metadata: dict[str, str] | None, library: str | None = None):
+    Beside our channels, every JSON message that foxglove.py maps is followed by its Foxglove
+    messages on channels of their own (topics under /foxglove/, message and schema encoding
+    protobuf, the foxglove-sdk's schemas); `walls`: the maze's wall segments for the scene (None:
+    the maze is not known, the scene has the robot only); `foxglove_on=False`: none. Those messages
+    are not counted in `messages` (the journal indexes our messages only)."""
+
+    def __init__(self, stream: BinaryIO, metadata: dict[str, str] | None, library: str | None = None,
+                 walls: list | None = None, foxglove_on: bool = True):
         self._stream = stream
         self._w = Writer(stream, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
         self._w.start(profile="", library=library or f"hexwire {__version__}")
@@ -61,6 +70,9 @@ class McapLog:
         self._raw_of: dict[int, str] = {}              # raw channel id -> "<key> <reason>"
         self.refused: Counter = Counter()              # "<key> <reason>" -> messages written
         self.messages = 0
+        self._mapper = foxglove.Mapper(walls) if foxglove_on else None
+        self._fox_channels: dict[str, int] = {}        # Foxglove topic -> channel id
+        self.foxglove_messages = 0
 
     def add_metadata(self, name: str, data: dict) -> None:
         self._w.add_metadata(name, {k: str(v) for k, v in sorted(data.items())})
@@ -98,11 +110,28 @@ class McapLog:
         publish = stamp if isinstance(stamp, int) and 0 <= stamp < 2**64 else log_time_ns
         sequence = seq & 0xFFFFFFFF if isinstance(seq, int) and seq >= 0 else 0
         self.add(self._json_channel(key), log_time_ns, bytes(data), publish, sequence)
+        if self._mapper is not None:
+            found = schemas.match_key(key)
+            if found:
+                for topic, msg in self._mapper.map(found[0]["name"], found[1].get("robot"), message, log_time_ns):
+                    self._w.add_message(self._fox_channel(topic, msg), log_time_ns, msg.encode(), log_time_ns, 0)
+                    self.foxglove_messages += 1
         return None
+
+    def _fox_channel(self, topic: str, msg) -> int:
+        if topic not in self._fox_channels:
+            schema = msg.get_schema()
+            if schema.name not in self._schema_ids:
+                self._schema_ids[schema.name] = self._w.register_schema(schema.name, schema.encoding, schema.data)
+            self._fox_channels[topic] = self._w.register_channel(topic, FOXGLOVE_ENCODING, self._schema_ids[schema.name])
+        return self._fox_channels[topic]
 
     def add(self, channel_id: int, log_time_ns: int, data: bytes, publish_time_ns: int, sequence: int) -> None:
         """One message on a channel this log registered (write() or adopt())."""
         self._w.add_message(channel_id, log_time_ns, data, publish_time_ns, sequence)
+        if channel_id in self._fox_ids:
+            self.foxglove_messages += 1
+            return
         self.messages += 1
         if channel_id in self._raw_of:
             self.refused[self._raw_of[channel_id]] += 1
@@ -120,11 +149,17 @@ class McapLog:
                                                       dict(c.metadata))
             if c.message_encoding == "json":
                 self._json_channels.setdefault(c.topic, new)
+            elif foxglove.is_foxglove_topic(c.topic):
+                self._fox_channels.setdefault(c.topic, new)
             else:  # a raw channel; one of an older recorder has the key as topic and no reason
                 key, reason = c.metadata.get("key", c.topic), c.metadata.get("reason", NOT_OBJECT)
                 self._raw_channels.setdefault((key, reason), new)
                 self._raw_of[new] = f"{key} {reason}"
         return out
+
+    @property
+    def _fox_ids(self):
+        return self._fox_channels.values()
 
     @property
     def channels(self) -> int:

@@ -62,7 +62,7 @@ class Recorder:
     and logged at most every few seconds per key and reason through `say`."""
 
     def __init__(self, out: str, metadata: dict[str, str], rotate_bytes: int | None = None,
-                 rotate_ns: int | None = None, say=log_line):
+                 rotate_ns: int | None = None, say=log_line, walls: list | None = None):
         path = Path(out)
         self._dir_mode = out.endswith(os.sep) or path.is_dir()
         if self._dir_mode:
@@ -74,6 +74,7 @@ class Recorder:
         self._rotate_bytes = rotate_bytes
         self._rotate_ns = rotate_ns
         self._say = say
+        self._walls = walls  # the maze's wall segments for the Foxglove scene (mcap_log.py), None: unknown
         self._index = 0
         self._file = None
         self._log: McapLog | None = None
@@ -97,7 +98,7 @@ class Recorder:
     def _open(self, now_ns: int) -> None:
         path = self._next_path(now_ns)
         self._file = open(path, "wb")
-        self._log = McapLog(self._file, dict(self._metadata, file_index=str(self._index)))
+        self._log = McapLog(self._file, dict(self._metadata, file_index=str(self._index)), walls=self._walls)
         self._file.flush()  # header and metadata on disk at once: a recovery has them even with no chunk
         self._journal = Journal(journal_path(path))
         _fsync_dir(path.parent)

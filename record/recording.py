@@ -1,7 +1,9 @@
 """Reading a recording: every message of an MCAP file in log-time order, with its metadata.
 A file that is cut short or was never finished is refused with what is wrong and how to mend it.
 Payloads the recorder kept raw (channels whose encoding is not json, see mcap_log.py) are not
-among the records every reader goes through; they are in `refused`, under their zenoh key."""
+among the records every reader goes through; they are in `refused`, under their zenoh key. The
+Foxglove channels (topics under /foxglove/, record/foxglove.py) are in neither: they are derived
+from the JSON channels for Foxglove, and no hexwire reader reads them."""
 
 from __future__ import annotations
 
@@ -11,6 +13,7 @@ from typing import Callable
 from mcap.reader import make_reader
 
 from hexwire import payload, schemas
+from hexwire.record.foxglove import is_foxglove_topic
 from hexwire.record.mcap_log import NOT_OBJECT
 
 PROGRESS_EVERY = 2000
@@ -36,7 +39,7 @@ class Recording:
     path: str
     records: tuple[Record, ...]   # the messages of the JSON channels
     metadata: dict[str, dict[str, str]]
-    channels: dict[str, tuple[str, str | None]]  # topic -> (message encoding, schema name)
+    channels: dict[str, tuple[str, str | None]]  # topic -> (message encoding, schema name), Foxglove's left out
     refused: tuple[Record, ...] = ()  # payloads kept raw, in log-time order, `key` their zenoh key
 
     @property
@@ -80,12 +83,14 @@ def load(path: str, progress: Callable[[int, int], None] | None = None) -> Recor
                                      f"keeps every complete message")
             metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
             channels = {c.topic: (c.message_encoding, summary.schemas[c.schema_id].name if c.schema_id else None)
-                        for c in summary.channels.values()}
+                        for c in summary.channels.values() if not is_foxglove_topic(c.topic)}
             records, refused = [], []
             total = summary.statistics.message_count if summary.statistics else 0
             for i, (_, c, m) in enumerate(reader.iter_messages(log_time_order=True)):
                 if progress is not None and i % PROGRESS_EVERY == 0:
                     progress(i, total)
+                if is_foxglove_topic(c.topic):
+                    continue  # the Foxglove channels (foxglove.py): derived for players, not ours to read
                 if c.message_encoding == "json":
                     records.append(_record(m.log_time, c.topic, m.data))
                 else:

@@ -14,6 +14,7 @@ from mcap.writer import MCAP0_MAGIC
 
 from hexwire import __version__
 from hexwire.record import journal
+from hexwire.record.foxglove import is_foxglove_topic
 from hexwire.record.mcap_log import REFUSED_METADATA, McapLog
 
 
@@ -64,8 +65,10 @@ def recover(broken: str, out: str, journal_file: str | None = None) -> Recovered
     if journal_file is None and os.path.isfile(journal.journal_path(broken)):
         journal_file = journal.journal_path(broken)
     entries, journal_stop = journal.read(journal_file) if journal_file else ([], None)
-    later = [e for e in entries if e.index >= len(messages)]  # the rest are in the chunks already
-    missing = later[0].index - len(messages) if later else 0
+    # the journal indexes our messages only, not the Foxglove ones derived from them (mcap_log.py)
+    ours = sum(1 for m in messages if not (m.channel_id in channels and is_foxglove_topic(channels[m.channel_id].topic)))
+    later = [e for e in entries if e.index >= ours]  # the rest are in the chunks already
+    missing = later[0].index - ours if later else 0
     with open(out, "wb") as f:
         log = McapLog(f, None, library=f"hexwire {__version__} (recovered)")
         for m in metadata:

@@ -15,6 +15,7 @@ from golden_diff import first_difference, metadata, read
 
 from hexwire import schemas
 from hexwire.brain import params as brain_params
+from hexwire.record.foxglove import is_foxglove_topic
 from hexwire.sim.scenario.recorder import sim_log_time_epoch
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -103,6 +104,9 @@ def test_golden_log_times_start_at_the_fixed_epoch_and_stamps_stay_simulated(maz
     assert contents.messages[0].log_time == epoch_ns
     last = -1
     for m in contents.messages:
+        if is_foxglove_topic(m.topic):  # derived from the message before it (record/foxglove.py): its log time
+            assert m.log_time == m.publish_time == last
+            continue
         stamp = json.loads(m.data)["stamp_ns"]
         assert m.publish_time == stamp < epoch_ns  # simulated time, inside and out
         assert 0 <= m.log_time - epoch_ns - stamp < 1_000  # the epoch + simulated time, made strictly increasing

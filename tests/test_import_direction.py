@@ -22,7 +22,9 @@ LAYERS = [
     ("recording", ["hexwire.record"]),
     ("parts", ["hexwire.sim", "hexwire.brain", "hexwire.edge"]),
     ("harness", ["hexwire.sim.scenario"]),
-    ("laptop tools", ["hexwire.ops.replay", "hexwire.ops.view", "hexwire.ops.console"]),
+    # hexwire.record.cli: `hexwire record` finds the maze's walls with hexwire.sim.maze
+    ("laptop tools", ["hexwire.ops.replay", "hexwire.ops.view", "hexwire.ops.console", "hexwire.ops.foxglove",
+                      "hexwire.record.cli"]),
     ("tuning", ["hexwire.ops.tune"]),
     ("supervisor", ["hexwire.ops.run"]),
     ("front door", ["hexwire.cli"]),

@@ -13,6 +13,7 @@ from mcap.reader import make_reader
 
 from hexwire import schemas
 from hexwire.record import mcap_log
+from hexwire.record.foxglove import is_foxglove_topic
 from hexwire.record import recorder as record
 from hexwire.record.mcap_log import McapLog
 from hexwire.record.recover import recover
@@ -34,7 +35,7 @@ def read_all(path):
         reader = make_reader(f)
         summary = reader.get_summary()
         msgs = [(c.topic, m.log_time, m.publish_time, m.sequence, json.loads(m.data))
-                for _, c, m in reader.iter_messages()]
+                for _, c, m in reader.iter_messages() if not is_foxglove_topic(c.topic)]  # test_foxglove.py reads those
         meta = {r.name: dict(r.metadata) for r in reader.iter_metadata()}
     return summary, msgs, meta
 
@@ -52,7 +53,10 @@ def test_mcap_layout(tmp_path):
     summary, msgs, meta = read_all(path)
     assert meta["hexwire"]["maze"] == "corridor"
     topics = {c.topic: c for c in summary.channels.values()}
-    assert set(topics) == {"hex/hex1/cmd/walk", "hex/hex1/sim/truth", "other/key"}
+    assert set(topics) == {"hex/hex1/cmd/walk", "hex/hex1/sim/truth", "other/key",
+                           "/foxglove/hex1/scene", "/foxglove/hex1/tf"}  # beside ours, for Foxglove (test_foxglove.py)
+    assert {t for t, c in topics.items() if c.message_encoding == "protobuf"} == {"/foxglove/hex1/scene", "/foxglove/hex1/tf"}
+    topics = {t: c for t, c in topics.items() if not is_foxglove_topic(t)}
     walk_schema = summary.schemas[topics["hex/hex1/cmd/walk"].schema_id]
     assert walk_schema.encoding == "jsonschema" and walk_schema.name == "hexwire.cmd_walk"
     assert json.loads(walk_schema.data) == schemas.load("zenoh/cmd_walk.schema.json")

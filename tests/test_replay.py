@@ -139,7 +139,7 @@ def test_another_mcap_reader_opens_the_recording(path):
     assert r.returncode == 0, r.stdout + r.stderr
     recording = load(str(path))
     topics = {line.split()[3] for line in r.stdout.splitlines() if line.startswith("ok ")}
-    assert topics == set(recording.channels)
+    assert topics == set(recording.channels) | {"/foxglove/hex1/scene", "/foxglove/hex1/tf", "/foxglove/hex1/rays"}
     assert all(enc == "json" and schema and schema.startswith("hexwire.") for enc, schema in recording.channels.values())
     info = subprocess.run([RERUN, "mcap", "info", str(path)], capture_output=True, text=True,
                           env={"RERUN_ANALYTICS": "false", "PATH": "/usr/bin:/bin"})

@@ -17,6 +17,7 @@ from hexwire.cli import main
 from hexwire.ops.tune import cli as tune
 from hexwire.ops.tune import loop as tune_loop
 from hexwire.ops.tune import model as tune_model
+from hexwire.ops.tune import plot as tune_plot
 from hexwire.record.mcap_log import McapLog
 from hexwire.zsession import open_session
 from zenoh_helpers import use_private_hub
@@ -193,3 +194,38 @@ def test_bad_input_is_named(args, message, model_file, tmp_path, capsys):
     argv = ["tune"] + [a.format(m=model_file, bad=bad) for a in args]
     assert main(argv) == 2
     assert message in capsys.readouterr().err
+
+
+def test_analyse_plot_writes_the_step_and_bode_pngs_of_current_and_suggested_gains(model, model_file, tmp_path, capsys):
+    out = tmp_path / "plots"
+    assert main(["tune", "analyse", "--model", model_file, "--plot", str(out)]) == 0
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["bode_heading.png", "bode_offset.png", "step_heading.png", "step_offset.png"]
+    for p in out.iterdir():
+        data = p.read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000  # an image with curves and text, not a blank
+    assert str(out / "bode_offset.png") in capsys.readouterr().out
+
+
+def test_the_plotted_curves_are_the_analysed_loops(model):
+    p = brain_params.load()
+    for loop in tune_loop.LOOPS:
+        gains = p[tune_loop.PID_GROUP[loop]]
+        f = tune_loop.analyse_loop(gains, model, loop)
+        s = tune_plot.step(gains, model, loop)
+        assert s.stable == f.stable and 1.0 - s.y[-1] == pytest.approx(f.steady_state_error, abs=1e-9)
+        b = tune_plot.bode(gains, model, loop)
+        assert (b.gain_margin, b.phase_margin_deg) == pytest.approx((f.gain_margin, f.phase_margin_deg))
+        # at the gain crossover drawn |L| is 1 and the phase is -180 + the phase margin
+        i = int(np.argmin(np.abs(b.omega - b.crossover_radps)))
+        assert abs(b.magnitude_db[i]) < 0.5
+        assert b.phase_deg[i] == pytest.approx(-180 + f.phase_margin_deg, abs=3)
+    hot = dict(p["heading_pid"], kp=40.0)
+    assert not tune_plot.step(hot, model, "heading").stable
+
+
+def test_analyse_plot_into_a_file_is_refused(model_file, tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["tune", "analyse", "--model", model_file, "--plot", str(blocker / "sub")]) == 2
+    assert "--plot" in capsys.readouterr().err

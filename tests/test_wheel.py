@@ -69,7 +69,8 @@ def hexwire(inst: dict, *args: str, timeout: float = 60) -> subprocess.Completed
 def test_the_wheel_carries_schemas_mazes_web_assets_and_the_built_firmware(wheel):
     names = set(zipfile.ZipFile(wheel).namelist())
     expected = {"hexwire/schema_files/messages.json", "hexwire/schema_files/keys.json",
-                "hexwire/schema_files/robot.json", "hexwire/ops/console/web/index.html", "hexwire/brain/params.json"}
+                "hexwire/schema_files/robot.json", "hexwire/ops/console/web/index.html", "hexwire/brain/params.json",
+                "hexwire/ops/foxglove/hexwire-layout.json"}
     expected |= {f"hexwire/schema_files/zenoh/{p.name}" for p in (REPO / "schemas" / "zenoh").glob("*.json")}
     expected |= {f"hexwire/mazes/{p.name}" for p in (REPO / "mazes").glob("*.maze")}
     expected |= {f"hexwire/ops/console/web/{p.name}" for p in (REPO / "ops-console" / "console" / "web").iterdir()}

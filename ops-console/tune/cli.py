@@ -16,6 +16,7 @@ from hexwire.brain import params as brain_params
 from hexwire.ops.replay import core as replay
 from hexwire.ops.tune import loop as tune_loop
 from hexwire.ops.tune import model as tune_model
+from hexwire.ops.tune import plot as tune_plot
 from hexwire.ops.tune.model import ModelError
 from hexwire.record.recording import RecordingError, load
 from hexwire.usage import fail
@@ -102,6 +103,17 @@ def run_analyse(args) -> int:
     with contextlib.redirect_stdout(sys.stderr) if args.json else contextlib.nullcontext():
         print_model(model)
         print_figures(f"closed loops with the gains of {args.params or 'brain/params.json'}:", figures)
+    if args.plot:
+        target = tune_loop.Target()
+        suggested = {loop: tune_loop.suggest_loop(params[tune_loop.PID_GROUP[loop]], model, loop, target)[0]
+                     for loop in tune_loop.LOOPS}
+        try:
+            written = tune_plot.write_plots(args.plot, params, suggested, model)
+        except OSError as exc:
+            return fail(COMMAND, f"--plot {args.plot}: {exc.strerror or exc}")
+        with contextlib.redirect_stdout(sys.stderr) if args.json else contextlib.nullcontext():
+            print(f"plots of the current and the suggested gains (`hexwire tune suggest`'s default target): "
+                  f"{', '.join(str(p) for p in written)}")
     if args.json:
         print(json.dumps({k: f.as_dict() for k, f in figures.items()}, indent=2))
     return 0 if all(f.stable for f in figures.values()) else 1
@@ -220,6 +232,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Closes both corridor loops with the brain's gains on the model: rise, overshoot, settling, steady-state error, gain and phase margins; exit 1 if a loop is unstable. --json prints only the figures, as one JSON document.")
     _model_args(a)
     a.add_argument("--json", action="store_true", help="also print the figures as JSON")
+    a.add_argument("--plot", metavar="DIR", help="write step_<loop>.png and bode_<loop>.png of both loops, for the "
+                   "current gains and those `hexwire tune suggest` finds with its default target")
     a.set_defaults(run=run_analyse)
 
     s = tsub.add_parser("suggest", help="search PID gains on the model and print them as a params fragment",

@@ -47,7 +47,7 @@ def run_scenario(args) -> int:
     recorder = None
     if args.record:
         try:
-            recorder = ScenarioRecorder(args.record, robot="hex1", maze=maze.name, seed=args.seed, params=p,
+            recorder = ScenarioRecorder(args.record, robot="hex1", maze=maze.name, seed=args.seed, params=p, walls=maze.segments,
                                         firmware=args.firmware)
         except OSError as exc:
             return fail(args.command, f"--record {args.record}: {exc.strerror}")

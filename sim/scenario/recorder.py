@@ -27,7 +27,9 @@ def sim_log_time_epoch() -> tuple[str, int]:
 
 
 class ScenarioRecorder:
-    def __init__(self, path: str, robot: str, maze: str, seed: int, params: dict, firmware: str = "host"):
+    def __init__(self, path: str, robot: str, maze: str, seed: int, params: dict, firmware: str = "host",
+                 walls: list | None = None):
+        """`walls`: the maze's wall segments (Maze.segments) for the Foxglove scene (record/foxglove.py)."""
         self._file = open(path, "wb")
         epoch, self._epoch_ns = sim_log_time_epoch()
         extra = {"maze": maze, "seed": str(seed), "source": "hexwire scenario",
@@ -38,7 +40,7 @@ class ScenarioRecorder:
             extra["firmware"] = firmware
         meta = default_metadata(robot, extra)
         meta.pop("git_revision")  # the same run gives the same file, whatever the checkout
-        self._log = McapLog(self._file, meta)
+        self._log = McapLog(self._file, meta, walls=walls)
         self._robot = robot
         self._last = -1
 

@@ -6,7 +6,9 @@ The messages of recordings/training.mcap (about 330 msg/s of a simulated run), a
 times, written (1) through McapLog with chunks closed every 1 s, 100 ms, 50 ms, 20 ms (file size
 and CPU per message: the price of closing chunks often instead of a journal), and (2) through
 `Recorder`, as `hexwire record` writes: hexwire.payload, 1 s chunks, the side journal (one write
-per message) and an fsync each second, with and without the journal's write."""
+per message) and an fsync each second, with and without the journal's write; (3) the Foxglove
+channels' share (record/foxglove.py): McapLog with 1 s chunks with and without them, with the
+training maze's walls."""
 
 from __future__ import annotations
 
@@ -62,6 +64,28 @@ def main() -> int:
         cpu = best_of(args.runs, chunks)
         print(f"chunks closed every {period_s * 1000:4.0f} ms: {size[0] / 1e6:5.2f} MB, "
               f"{cpu / len(recs) * 1e6:5.1f} us per message")
+
+    from hexwire.sim.maze import MAZES_DIR
+    from hexwire.sim.maze import load as load_maze
+
+    walls = load_maze(MAZES_DIR / "training.maze").segments
+    for on in (False, True):
+        size = []
+
+        def plain(on=on):
+            buf = io.BytesIO()
+            log = McapLog(buf, {"robot": "hex1"}, walls=walls, foxglove_on=on)
+            last = recs[0].log_time_ns
+            for r in recs:
+                if r.log_time_ns - last >= 1e9:
+                    log.flush()
+                    last = r.log_time_ns
+                log.write(r.key, r.data, r.log_time_ns)
+            log.finish()
+            size[:] = [buf.tell(), log.foxglove_messages]
+        cpu = best_of(args.runs, plain)
+        print(f"McapLog, 1 s chunks, {'with' if on else 'without'} the Foxglove channels: {size[0] / 1e6:5.2f} MB, "
+              f"{cpu / len(recs) * 1e6:5.1f} us per message ({size[1]} Foxglove messages)")
 
     with tempfile.TemporaryDirectory() as d:
         def record():

@@ -72,6 +72,7 @@ class McapLog:
         self.messages = 0
         self._mapper = foxglove.Mapper(walls) if foxglove_on else None
         self._fox_channels: dict[str, int] = {}        # Foxglove topic -> channel id
+        self._key_of: dict[str, tuple[str, str | None] | None] = {}  # key -> (key-table name, robot)
         self.foxglove_messages = 0
 
     def add_metadata(self, name: str, data: dict) -> None:
@@ -111,9 +112,12 @@ class McapLog:
         sequence = seq & 0xFFFFFFFF if isinstance(seq, int) and seq >= 0 else 0
         self.add(self._json_channel(key), log_time_ns, bytes(data), publish, sequence)
         if self._mapper is not None:
-            found = schemas.match_key(key)
+            if key not in self._key_of:  # the key table's name and the robot of a key, looked up once
+                found = schemas.match_key(key)
+                self._key_of[key] = (found[0]["name"], found[1].get("robot")) if found else None
+            found = self._key_of[key]
             if found:
-                for topic, msg in self._mapper.map(found[0]["name"], found[1].get("robot"), message, log_time_ns):
+                for topic, msg in self._mapper.map(found[0], found[1], message, log_time_ns):
                     self._w.add_message(self._fox_channel(topic, msg), log_time_ns, msg.encode(), log_time_ns, 0)
                     self.foxglove_messages += 1
         return None

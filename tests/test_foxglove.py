@@ -6,6 +6,10 @@ import io
 import json
 import math
 import re
+import signal
+import subprocess
+import sys
+import time
 from collections import Counter
 from pathlib import Path
 
@@ -14,13 +18,18 @@ import pytest
 from mcap.reader import make_reader
 from mcap.records import Schema
 from mcap_protobuf.decoder import DecoderFactory
+from zenoh_helpers import use_private_hub, wait_for
 
 from hexwire import schemas
 from hexwire.record import foxglove
+from hexwire.record import recorder as record
+from hexwire.record.cli import shipped_maze_walls
 from hexwire.record.mcap_log import McapLog
 from hexwire.record.recording import load
+from hexwire.record.recover import recover
 from hexwire.sim.maze import MAZES_DIR
 from hexwire.sim.maze import load as load_maze
+from hexwire.zsession import open_session
 
 ROOT = Path(__file__).resolve().parent.parent
 SDK_SCHEMAS = {m.get_schema().name: m.get_schema() for m in (fm.SceneUpdate, fm.FrameTransform)}
@@ -207,3 +216,56 @@ def test_the_shipped_layout_shows_the_maze_and_robot_and_plots_fields_that_exist
             plotted.setdefault(found[0]["name"], set()).add(m.group(2))
     assert plotted["sensor_ranges"] == set(foxglove.RANGES)
     assert {"offset_m", "heading_rad", "offset_terms.p", "heading_terms.p"} <= plotted["brain_regulation"]
+
+
+def test_hexwire_record_finds_the_walls_of_a_shipped_maze_by_name():
+    walls, said = shipped_maze_walls("l-turn")
+    assert walls == load_maze(MAZES_DIR / "l-turn.maze").segments and "l-turn.maze" in said
+    for name in (None, "no-such-maze", "../mazes/l-turn"):
+        walls, said = shipped_maze_walls(name)
+        assert walls is None and "no walls" in said
+
+
+def test_hexwire_record_writes_the_walls_of_the_maze_its_meta_names(tmp_path, monkeypatch):
+    use_private_hub(monkeypatch)
+    out = tmp_path / "run.mcap"
+    tool = str(Path(sys.executable).parent / "hexwire")
+    proc = subprocess.Popen([tool, "record", "--out", str(out), "--meta", "maze=corridor"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    session = open_session()
+    try:
+        wait_for(lambda: list(session.liveliness().get("hex/hex1/alive/recorder/*", timeout=0.5)), what="recorder")
+        for i in range(20):
+            session.put("hex/hex1/sim/truth", schemas.canonical_json(truth(0.4, 0.4 + 0.01 * i, 0.0, i)))
+        wait_for(lambda: out.exists() and out.stat().st_size > 0, what="file")
+        time.sleep(1.0)
+    finally:
+        session.close()
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=20)
+    assert proc.returncode == 0 and "the walls of corridor.maze" in err
+    got = foxglove_messages(out.read_bytes())
+    scene = next(d for t, _, _, d, _ in got if t == "/foxglove/hex1/scene")
+    assert [e.id for e in scene.entities] == ["maze", "robot"]
+    assert len(scene.entities[0].cubes) == len(load_maze(MAZES_DIR / "corridor.maze").segments)
+    assert [round(d.translation.y, 2) for t, _, _, d, _ in got if t.endswith("/tf")] == [
+        round(0.4 + 0.01 * i, 2) for i in range(20)]
+
+
+def test_recovery_counts_our_messages_only_and_makes_the_foxglove_ones_of_the_journal_again(tmp_path):
+    rec = record.Recorder(str(tmp_path / "a.mcap"), {"robot": "hex1"}, say=lambda _l: None)
+    t0 = T0
+    for i in range(300):  # 5 ms apart: the chunk is closed once, at 1 s (i = 200); each truth has a transform
+        t = t0 + i * 5_000_000
+        rec.write("hex/hex1/sim/truth", schemas.canonical_json(truth(0.4, 0.4, 0.001 * i, i)), t)
+        rec.tick(t)
+    broken = tmp_path / "k.mcap"
+    broken.write_bytes((tmp_path / "a.mcap").read_bytes())
+    (tmp_path / "k.mcap.journal").write_bytes((tmp_path / "a.mcap.journal").read_bytes())
+    result = recover(str(broken), str(tmp_path / "fixed.mcap"))
+    assert (result.messages, result.from_journal, result.missing) == (300, 99, 0)
+    rec.close()
+    data = (tmp_path / "fixed.mcap").read_bytes()
+    tfs = [d for t, _, _, d, _ in foxglove_messages(data) if t.endswith("/tf")]
+    assert [round(2 * math.atan2(d.rotation.z, d.rotation.w), 6) for d in tfs] == [round(0.001 * i, 6) for i in range(300)]
+    assert [r.message["stamp_ns"] for r in load(str(tmp_path / "fixed.mcap")).records] == list(range(300))

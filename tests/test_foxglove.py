@@ -13,8 +13,10 @@ import time
 from collections import Counter
 from pathlib import Path
 
+import foxglove as sdk
 import foxglove.messages as fm
 import pytest
+from foxglove.channels import FrameTransformChannel, SceneUpdateChannel
 from mcap.reader import make_reader
 from mcap.records import Schema
 from mcap_protobuf.decoder import DecoderFactory
@@ -269,3 +271,28 @@ def test_recovery_counts_our_messages_only_and_makes_the_foxglove_ones_of_the_jo
     tfs = [d for t, _, _, d, _ in foxglove_messages(data) if t.endswith("/tf")]
     assert [round(2 * math.atan2(d.rotation.z, d.rotation.w), 6) for d in tfs] == [round(0.001 * i, 6) for i in range(300)]
     assert [r.message["stamp_ns"] for r in load(str(tmp_path / "fixed.mcap")).records] == list(range(300))
+
+
+def test_our_foxglove_channels_are_written_as_the_sdks_own_mcap_writer_writes_them(tmp_path):
+    """The SDK's MCAPWriter (foxglove.open_mcap) and McapLog: the same message encoding, schema name,
+    schema encoding and schema bytes per Foxglove schema, and the same message bytes."""
+    walls = [(0.0, 0.0, 0.8, 0.0)]
+    footprint = [tuple(p) for p in schemas.load("robot.json")["body"]["footprint"]]
+    context = sdk.Context()
+    writer = sdk.open_mcap(str(tmp_path / "sdk.mcap"), context=context)
+    SceneUpdateChannel("/scene", context=context).log(foxglove.scene(T0, walls, footprint), log_time=T0)
+    FrameTransformChannel("/tf", context=context).log(foxglove.transform(truth(0.4, 0.4, 1.0), T0), log_time=T0)
+    writer.close()
+    with open(tmp_path / "ours.mcap", "wb") as f:
+        log = McapLog(f, {}, walls=walls)
+        log.write("hex/hex1/sim/truth", schemas.canonical_json(truth(0.4, 0.4, 1.0)), T0)
+        log.finish()
+
+    def contents(path):
+        with open(path, "rb") as f:
+            return {s.name: (c.message_encoding, s.encoding, s.data, m.data)
+                    for s, c, m in make_reader(f).iter_messages() if s is not None and s.name.startswith("foxglove.")}
+
+    theirs, ours = contents(tmp_path / "sdk.mcap"), contents(tmp_path / "ours.mcap")
+    assert set(theirs) == set(ours) == {"foxglove.SceneUpdate", "foxglove.FrameTransform"}
+    assert theirs == ours

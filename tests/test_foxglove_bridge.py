@@ -171,3 +171,11 @@ def test_a_bad_maze_or_port_is_refused_with_one_line():
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "no-such-maze" in r.stderr
     r = subprocess.run([TOOL, "foxglove", "--port", "70000"], capture_output=True, text=True)
     assert r.returncode == 2 and "70000" in r.stderr
+
+
+def test_a_bad_zenoh_config_is_refused_with_one_line(tmp_path):
+    bad = tmp_path / "bad.json5"
+    bad.write_text("{ this is not a zenoh config")
+    r = subprocess.run([TOOL, "foxglove", "--port", "0", "--zenoh-config", str(bad)], capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 2 and "bad.json5" in r.stderr and r.stdout == ""

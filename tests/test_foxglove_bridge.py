@@ -5,6 +5,7 @@ serverInfo and advertise as JSON text, subscribe, then binary message data: opco
 subscription id, u64 log time, the payload)."""
 
 import asyncio
+import base64
 import json
 import math
 import re
@@ -103,7 +104,7 @@ async def client(port, publish, want):
 
 def decoder(channel):
     schema = Schema(id=1, name=channel["schemaName"], encoding=channel["schemaEncoding"],
-                    data=__import__("base64").b64decode(channel["schema"]))
+                    data=base64.b64decode(channel["schema"]))
     return DecoderFactory().decoder_for(channel["encoding"], schema)
 
 

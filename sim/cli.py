@@ -16,7 +16,8 @@ from hexwire.zsession import open_session
 from .avr import AvrFault
 from .firmware import FirmwareError
 from .maze import MazeError, load
-from .options import DEFAULT_FIRMWARE, FIRMWARES, OptionError, sim_options, spi_gap_us_to_ns
+from .options import (DEFAULT_FIRMWARE, FIRMWARES, OptionError, add_world_arguments, sim_options, spi_gap_us_to_ns,
+                      world_options)
 from .simulator import DEFAULT_ROBOT, SimError, Simulator
 from .spi_server import SpiServer
 
@@ -38,6 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "(default %(default)s)")
     p.add_argument("--spi-gap-us", type=float, default=0.0, metavar="US",
                    help="the modelled SPI master's gap between two bytes of a transfer, in microseconds (default 0)")
+    add_world_arguments(p)
     p.add_argument("--rate", type=float, default=1.0, metavar="R", help="simulated seconds per real second (default 1)")
     p.add_argument("--summary", metavar="FILE", help="write the summary JSON here (default: standard output)")
     p.add_argument("--zenoh-config", metavar="FILE", help="a zenoh config file (default: peer on loopback, no multicast)")
@@ -80,12 +82,12 @@ def run(args: argparse.Namespace) -> int:
         print(f"hexwire sim: --summary {args.summary}: its folder does not exist", file=sys.stderr)
         return 2
     try:
-        options = sim_options(args.firmware, spi_gap_us_to_ns(args.spi_gap_us))
-    except OptionError as exc:
+        maze = load(args.maze)
+        options = sim_options(args.firmware, spi_gap_us_to_ns(args.spi_gap_us), **world_options(args, maze))
+    except (MazeError, OptionError) as exc:
         print(f"hexwire sim: {exc}", file=sys.stderr)
         return 2
     try:
-        maze = load(args.maze)
         sim = Simulator(maze, seed=args.seed, robot=args.robot, **options)
         server = SpiServer(sim, args.spi_dir or default_spi_dir(), rate=args.rate)
     except (MazeError, SimError, FirmwareError, ValueError, OSError) as exc:

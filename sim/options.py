@@ -1,20 +1,26 @@
 """The simulator options the command lines share (`hexwire sim`, `hexwire scenario`, `hexwire run`):
-which firmware runs in the loop and the modelled SPI master's inter-byte gap, and the keyword
-arguments of `Simulator(...)` they turn into.
+which firmware runs in the loop, the modelled SPI master's inter-byte gap, the slip of the body's
+motion and the start pose, and the keyword arguments of `Simulator(...)` they turn into.
 
 Only what differs from the simulator's defaults is passed, so a host run constructs the Simulator
 exactly as before the AVR backend existed."""
 
 from __future__ import annotations
 
+import argparse
 import math
 from pathlib import Path
 
+from hexwire import schemas
+
 from .avr import elf_dir as avr_elf_dir
+from .geometry import point_segment_distance
+from .maze import Maze
 
 FIRMWARES = ("host", "avr")   # host: the firmware's host build (build/host/*.so); avr: the ELFs under simavr
 DEFAULT_FIRMWARE = "host"
 ELF_UNITS = ("sensor", "motor")
+MAX_SLIP = 0.5   # --slip F scales each motion by 1 +- F: below 0.5, a step never goes backwards in practice
 
 
 class OptionError(ValueError):
@@ -35,16 +41,103 @@ def spi_gap_us_to_ns(us: float) -> int:
     return round(us * 1000)
 
 
-def sim_options(firmware: str = DEFAULT_FIRMWARE, spi_gap_ns: int = 0) -> dict:
+def check_slip(slip) -> float:
+    """--slip F: the seeded slip fraction, a number in [0, MAX_SLIP); refuses NaN, infinity, a negative
+    slip and one of MAX_SLIP or more, saying which."""
+    if isinstance(slip, bool) or not isinstance(slip, (int, float)):
+        raise OptionError(f"--slip {slip!r}: must be a number (the fraction each motion is scaled by, 1 +- F)")
+    if math.isnan(slip):
+        raise OptionError(f"--slip {slip}: not a number (NaN); the slip is a fraction in [0, {MAX_SLIP:g})")
+    if slip < 0:
+        raise OptionError(f"--slip {slip:g}: negative; the slip is a fraction in [0, {MAX_SLIP:g})")
+    if slip >= MAX_SLIP:
+        raise OptionError(f"--slip {slip:g}: {MAX_SLIP:g} or more would scale a motion by as little as "
+                          f"{1 - slip:g}; the slip is a fraction in [0, {MAX_SLIP:g})")
+    return float(slip)
+
+
+def parse_start_pose(text: str) -> tuple[float, float, float]:
+    """--start-pose X,Y,HEADING: three finite numbers, metres and radians in the sim/truth frame."""
+    parts = text.split(",")
+    if len(parts) != 3:
+        raise OptionError(f"--start-pose {text!r}: expected X,Y,HEADING (metres east and north of the maze's "
+                          "south-west corner, radians counter-clockwise from east)")
+    values = []
+    for name, part in zip(("X", "Y", "HEADING"), parts):
+        try:
+            v = float(part)
+        except ValueError:
+            raise OptionError(f"--start-pose {text!r}: {name} {part.strip()!r} is not a number") from None
+        if not math.isfinite(v):
+            raise OptionError(f"--start-pose {text!r}: {name} {part.strip()!r} is not a finite number")
+        values.append(v)
+    return values[0], values[1], values[2]
+
+
+def robot_radius_m() -> float:
+    """The robot's radius: the farthest point of its body footprint (schemas/robot.json) from its centre."""
+    return max(math.hypot(float(px), float(py)) for px, py in schemas.robot()["body"]["footprint"])
+
+
+def check_start_pose(maze: Maze, pose) -> tuple[float, float, float]:
+    """The start pose (x, y, heading) if the robot can stand there: inside the maze, not on a wall and
+    no closer than the robot's radius to one; else OptionError saying which. The heading is wrapped
+    into [-pi, pi]."""
+    try:
+        x, y, heading = (float(v) for v in pose)
+    except (TypeError, ValueError):
+        raise OptionError(f"--start-pose {pose!r}: expected three numbers x, y, heading") from None
+    shown = f"{x:g},{y:g},{heading:g}"
+    if not all(math.isfinite(v) for v in (x, y, heading)):
+        raise OptionError(f"--start-pose {shown}: every value must be a finite number")
+    if not (0.0 < x < maze.width and 0.0 < y < maze.height):
+        raise OptionError(f"--start-pose {shown}: ({x:g}, {y:g}) is outside the maze (x in 0..{maze.width:g} m, "
+                          f"y in 0..{maze.height:g} m)")
+    radius = robot_radius_m()
+    dist, seg = min((point_segment_distance(x, y, s), s) for s in maze.segments)
+    wall = f"({seg[0]:g}, {seg[1]:g})-({seg[2]:g}, {seg[3]:g})"
+    if dist <= 1e-9:
+        raise OptionError(f"--start-pose {shown}: ({x:g}, {y:g}) is inside the wall {wall}")
+    if dist < radius:
+        raise OptionError(f"--start-pose {shown}: ({x:g}, {y:g}) is {dist:.3f} m from the wall {wall}, closer "
+                          f"than the robot's radius ({radius:.3f} m, its footprint)")
+    return x, y, math.atan2(math.sin(heading), math.cos(heading))
+
+
+def sim_options(firmware: str = DEFAULT_FIRMWARE, spi_gap_ns: int = 0, slip: float = 0.0,
+                start_pose: tuple[float, float, float] | None = None) -> dict:
     """The keyword arguments of Simulator(...) for these options: `firmware` only when it is not
-    "host", `spi_gap_ns` only when it is not 0."""
+    "host", `spi_gap_ns` only when it is not 0, `slip` only when it is not 0, `start_pose` only when
+    given (the Simulator checks it against its maze)."""
     if firmware not in FIRMWARES:
         raise OptionError(f"--firmware {firmware!r}: must be one of {', '.join(FIRMWARES)}")
     if not isinstance(spi_gap_ns, int) or spi_gap_ns < 0:
         raise OptionError(f"spi_gap_ns {spi_gap_ns!r}: must be a non-negative integer")
+    slip = check_slip(slip)
     options: dict = {}
     if firmware != DEFAULT_FIRMWARE:
         options["firmware"] = firmware
     if spi_gap_ns:
         options["spi_gap_ns"] = spi_gap_ns
+    if slip:
+        options["slip"] = slip
+    if start_pose is not None:
+        options["start_pose"] = tuple(start_pose)
     return options
+
+
+def add_world_arguments(p: argparse.ArgumentParser) -> None:
+    """--slip and --start-pose, as `hexwire sim` and `hexwire scenario` take them."""
+    p.add_argument("--slip", type=float, default=0.0, metavar="F",
+                   help=f"scale each body motion by 1 +- F, seeded by --seed (a fraction in [0, {MAX_SLIP:g}); "
+                        "default 0)")
+    p.add_argument("--start-pose", metavar="X,Y,HEADING",
+                   help="start here instead of the start cell's centre: metres east and north of the maze's "
+                        "south-west corner, radians counter-clockwise from east (the sim/truth frame); "
+                        "write --start-pose=X,Y,HEADING when X is negative")
+
+
+def world_options(args: argparse.Namespace, maze: Maze) -> dict:
+    """The Simulator keywords of --slip and --start-pose, checked against the maze (OptionError)."""
+    pose = None if args.start_pose is None else check_start_pose(maze, parse_start_pose(args.start_pose))
+    return {"slip": args.slip, "start_pose": pose}

@@ -30,7 +30,7 @@ from .body import Body
 from .firmware import MotorUnit, SensorUnit
 from .geometry import Walls
 from .maze import Maze, load
-from .options import FIRMWARES
+from .options import FIRMWARES, OptionError, check_slip, check_start_pose
 from .scoring import Scorer
 from .sensors import Adc, IrSensor, Lidar
 
@@ -46,7 +46,8 @@ class SimError(ValueError):
 class Simulator:
     def __init__(self, maze: Maze | str | Path, seed: int = 0, robot: str = DEFAULT_ROBOT, *, slip: float = 0.0,
                  faults: dict | None = None, lib_dir: Path | None = None, firmware: str = "host",
-                 spi_gap_ns: int = 0, elf_dir: Path | None = None):
+                 spi_gap_ns: int = 0, elf_dir: Path | None = None,
+                 start_pose: tuple[float, float, float] | None = None):
         if firmware not in FIRMWARES:
             raise SimError(f"firmware {firmware!r}: must be host (the host builds) or avr (the ELFs under simavr)")
         if not isinstance(spi_gap_ns, int) or isinstance(spi_gap_ns, bool) or not 0 <= spi_gap_ns <= 1_000_000_000:
@@ -55,8 +56,11 @@ class Simulator:
         self.maze = maze if isinstance(maze, Maze) else load(maze)
         if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
             raise SimError(f"seed {seed!r}: must be a non-negative integer")
-        if not (isinstance(slip, (int, float)) and 0.0 <= slip < 1.0):
-            raise SimError(f"slip {slip!r}: must be a fraction in [0, 1)")
+        try:
+            slip = check_slip(slip)
+            pose = None if start_pose is None else check_start_pose(self.maze, start_pose)
+        except OptionError as exc:
+            raise SimError(str(exc)) from None
         schemas.key("sim_truth", robot)  # validates the robot id
         self.seed, self.robot_id, self.slip = seed, robot, float(slip)
         cfg = schemas.robot()
@@ -68,8 +72,11 @@ class Simulator:
         self.legs = kinematics.legs()
         self._build_servos(cfg, simcfg, faults or {})
 
-        x0, y0 = self.maze.cell_centre(*self.maze.start)
-        self.body = Body(x0, y0, self.maze.start_heading, contact_tol=float(simcfg["contact_tolerance"]),
+        if pose is None:  # the start cell's centre, facing as the maze's start marker says
+            pose = (*self.maze.cell_centre(*self.maze.start), self.maze.start_heading)
+        self.start_pose = pose
+        x0, y0, heading0 = pose
+        self.body = Body(x0, y0, heading0, contact_tol=float(simcfg["contact_tolerance"]),
                          slip=self.slip, rng=rng_body)
         self.body.step(self._feet())
         self.scorer = Scorer(self.maze, self.walls, x0, y0)
@@ -349,5 +356,7 @@ class Simulator:
             "rms_center_offset_m": sc.rms_centre_offset,
             "optimal_path_m": self.maze.optimal_path_m(),
             "firmware": self.firmware,
+            "slip": self.slip,
+            "start_pose": list(self.start_pose),
             **({"avr": self.firmware_stats()} if self.firmware == "avr" else {}),
         }

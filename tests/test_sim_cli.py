@@ -15,7 +15,7 @@ from hexwire import payload, schemas
 from sim_helpers import MAZES, SocketClient, need_host_libs
 
 SUMMARY_KEYS = {"maze", "seed", "exited", "sim_time_s", "collisions", "min_wall_clearance_m",
-                "path_length_m", "rms_center_offset_m", "optimal_path_m", "firmware"}
+                "path_length_m", "rms_center_offset_m", "optimal_path_m", "firmware", "slip", "start_pose"}
 
 
 def free_port() -> int:

@@ -8,7 +8,7 @@ import json
 from hexwire import progress
 from hexwire.brain import params
 from hexwire.sim.maze import load as load_maze
-from hexwire.sim.options import DEFAULT_FIRMWARE, FIRMWARES, sim_options
+from hexwire.sim.options import DEFAULT_FIRMWARE, FIRMWARES, add_world_arguments, sim_options, world_options
 from hexwire.sim.scenario import harness
 from hexwire.sim.scenario.recorder import ScenarioRecorder
 from hexwire.usage import fail
@@ -24,6 +24,7 @@ def register(sub) -> None:
     s.add_argument("--firmware", choices=FIRMWARES, default=DEFAULT_FIRMWARE,
                    help="the units' firmware in the simulator: host (its host build) or avr (build/firmware/"
                    "{sensor,motor}.elf under simavr; `make firmware` builds them) (default host)")
+    add_world_arguments(s)
     s.add_argument("--params", metavar="FILE", help="brain parameter file (default: brain/params.json)")
     s.add_argument("--timeout", type=float, default=900.0, metavar="S", help="give up after S simulated seconds (default 900)")
     s.add_argument("--sensor-hz", type=float, default=50.0, metavar="HZ",
@@ -41,7 +42,8 @@ def run_scenario(args) -> int:
     try:
         p = params.load(args.params)
         maze = load_maze(args.maze)
-        sim_options(args.firmware)  # refused before a --record file is made
+        world = world_options(args, maze)
+        sim_options(args.firmware, **world)  # refused before a --record file is made
     except (ValueError, OSError) as exc:
         return fail(args.command, str(exc))
     recorder = None
@@ -55,7 +57,7 @@ def run_scenario(args) -> int:
         with progress.bar(f"scenario {maze.name} seed {args.seed}", " sim s") as b:
             result = harness.run(maze, seed=args.seed, params=p, timeout_s=args.timeout, sensor_hz=args.sensor_hz,
                                  on_message=recorder.on_message if recorder else None, firmware=args.firmware,
-                                 progress=progress.tracker(b))
+                                 progress=progress.tracker(b), **world)
     except (ValueError, RuntimeError) as exc:  # a bad seed; a missing or failing AVR image (FirmwareError, AvrFault)
         return fail(args.command, str(exc))
     finally:

@@ -33,6 +33,7 @@ PROGRESS_EVERY_S = 0.5
 class Result:
     summary: dict                          # the simulator's summary (DESIGN.md fields)
     decisions: list = field(default_factory=list)
+    tiles_walked: int = 0                  # moves of the body centre from one maze tile to another (truth)
     wall_s: float = 0.0                    # real time the run took (for the real-time factor)
 
     @property
@@ -46,15 +47,18 @@ class Result:
 
 def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.0, robot: str = "hex1",
         sensor_hz: float = SENSOR_HZ, on_message=None, firmware: str = "host", spi_hz: int | None = None,
-        progress=None) -> Result:
+        progress=None, slip: float = 0.0, start_pose: tuple[float, float, float] | None = None) -> Result:
     """Run until the robot has left the maze, the brain has given up, or timeout_s of simulated
     time. sensor_hz: the edge's sensor poll rate (0: as fast as the bus allows, the live
     default). `on_message(name, msg)`, if given, sees every message published on the way.
     firmware: "host" (the host build) or "avr" (the ELFs under simavr); the summary's "firmware".
     spi_hz: the edge's SPI clock (default: the edge's, within the units' cap). progress(simulated s,
-    None), if given, about every PROGRESS_EVERY_S of simulated time."""
+    None), if given, about every PROGRESS_EVERY_S of simulated time. slip and start_pose: as the
+    Simulator takes them (`--slip`, `--start-pose`). Result.tiles_walked counts the body centre's
+    moves from one tile of the maze to another, from the true pose (nothing the brain sees)."""
 
-    sim_kw = sim_options(firmware)  # only what differs from the simulator's defaults
+    # only what differs from the simulator's defaults
+    sim_kw = sim_options(firmware, slip=slip, start_pose=start_pose)
     started = time.perf_counter()
     sim = Simulator(maze, seed=seed, robot=robot, **sim_kw)
     clock = SimClock(sim)
@@ -69,6 +73,7 @@ def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.
     # sim/truth for on_message (recordings, viewers) at the rate `hexwire sim` publishes it
     truth_period_ns, truth_seq, truth_due = int(1e9 / float(schemas.robot()["sim"]["truth_hz"])), 0, 0
     progress_due = 0
+    tile = sim.maze.cell_at(sim.body.x, sim.body.y)
     while True:
         now = clock.now_ns()
         if progress is not None and now >= progress_due:
@@ -99,6 +104,11 @@ def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.
                     pending.append(Message("cmd_walk", msg))
                 elif out_name == "brain_decision":
                     result.decisions.append(msg)
+        here = sim.maze.cell_at(sim.body.x, sim.body.y)
+        if here is not None and here != tile:
+            if tile is not None:
+                result.tiles_walked += 1
+            tile = here
         if sim.exited or brain.phase == "done" or now >= timeout_ns:
             break
         if not pending:

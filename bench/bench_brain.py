@@ -1,61 +1,155 @@
-"""Brain benchmark: each maze through `hexwire scenario` (simulator, edge logic, brain in one
-process), side by side: simulated time to exit, shortest path / path walked, RMS offset from the
-centre line, closest approach to a wall, and the real-time factor. Prints figures; never fails on a
-slow machine.
+"""Brain benchmark (issue 16's measure): each maze through `hexwire scenario` (simulator, edge logic,
+brain in one process), in the ideal world and in a less ideal one (slip 0.05 and a start pose
+jittered up to +-0.12 m and +-0.4 rad off the start tile's centre and heading, seeded), side by side
+in one run: exit time, tiles walked, the reference explorer's tiles (tests/reference_explorer.py:
+nearest frontier knowing only the walls of tiles visited; its best and worst tie-break order),
+simulated seconds per tile, RMS centre offset, collisions, and the totals. Prints figures; never
+fails on a slow machine.
 
-    .venv/bin/python bench/bench_brain.py [--seeds 0 1] [--generated 4x4 6x6] [--timeout 1500] [--sensor-hz 50]
+    .venv/bin/python bench/bench_brain.py [--set full|small] [--sizes 3 4 5 6 7 8] [--seeds 0 1 2] \\
+        [--loops 0 3] [--jobs 2] [--sensor-hz 50]
 
-Generated mazes start in a cell furthest from the exit.
+Generated mazes (sim/mazegen.py; maze seed = run seed) start in a cell furthest from the exit;
+`--loops 0 3`: perfect, and braided with three walls knocked out. A run that does not leave the
+maze within its time limit (60 s + 30 s per tile of the maze) counts as not out, and stays out of
+the tile totals.
 """
 
 from __future__ import annotations
 
 import argparse
+import random
+import statistics
 import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 
-from hexwire.sim.scenario import harness as scenario
-from hexwire.sim.mazegen import generate
 from hexwire.sim.maze import MAZES_DIR, load, parse
+from hexwire.sim.mazegen import generate
+from hexwire.sim.scenario import harness as scenario
 
-SHARED = MAZES_DIR
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+
+from reference_explorer import best_and_worst, side_of  # noqa: E402  (tests/, not a hexwire module)
+
+SETS = {"full": {"sizes": [3, 4, 5, 6, 7, 8], "seeds": [0, 1, 2], "loops": [0, 3]},
+        "small": {"sizes": [3, 5, 8], "seeds": [0, 1], "loops": [0, 3]}}
+SLIP = 0.05
+JITTER_M, JITTER_RAD = 0.12, 0.4
+WORLDS = ("ideal", "slip+pose")
 
 
-def mazes(generated: list[str]):
-    for p in sorted(SHARED.glob("*.maze")):
-        yield p.stem, load(p)
-    for spec in generated:
-        rows, cols = (int(v) for v in spec.split("x"))
-        for loops in (0, 3):
-            text = generate(rows, cols, seed=rows * 10 + cols, loops=loops, far_start=True)
-            yield f"gen-{spec}" + (f"-loops{loops}" if loops else ""), parse(text)
+def mazes(sizes, seeds, loops, shipped=True):
+    """(label, maze text or path, run seed)"""
+    if shipped:
+        for p in sorted(MAZES_DIR.glob("*.maze")):
+            yield p.stem, str(p), 0
+    for n in sizes:
+        for lp in loops:
+            for seed in seeds:
+                yield f"gen-{n}x{n}" + (f"-l{lp}" if lp else "") + f"-s{seed}", \
+                    generate(n, n, seed=seed, loops=lp, far_start=True), seed
+
+
+def _maze(source: str):
+    return load(source) if source.endswith(".maze") and "\n" not in source else parse(source)
+
+
+def jittered_pose(maze, label: str, seed: int) -> tuple[float, float, float]:
+    """The start tile's centre and heading, each moved by a seeded uniform draw within the jitter."""
+    rng = random.Random(f"bench_brain {label} {seed}")
+    x, y = maze.cell_centre(*maze.start)
+    return (x + rng.uniform(-JITTER_M, JITTER_M), y + rng.uniform(-JITTER_M, JITTER_M),
+            maze.start_heading + rng.uniform(-JITTER_RAD, JITTER_RAD))
+
+
+def one_run(job) -> dict:
+    label, source, seed, world, sensor_hz = job
+    maze = _maze(source)
+    kw = {} if world == "ideal" else {"slip": SLIP, "start_pose": jittered_pose(maze, label, seed)}
+    timeout = 60.0 + 30.0 * maze.rows * maze.cols
+    r = scenario.run(maze, seed=seed, timeout_s=timeout, sensor_hz=sensor_hz, **kw)
+    best, worst = best_and_worst(maze, maze.start, side_of(maze.start_heading))
+    s = r.summary
+    return {"maze": label, "world": world, "seed": seed, "exited": bool(s["exited"]), "t": s["sim_time_s"],
+            "tiles": r.tiles_walked, "ref_best": best.tiles, "ref_worst": worst.tiles,
+            "shortest": maze.shortest_path_cells(), "rms": s["rms_center_offset_m"], "coll": s["collisions"],
+            "rtf": r.real_time_factor, "last": r.decisions[-1]["reason"] if r.decisions else ""}
 
 
 def fmt(v, spec):
     return "-" if v is None else format(v, spec)
 
 
+HEAD = (f"{'maze':<16} {'world':<9} {'seed':>4} {'out':>4} {'t_exit s':>8} {'tiles':>5} {'ref b/w':>7} "
+        f"{'short':>5} {'s/tile':>6} {'rms m':>6} {'coll':>4} {'RTF':>5}")
+
+
+def row(r: dict) -> str:
+    per_tile = r["t"] / r["tiles"] if r["exited"] and r["tiles"] else None
+    return (f"{r['maze']:<16} {r['world']:<9} {r['seed']:>4} {('yes' if r['exited'] else 'NO'):>4} "
+            f"{fmt(r['t'] if r['exited'] else None, '8.1f')} {r['tiles']:>5} "
+            f"{str(r['ref_best']) + '/' + str(r['ref_worst']):>7} {r['shortest']:>5} {fmt(per_tile, '6.2f')} "
+            f"{r['rms']:>6.3f} {r['coll']:>4} {r['rtf']:>5.1f}"
+            + ("" if r["exited"] else f"  last: {r['last']}"))
+
+
+def totals(results: list[dict]) -> None:
+    print()
+    print("totals per world (tile totals over the runs that left the maze):")
+    for world in WORLDS:
+        rs = [r for r in results if r["world"] == world]
+        if not rs:
+            continue
+        out = [r for r in rs if r["exited"]]
+        clean = [r for r in out if r["coll"] == 0]
+        tiles = sum(r["tiles"] for r in out)
+        best = sum(r["ref_best"] for r in out)
+        worst = sum(r["ref_worst"] for r in out)
+        t = sum(r["t"] for r in out)
+        print(f"  {world}: {len(out)}/{len(rs)} out, {len(clean)}/{len(rs)} out without a collision, "
+              f"{sum(r['coll'] for r in rs)} collisions in all")
+        if out:
+            print(f"    tiles walked {tiles} vs the reference explorer's {best} (best order) / {worst} (worst order): "
+                  f"{tiles / best:.2f}x / {tiles / worst:.2f}x; shortest paths {sum(r['shortest'] for r in out)}")
+            print(f"    simulated time per tile walked {t / tiles:.2f} s ({t:.0f} s over {tiles} tiles); "
+                  f"median per run {statistics.median(r['t'] / r['tiles'] for r in out if r['tiles']):.2f} s; "
+                  f"median tiles/reference best {statistics.median(r['tiles'] / r['ref_best'] for r in out if r['ref_best']):.2f}")
+            print(f"    median exit time {statistics.median(r['t'] for r in out):.1f} s, "
+                  f"median RMS centre offset {statistics.median(r['rms'] for r in out):.3f} m")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, nargs="+", default=[0])
-    ap.add_argument("--generated", nargs="*", default=["4x4", "6x6"], metavar="RxC")
-    ap.add_argument("--timeout", type=float, default=1500.0, metavar="S")
+    ap.add_argument("--set", choices=sorted(SETS), default="full",
+                    help="the maze set: full (3x3..8x8, seeds 0-2) or small (3x3, 5x5, 8x8, seeds 0-1)")
+    ap.add_argument("--sizes", type=int, nargs="+", metavar="N", help="square generated mazes NxN (overrides --set)")
+    ap.add_argument("--seeds", type=int, nargs="+", metavar="S", help="maze and run seeds (overrides --set)")
+    ap.add_argument("--loops", type=int, nargs="+", metavar="L", help="walls knocked out (overrides --set)")
+    ap.add_argument("--no-shipped", action="store_true", help="leave out the shipped mazes (mazes/)")
+    ap.add_argument("--worlds", nargs="+", choices=WORLDS, default=list(WORLDS))
+    ap.add_argument("--jobs", type=int, default=1, metavar="N", help="runs side by side (processes; default 1)")
     ap.add_argument("--sensor-hz", type=float, default=scenario.SENSOR_HZ, metavar="HZ",
                     help="edge sensor poll rate (0: as fast as the bus allows)")
     args = ap.parse_args(argv)
+    chosen = SETS[args.set]
+    sizes, seeds, loops = (args.sizes or chosen["sizes"]), (args.seeds or chosen["seeds"]), \
+        (args.loops or chosen["loops"])
 
-    head = f"{'maze':<18} {'seed':>4} {'exit':>5} {'t_exit s':>9} {'short/walk':>10} {'rms off m':>9} " \
-           f"{'min clr m':>9} {'coll':>4} {'RTF':>6}"
-    print(head)
-    print("-" * len(head))
-    for name, maze in mazes(args.generated):
-        for seed in args.seeds:
-            r = scenario.run(maze, seed=seed, timeout_s=args.timeout, sensor_hz=args.sensor_hz)
-            s = r.summary
-            ratio = s["optimal_path_m"] / s["path_length_m"] if s["path_length_m"] and s["exited"] else None
-            print(f"{name:<18} {seed:>4} {str(s['exited']):>5} {fmt(s['sim_time_s'] if s['exited'] else None, '9.1f')} "
-                  f"{fmt(ratio, '10.2f')} {fmt(s['rms_center_offset_m'], '9.3f')} "
-                  f"{fmt(s['min_wall_clearance_m'], '9.3f')} {s['collisions']:>4} {r.real_time_factor:>6.1f}",
-                  flush=True)
+    jobs = [(label, source, seed, world, args.sensor_hz)
+            for label, source, seed in mazes(sizes, seeds, loops, not args.no_shipped) for world in args.worlds]
+    print(f"slip+pose: slip {SLIP}, start pose within +-{JITTER_M} m and +-{JITTER_RAD} rad of the start tile's "
+          f"centre and heading; ref b/w: the reference explorer's tiles, best/worst tie-break order; "
+          f"short: the shortest path's tiles")
+    print(HEAD)
+    print("-" * len(HEAD))
+    results = []
+    with ProcessPoolExecutor(max(1, args.jobs)) as pool:
+        for r in pool.map(one_run, jobs):
+            results.append(r)
+            print(row(r), flush=True)
+    totals(results)
     return 0
 
 

@@ -3,7 +3,8 @@ brain in one process), in the ideal world and in a less ideal one (slip 0.05 and
 jittered up to +-0.12 m and +-0.4 rad off the start tile's centre and heading, seeded), side by side
 in one run: exit time, tiles walked, the reference explorer's tiles (tests/reference_explorer.py:
 nearest frontier knowing only the walls of tiles visited; its best and worst tie-break order),
-simulated seconds per tile, RMS centre offset, collisions, and the totals. Prints figures; never
+simulated seconds per tile, RMS centre offset, collisions (and how many of them the robot made
+standing up where it was put, before the brain started), and the totals. Prints figures; never
 fails on a slow machine.
 
     .venv/bin/python bench/bench_brain.py [--set full|small] [--sizes 3 4 5 6 7 8] [--seeds 0 1 2] \\
@@ -75,6 +76,7 @@ def one_run(job) -> dict:
     return {"maze": label, "world": world, "seed": seed, "exited": bool(s["exited"]), "t": s["sim_time_s"],
             "tiles": r.tiles_walked, "ref_best": best.tiles, "ref_worst": worst.tiles,
             "shortest": maze.shortest_path_cells(), "rms": s["rms_center_offset_m"], "coll": s["collisions"],
+            "coll0": r.collisions_at_start,
             "rtf": r.real_time_factor, "last": r.decisions[-1]["reason"] if r.decisions else ""}
 
 
@@ -83,7 +85,7 @@ def fmt(v, spec):
 
 
 HEAD = (f"{'maze':<16} {'world':<9} {'seed':>4} {'out':>4} {'t_exit s':>8} {'tiles':>5} {'ref b/w':>7} "
-        f"{'short':>5} {'s/tile':>6} {'rms m':>6} {'coll':>4} {'RTF':>5}")
+        f"{'short':>5} {'s/tile':>6} {'rms m':>6} {'coll':>4} {'at 0':>4} {'RTF':>5}")
 
 
 def row(r: dict) -> str:
@@ -91,7 +93,7 @@ def row(r: dict) -> str:
     return (f"{r['maze']:<16} {r['world']:<9} {r['seed']:>4} {('yes' if r['exited'] else 'NO'):>4} "
             f"{fmt(r['t'] if r['exited'] else None, '8.1f')} {r['tiles']:>5} "
             f"{str(r['ref_best']) + '/' + str(r['ref_worst']):>7} {r['shortest']:>5} {fmt(per_tile, '6.2f')} "
-            f"{r['rms']:>6.3f} {r['coll']:>4} {r['rtf']:>5.1f}"
+            f"{r['rms']:>6.3f} {r['coll']:>4} {r['coll0']:>4} {r['rtf']:>5.1f}"
             + ("" if r["exited"] else f"  last: {r['last']}"))
 
 
@@ -109,7 +111,8 @@ def totals(results: list[dict]) -> None:
         worst = sum(r["ref_worst"] for r in out)
         t = sum(r["t"] for r in out)
         print(f"  {world}: {len(out)}/{len(rs)} out, {len(clean)}/{len(rs)} out without a collision, "
-              f"{sum(r['coll'] for r in rs)} collisions in all")
+              f"{sum(r['coll'] for r in rs)} collisions in all, {sum(r['coll0'] for r in rs)} of them standing up "
+              f"(before the brain started), in {sum(1 for r in rs if r['coll0'])} runs")
         if out:
             print(f"    tiles walked {tiles} vs the reference explorer's {best} (best order) / {worst} (worst order): "
                   f"{tiles / best:.2f}x / {tiles / worst:.2f}x; shortest paths {sum(r['shortest'] for r in out)}")
@@ -141,7 +144,7 @@ def main(argv=None) -> int:
             for label, source, seed in mazes(sizes, seeds, loops, not args.no_shipped) for world in args.worlds]
     print(f"slip+pose: slip {SLIP}, start pose within +-{JITTER_M} m and +-{JITTER_RAD} rad of the start tile's "
           f"centre and heading; ref b/w: the reference explorer's tiles, best/worst tie-break order; "
-          f"short: the shortest path's tiles")
+          f"short: the shortest path's tiles; at 0: collisions standing up, before the brain started")
     print(HEAD)
     print("-" * len(HEAD))
     results = []

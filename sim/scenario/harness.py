@@ -34,6 +34,7 @@ class Result:
     summary: dict                          # the simulator's summary (DESIGN.md fields)
     decisions: list = field(default_factory=list)
     tiles_walked: int = 0                  # moves of the body centre from one maze tile to another (truth)
+    collisions_at_start: int = 0           # collisions before the start button (standing up where it was put)
     wall_s: float = 0.0                    # real time the run took (for the real-time factor)
 
     @property
@@ -55,7 +56,8 @@ def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.
     spi_hz: the edge's SPI clock (default: the edge's, within the units' cap). progress(simulated s,
     None), if given, about every PROGRESS_EVERY_S of simulated time. slip and start_pose: as the
     Simulator takes them (`--slip`, `--start-pose`). Result.tiles_walked counts the body centre's
-    moves from one tile of the maze to another, from the true pose (nothing the brain sees)."""
+    moves from one tile of the maze to another, from the true pose (nothing the brain sees);
+    Result.collisions_at_start those the robot made standing up, before the brain was started."""
 
     # only what differs from the simulator's defaults
     sim_kw = sim_options(firmware, slip=slip, start_pose=start_pose)
@@ -86,6 +88,7 @@ def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.
         if not pressed and now >= boot_ns:
             pending.append(Message("mode_set", {"stamp_ns": now, "seq": 0, "auto": True, "source": "button"}))
             pressed = True
+            result.collisions_at_start = sim.scorer.collisions
         outs, pending = edge.step(pending), []
         for item in outs:
             if not isinstance(item, Publish):

@@ -139,5 +139,6 @@ def add_world_arguments(p: argparse.ArgumentParser) -> None:
 
 def world_options(args: argparse.Namespace, maze: Maze) -> dict:
     """The Simulator keywords of --slip and --start-pose, checked against the maze (OptionError)."""
+    slip = check_slip(args.slip)
     pose = None if args.start_pose is None else check_start_pose(maze, parse_start_pose(args.start_pose))
-    return {"slip": args.slip, "start_pose": pose}
+    return {"slip": slip, "start_pose": pose}

@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from hexwire import schemas
-from hexwire.cli import main
+from hexwire.cli import build_parser, main
 from hexwire.ops.run import supervisor as run_mod
 from hexwire.record.recording import load
 from hexwire.zsession import open_session
@@ -562,6 +562,17 @@ def test_avr_firmware_needs_the_elfs(monkeypatch, tmp_path, capsys):
             "(`make run FIRMWARE=avr` does)") in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("flags, reason", [
+    (["--slip", "nan"], "--slip nan: not a number (NaN)"),
+    (["--slip", "0.5"], "--slip 0.5: 0.5 or more"),
+    (["--start-pose", "0.4,0.4"], "expected X,Y,HEADING"),
+    (["--maze", str(MAZES / "corridor.maze"), "--start-pose", "0.4,0.75,0"], "(0.4, 0.75) is 0.050 m from the wall"),
+])
+def test_a_bad_slip_or_start_pose_is_refused_by_flag(flags, reason, capsys):
+    assert main(["run"] + flags) == 2
+    assert reason in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("flags, firmware", [([], "host"), (["--firmware", "avr"], "avr")])
 def test_the_firmware_is_passed_to_the_simulator_child(monkeypatch, tmp_path, capsys, flags, firmware):
     """The children are a stand-in that writes down its arguments and exits 5: the simulator's death
@@ -585,3 +596,13 @@ def test_the_firmware_is_passed_to_the_simulator_child(monkeypatch, tmp_path, ca
     argv = json.loads((tmp_path / "sim.json").read_text())
     assert argv[:2] == ["sim", "--maze"] and argv[argv.index("--seed") + 1] == "7"
     assert argv[argv.index("--firmware") + 1] == firmware and argv.count("--firmware") == 1
+
+
+def test_slip_and_start_pose_reach_the_simulator_child_only_when_given():
+    base = run_mod.sim_argv(Path("m.maze"), Path("spi"), 0, Path("s.json"), "host")
+    assert "--slip" not in base and not any(a.startswith("--start-pose") for a in base)
+    argv = run_mod.sim_argv(Path("m.maze"), Path("spi"), 0, Path("s.json"), "host", slip=0.05,
+                            start_pose=(0.5, 0.45, -0.3))
+    assert argv[len(base):] == ["--slip", "0.05", "--start-pose=0.5,0.45,-0.3"]
+    args = build_parser(["sim"]).parse_args(argv)  # and hexwire sim reads them back as given
+    assert (args.slip, args.start_pose) == (0.05, "0.5,0.45,-0.3")

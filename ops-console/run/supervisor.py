@@ -28,8 +28,10 @@ from pathlib import Path
 
 from hexwire import schemas
 from hexwire.sim.firmware import host_lib_dir
-from hexwire.sim.maze import MAZES_DIR
-from hexwire.sim.options import DEFAULT_FIRMWARE, FIRMWARES, missing_elfs
+from hexwire.sim.maze import MAZES_DIR, MazeError
+from hexwire.sim.maze import load as load_maze
+from hexwire.sim.options import (DEFAULT_FIRMWARE, FIRMWARES, OptionError, add_world_arguments, missing_elfs,
+                                 world_options)
 from hexwire.stopflag import StopFlag
 from hexwire.usage import fail
 from hexwire.zsession import hub_endpoint, open_session
@@ -383,6 +385,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--firmware", choices=FIRMWARES, default=DEFAULT_FIRMWARE,
                    help="the units' firmware in the simulator, passed to `hexwire sim --firmware`: host (its host "
                    "build, build/host/*.so) or avr (build/firmware/{sensor,motor}.elf under simavr) (default host)")
+    add_world_arguments(p)  # passed to `hexwire sim`
     p.add_argument("--port", type=int, default=8470, metavar="N", help="the console's HTTP port (default 8470)")
     p.add_argument("--record-dir", default=None, metavar="DIR",
                    help=f"where the recorder writes its MCAP files (default {DEFAULT_RECORD_DIR})")
@@ -398,7 +401,8 @@ def run(args) -> int:
         return fail("run", f"maze file {maze} does not exist" + ("" if args.maze else " (the default; --maze FILE picks another)"))
     try:
         schemas.key("alive", args.robot, role="run", id="x")
-    except ValueError as exc:
+        world = world_options(args, load_maze(maze))  # --slip, --start-pose: refused before anything starts
+    except (ValueError, MazeError, OptionError) as exc:
         return fail("run", str(exc))
     if args.firmware == "avr":
         missing = [str(p) for p in missing_elfs()]
@@ -448,7 +452,7 @@ def run(args) -> int:
     robot = ["--robot", args.robot]
     code = 0
     try:
-        sup.start("sim", HEXWIRE + sim_argv(maze, spi_dir, args.seed, summary_file, args.firmware) + robot)
+        sup.start("sim", HEXWIRE + sim_argv(maze, spi_dir, args.seed, summary_file, args.firmware, **world) + robot)
         sup.start("brain", HEXWIRE + ["brain"] + robot)
         steps = [
             (lambda: (spi_dir / "spi0.0.sock").exists() and (spi_dir / "spi1.0.sock").exists(), "the simulator's SPI sockets"),
@@ -508,10 +512,17 @@ def run(args) -> int:
     return code
 
 
-def sim_argv(maze: Path, spi_dir: Path, seed: int, summary_file: Path, firmware: str) -> list[str]:
-    """The `hexwire sim` child's arguments (after HEXWIRE; the robot is appended)."""
-    return ["sim", "--maze", str(maze), "--spi-dir", str(spi_dir), "--seed", str(seed), "--summary", str(summary_file),
+def sim_argv(maze: Path, spi_dir: Path, seed: int, summary_file: Path, firmware: str, slip: float = 0.0,
+             start_pose: tuple[float, float, float] | None = None) -> list[str]:
+    """The `hexwire sim` child's arguments (after HEXWIRE; the robot is appended); --slip and
+    --start-pose only when given."""
+    argv = ["sim", "--maze", str(maze), "--spi-dir", str(spi_dir), "--seed", str(seed), "--summary", str(summary_file),
             "--firmware", firmware]
+    if slip:
+        argv += ["--slip", repr(float(slip))]
+    if start_pose is not None:
+        argv.append("--start-pose=" + ",".join(repr(float(v)) for v in start_pose))
+    return argv
 
 
 def _report_stall(stall: Stall) -> int:

@@ -28,8 +28,10 @@ from pathlib import Path
 
 from hexwire import schemas
 from hexwire.sim.firmware import host_lib_dir
-from hexwire.sim.maze import MAZES_DIR
-from hexwire.sim.options import DEFAULT_FIRMWARE, FIRMWARES, missing_elfs
+from hexwire.sim.maze import MAZES_DIR, MazeError
+from hexwire.sim.maze import load as load_maze
+from hexwire.sim.options import (DEFAULT_FIRMWARE, FIRMWARES, OptionError, add_world_arguments, missing_elfs,
+                                 world_options)
 from hexwire.stopflag import StopFlag
 from hexwire.usage import fail
 from hexwire.zsession import hub_endpoint, open_session
@@ -386,6 +388,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--firmware", choices=FIRMWARES, default=DEFAULT_FIRMWARE,
                    help="the units' firmware in the simulator, passed to `hexwire sim --firmware`: host (its host "
                    "build, build/host/*.so) or avr (build/firmware/{sensor,motor}.elf under simavr) (default host)")
+    add_world_arguments(p)  # passed to `hexwire sim`
     p.add_argument("--port", type=int, default=8470, metavar="N", help="the console's HTTP port (default 8470)")
     p.add_argument("--record-dir", default=None, metavar="DIR",
                    help=f"where the recorder writes its MCAP files (default {DEFAULT_RECORD_DIR})")
@@ -401,7 +404,8 @@ def run(args) -> int:
         return fail("run", f"maze file {maze} does not exist" + ("" if args.maze else " (the default; --maze FILE picks another)"))
     try:
         schemas.key("alive", args.robot, role="run", id="x")
-    except ValueError as exc:
+        world = world_options(args, load_maze(maze))  # --slip, --start-pose: refused before anything starts
+    except (ValueError, MazeError, OptionError) as exc:
         return fail("run", str(exc))
     if not 1 <= args.robots <= MAX_ROBOTS:
         return fail("run", f"--robots {args.robots}: from 1 to {MAX_ROBOTS}")
@@ -464,7 +468,7 @@ def run(args) -> int:
     try:
         steps = []
         for k, r in enumerate(robots):
-            sup.start(f"sim{suffix[r]}", HEXWIRE + sim_argv(maze, spi_dirs[r], args.seed + k, summaries[r], args.firmware)
+            sup.start(f"sim{suffix[r]}", HEXWIRE + sim_argv(maze, spi_dirs[r], args.seed + k, summaries[r], args.firmware, **world)
                       + ["--robot", r])
             sup.start(f"brain{suffix[r]}", HEXWIRE + ["brain", "--robot", r])
             steps += [
@@ -535,10 +539,17 @@ def run(args) -> int:
     return code
 
 
-def sim_argv(maze: Path, spi_dir: Path, seed: int, summary_file: Path, firmware: str) -> list[str]:
-    """The `hexwire sim` child's arguments (after HEXWIRE; the robot is appended)."""
-    return ["sim", "--maze", str(maze), "--spi-dir", str(spi_dir), "--seed", str(seed), "--summary", str(summary_file),
+def sim_argv(maze: Path, spi_dir: Path, seed: int, summary_file: Path, firmware: str, slip: float = 0.0,
+             start_pose: tuple[float, float, float] | None = None) -> list[str]:
+    """The `hexwire sim` child's arguments (after HEXWIRE; the robot is appended); --slip and
+    --start-pose only when given."""
+    argv = ["sim", "--maze", str(maze), "--spi-dir", str(spi_dir), "--seed", str(seed), "--summary", str(summary_file),
             "--firmware", firmware]
+    if slip:
+        argv += ["--slip", repr(float(slip))]
+    if start_pose is not None:
+        argv.append("--start-pose=" + ",".join(repr(float(v)) for v in start_pose))
+    return argv
 
 
 def _report_stall(stall: Stall) -> int:

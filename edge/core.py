@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from hexwire import schemas
 from hexwire.frame import by_name
 from hexwire.refusals import Refusals
-from hexwire.roles import allowed_sources
+from hexwire.roles import PUTTERS, ROLE_SOURCES, allowed_sources, refusal
 from hexwire.schemas import MessageError
 
 from . import messages
@@ -38,6 +38,8 @@ class Message:
 
     name: str
     payload: bytes | str | dict
+    # under the secure config: the role the edge's router marked it with (None: no role's id)
+    role: str | None = None
 
 
 @dataclass(frozen=True)
@@ -169,7 +171,7 @@ class EdgeCore:
     # ---- inputs ------------------------------------------------------------------------------
     def on_input(self, item, now_ns: int) -> list:
         if isinstance(item, Message):
-            return self.on_message(item.name, item.payload, now_ns)
+            return self.on_message(item.name, item.payload, now_ns, item.role)
         if isinstance(item, Liveliness):
             return self.on_liveliness(item.key, item.alive, now_ns)
         if isinstance(item, TlsClient):
@@ -181,7 +183,8 @@ class EdgeCore:
             return self._set_mode(not self.auto, "button", now_ns)
         raise TypeError(f"not an edge input: {item!r}")
 
-    def on_message(self, name: str, payload, now_ns: int) -> list:
+    def on_message(self, name: str, payload, now_ns: int, role: str | None = None) -> list:
+        """`role`: who put it, as the router marked it (the secure config: cfg.source_roles)."""
         if name not in INPUTS:
             raise ValueError(f"the edge takes no '{name}' messages; it takes {', '.join(INPUTS)}")
         try:
@@ -191,11 +194,18 @@ class EdgeCore:
             self.errors[f"{name}.refused.{exc.code}"] += 1
             line = self.refusals.refuse(name, exc.code, str(exc), now_ns)
             return [Log("warning", line)] if line else []
-        if self.cfg.source_roles and msg["source"] not in allowed_sources(name):
+        why = refusal(name, role, msg["source"]) if self.cfg.source_roles else None
+        if why is not None:
             self.dropped += 1
-            self.errors[f"{name}.refused.source_role"] += 1
-            line = self.refusals.refuse(name, "source_role", f"source {msg['source']!r}: no role allowed to put {name} "
-                                        f"sends it (it may claim {', '.join(sorted(allowed_sources(name)))})", now_ns)
+            self.errors[f"{name}.refused.{why}"] += 1
+            if why == "role":
+                text = (f"put by {'the ' + role if role else 'no role'}: only {' and '.join(PUTTERS[name])} may put "
+                        f"{name} (source {msg['source']!r})")
+            else:
+                text = (f"source {msg['source']!r} from the {role}: its programs send "
+                        f"{', '.join(ROLE_SOURCES[role])} (on {name}, the roles allowed may claim "
+                        f"{', '.join(sorted(allowed_sources(name)))})")
+            line = self.refusals.refuse(name, why, text, now_ns)
             return [Log("warning", line)] if line else []
         if name == "cmd_stop":
             return self._on_stop(msg["engaged"], msg["source"], now_ns)

@@ -11,6 +11,7 @@ import time
 import zenoh
 
 from hexwire import schemas
+from hexwire.roles import role_of_priority
 from hexwire.stopflag import StopFlag
 
 from .core import INPUTS, ButtonPress, Liveliness, Log, Message, Publish, TlsClient
@@ -51,7 +52,8 @@ class EdgeNode:
 
     def _on_sample(self, name: str):
         def callback(sample: zenoh.Sample) -> None:
-            self.inbox.put(Message(name, sample.payload.to_bytes()))
+            # the secure config: the router marked it with its sender's role in its priority
+            self.inbox.put(Message(name, sample.payload.to_bytes(), role_of_priority(sample.priority)))
         return callback
 
     def _on_link(self, event) -> None:

@@ -49,6 +49,7 @@ class Prepared:
     access_control: bool = False
     common_names: list[str] = field(default_factory=list)  # of the config's own certificates
     subjects: dict[str, str] = field(default_factory=dict)   # access control: common name -> role
+    zid: str | None = None  # the config's own zenoh id (`hexwire keys issue` binds it to the certificate)
 
 
 def _read(path: Path) -> bytes:
@@ -176,9 +177,13 @@ def prepare(config_file: str | Path) -> Prepared:
     for name, p in files.items():
         conf.insert_json5(f"{TLS}/{name}", json.dumps(str(p)))
     acl = _get(conf, "access_control") or {}
+    cns = {str(sub.get("id", "")): sub.get("cert_common_names") or [] for sub in acl.get("subjects") or []}
     subjects = {}
-    for subject in acl.get("subjects") or []:  # `hexwire keys` names a role's subject "<role>s"
-        role = str(subject.get("id", "")).removesuffix("s")
-        for cn in subject.get("cert_common_names") or []:
-            subjects[cn] = role
-    return Prepared(conf, str(_get(conf, "mode") or "peer"), bool(files), bool(acl.get("enabled")), names, subjects)
+    for policy in acl.get("policies") or []:  # `hexwire keys` names a role's policy "<role>-policy"
+        role = str(policy.get("id", "")).removesuffix("-policy")
+        for sid in policy.get("subjects") or []:
+            for cn in cns.get(str(sid), []):
+                subjects[cn] = role
+    zid = _get(conf, "id")
+    return Prepared(conf, str(_get(conf, "mode") or "peer"), bool(files), bool(acl.get("enabled")), names, subjects,
+                    zid if isinstance(zid, str) and zid else None)

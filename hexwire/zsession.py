@@ -6,16 +6,22 @@ HEXWIRE_ZENOH_PORT); every later one listens on a free loopback port and connect
 gossip links the peers to each other. A standard zenoh config file (--zenoh-config) replaces all
 of this, e.g. to reach a robot over WiFi; the TLS files it names are resolved against its folder
 and checked first (hexwire/tlsconfig.py: a TlsFileError names the file and the reason).
+
+A client config of `hexwire keys` holds the certificate's first zenoh id; the edge's router takes
+one session per id, so a second process with the same certificate takes the certificate's next id
+(hexwire/roles.py ZID_SLOTS), and so on.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import time
 
 import zenoh
 
-from .tlsconfig import prepare
+from .roles import zid_slots
+from .tlsconfig import Prepared, prepare
 
 DEFAULT_PORT = 7447
 
@@ -39,16 +45,32 @@ class ZenohSessionError(ValueError):
     refused to open (e.g. a bad endpoint or a port that is taken); the message says which."""
 
 
+def open_prepared(prepared: Prepared) -> zenoh.Session:
+    """zenoh.open of a prepared config; a client with its own id tries the certificate's ids in turn
+    (zenoh refuses a second session of an id at once, with the same error as an edge that is not
+    there: one that fails after a wait, the edge not reached in the connect timeout, ends it)."""
+    if prepared.zid is None or prepared.mode != "client":
+        return zenoh.open(prepared.config)
+    for zid in zid_slots(prepared.zid):
+        prepared.config.insert_json5("id", json.dumps(zid))
+        start = time.monotonic()
+        try:
+            return zenoh.open(prepared.config)
+        except Exception:
+            if time.monotonic() - start > 2.0 or zid == zid_slots(prepared.zid)[-1]:
+                raise
+
+
 def open_session(config_file: str | None = None) -> zenoh.Session:
     """A session from a zenoh config file, or the loopback default described above."""
     # zenoh raises its own error type for every failure; each is turned into one with the context
     if config_file:
         try:
-            conf = prepare(config_file).config
+            prepared = prepare(config_file)
         except ValueError as exc:  # a TlsFileError says "<file>: <reason>"
             raise ZenohSessionError(str(exc)) from None
         try:
-            return zenoh.open(conf)
+            return open_prepared(prepared)
         except Exception as exc:
             raise ZenohSessionError(f"cannot open a zenoh session with {config_file}: {exc}") from None
     hub = hub_endpoint()

@@ -31,6 +31,13 @@ RESERVED = {"ca", "robot", "keys"}
 DEFAULT_LISTEN = "tls/0.0.0.0:7447"
 
 
+def zid_of(serial: int) -> str:
+    """A certificate's first zenoh id, from its serial: the serial's low 124 bits, shifted one hex
+    digit up (the last digit numbers the ZID_SLOTS ids of the certificate): lowercase hex, no
+    leading zeros, 128 bits at most, as zenoh takes an id."""
+    return f"{max(serial & (2 ** 124 - 1), 1) << 4:x}"
+
+
 class KeysError(ValueError):
     """Bad input to `hexwire keys`: the message says what and where."""
 
@@ -70,10 +77,10 @@ class Deployment:
         os.replace(tmp, self.state_path)
 
     def _write_robot_config(self, state: dict) -> None:
-        members: dict[str, list[str]] = {}
+        members: dict[str, list[tuple[str, str]]] = {}
         for c in state["certificates"]:
             if not c["revoked"] and c["role"] in ROLES:
-                members.setdefault(c["role"], []).append(c["cn"])
+                members.setdefault(c["role"], []).append((c["cn"], c.get("zid") or zid_of(int(c["serial"]))))
         conf = zconfigs.robot_config(state["robot"], state["listen"], members)
         text = zconfigs.render(conf, f"Zenoh config of the edge of robot {state['robot']} (hexwire keys; do not edit, "
                                "re-made by issue and revoke).\nhexwire edge --zenoh-config robot.json5: a router "
@@ -118,7 +125,7 @@ class Deployment:
 
     @staticmethod
     def _entry(name: str, role: str, cert) -> dict:
-        return {"name": name, "role": role, "cn": name, "serial": str(cert.serial_number),
+        return {"name": name, "role": role, "cn": name, "serial": str(cert.serial_number), "zid": zid_of(cert.serial_number),
                 "not_after": cert.not_valid_after_utc.strftime("%Y-%m-%dT%H:%M:%SZ"), "revoked": False}
 
     def issue(self, name: str, role: str, connect: str | None = None, not_before: dt.datetime | None = None,
@@ -141,12 +148,16 @@ class Deployment:
         ca_key = pki.load_private(self.dir / "ca.key")
         key = pki.new_key()
         cert = pki.make_leaf(state["robot"], name, key, ca, ca_key, not_before=not_before, not_after=not_after)
+        zid = zid_of(cert.serial_number)
+        if any(zid == c.get("zid") for c in state["certificates"]):  # 124 random bits: never in practice
+            raise KeysError(f"NAME {name!r}: its zenoh id {zid} is another certificate's; issue it again")
         pki.write_private(self.dir / f"{name}.key", key)
         pki.write_public(self.dir / f"{name}.pem", pki.pem(cert))
-        text = zconfigs.render(zconfigs.client_config(name, connect, role),
+        text = zconfigs.render(zconfigs.client_config(name, connect, role, zid),
                                f"Zenoh config of '{name}' ({role}) for robot {state['robot']} (hexwire keys).\n"
                                f"hexwire <command> --zenoh-config {name}.json5: a client on TLS to the edge, "
-                               f"with its own certificate.\nKeep ca.pem, {name}.pem and {name}.key beside it.")
+                               f"with its own certificate\nand its own zenoh id (the edge's access control "
+                               f"takes the certificate only with its ids).\nKeep ca.pem, {name}.pem and {name}.key beside it.")
         (self.dir / f"{name}.json5").write_text(text)
         state["certificates"].append(self._entry(name, role, cert))
         self._save(state)

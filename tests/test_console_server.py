@@ -733,3 +733,21 @@ def test_a_request_for_a_robot_the_console_does_not_serve_is_refused(rig, query,
     code, answer = served.post({"kind": "neutral"}, path=f"/api/command?{query}")
     assert code == status and says in answer["error"]
     assert robot.drain("cmd_neutral") == []
+
+
+def test_a_walk_the_edge_refuses_by_its_senders_role_is_counted_never_shown_in_force():
+    """Under the secure config the edge's router marks each command with its sender's role (its
+    priority): the console shows the walk in force only from a role whose walk the edge takes."""
+    hub = hub_mod.EventHub()
+
+    def walk(seq, source, role):
+        return ("msg", "cmd_walk", schemas.canonical_json({"stamp_ns": 1, "seq": seq, "x": 1.0, "y": 0.0,
+                                                           "rotation": 0.0, "source": source}), role)
+
+    hub.handle(walk(0, "console", "operator"))
+    hub.handle(walk(1, "console", "observer"))
+    hub.handle(walk(2, "brain", "operator"))
+    assert hub.latest["cmd_walk"]["seq"] == 0
+    hub.handle(walk(3, "brain", None))  # unmarked: the default path, no roles
+    assert hub.latest["cmd_walk"]["seq"] == 3
+    assert hub.refusals.as_dict() == {"cmd_walk.role": 1, "cmd_walk.source_role": 1}

@@ -338,3 +338,25 @@ def test_a_commander_lost_mid_rotation_ends_the_rotation_with_a_manual_form_stop
     assert e.runner.core.errors["deadman_stop" if how == "deadman" else "liveliness_stop"] == 1
     e.run(2.0)  # once: not a stop every tick while the busy flag clears
     assert e.runner.core.errors["deadman_stop"] + e.runner.core.errors["liveliness_stop"] == 1
+
+
+def test_under_the_secure_config_the_senders_role_decides_and_refusals_are_counted():
+    """The router marks each command with its sender's role (hexwire/roles.py): an observer's walk
+    and mode change, an unmarked walk and an operator claiming the brain's source move nothing and
+    refresh no deadman; the brain's own walk drives in auto."""
+    e = Edge(source_roles=True)
+
+    def by(role, m):
+        return Message(m.name, m.payload, role)
+
+    e.run(1.0, at=[(0.1, by("observer", walk(1.0))), (0.2, by("observer", mode_set(True))), (0.3, walk(1.0)),
+                   (0.4, by("operator", walk(1.0, source="brain"))), (0.5, by("brain", mode_set(True, "brain")))])
+    assert not e.walk_log or all(p == STOP_MANUAL for _, p in e.walk_log)
+    assert not e.runner.core.auto and e.runner.core.last_walk_ns is None
+    errors = e.runner.core.errors
+    assert errors["cmd_walk.refused.role"] == 2 and errors["mode_set.refused.role"] == 1  # observer + unmarked
+    assert errors["cmd_walk.refused.source_role"] == 1
+    assert sum(n for k, n in errors.items() if k.startswith("mode_set.refused.")) == 2  # the brain's too
+    assert any("only operator and brain may put cmd_walk" in t for t in e.logs())
+    e.run(0.3, at=[(0.0, by("operator", mode_set(True))), (0.1, by("brain", walk(0.8, source="brain")))])
+    assert e.runner.core.auto and e.runner.core.walk == (0.8, 0.0, 0.0) and e.runner.core.walk_source == "brain"

@@ -1,8 +1,10 @@
 """The secure deployment (issue 14) over real sessions on loopback TLS (tls/127.0.0.1:<port>):
 `hexwire keys` makes the certificates in tmp_path, `hexwire sim` and `hexwire edge --bus sim
 --zenoh-config robot.json5` run as processes, and each role's client session gets exactly what its
-rules give it: an observer sees and moves nothing, an operator drives the simulated robot, a client
-without a certificate, with a revoked one or with another robot's gets nothing."""
+rules give it: an observer sees everything and its commands reach the edge only to be refused and
+counted by its role, an operator drives the simulated robot, a client without a certificate, with
+a revoked one, with another robot's or with its own certificate under another zenoh id gets
+nothing. The edge knows who put a command by the priority its router marks it with."""
 
 import json
 import subprocess
@@ -16,7 +18,9 @@ import zenoh
 from hexwire import schemas
 from hexwire.keys.store import Deployment
 from hexwire.sim.maze import MAZES_DIR
-from hexwire.tlsconfig import TlsFileError, prepare
+from hexwire.roles import ROLE_PRIORITY, zid_slots
+from hexwire.tlsconfig import Prepared, TlsFileError, prepare
+from hexwire.zsession import open_prepared
 
 from zenoh_helpers import free_port
 
@@ -41,11 +45,15 @@ def unchecked(config: Path) -> zenoh.Config:
 class Client:
     """A client session of one role, recording every hex/hex1/** sample."""
 
-    def __init__(self, conf: zenoh.Config):
-        self.session = zenoh.open(conf)
-        self.samples = []
-        self.sub = self.session.declare_subscriber("hex/hex1/**", lambda s: self.samples.append(
-            (time.monotonic(), str(s.key_expr), s.payload.to_bytes())))
+    def __init__(self, conf: zenoh.Config | Prepared):
+        # a prepared config as hexwire opens it: the certificate's first free zenoh id
+        self.session = open_prepared(conf) if isinstance(conf, Prepared) else zenoh.open(conf)
+        self.samples, self.marks = [], []
+        self.sub = self.session.declare_subscriber("hex/hex1/**", self._on)
+
+    def _on(self, s):
+        self.samples.append((time.monotonic(), str(s.key_expr), s.payload.to_bytes()))
+        self.marks.append((time.monotonic(), str(s.key_expr), int(s.priority)))
 
     def of(self, suffix, since=0.0):
         return [json.loads(p) for t, k, p in list(self.samples) if k == f"hex/hex1/{suffix}" and t >= since]
@@ -102,7 +110,7 @@ def robot(deployment, tmp_path_factory):
     deadline = time.monotonic() + 20
     while True:  # until the edge's router listens
         try:
-            op = Client(prepare(d / "op.json5").config)
+            op = Client(prepare(d / "op.json5"))
             break
         except zenoh.ZError:
             if time.monotonic() > deadline or edge.poll() is not None:
@@ -110,7 +118,7 @@ def robot(deployment, tmp_path_factory):
                 edge.terminate()
                 raise AssertionError(edge.stderr.read()) from None
             time.sleep(0.2)
-    obs = Client(prepare(d / "obs.json5").config)
+    obs = Client(prepare(d / "obs.json5"))
     try:
         obs.wait_for("sensor/ranges", timeout=20)
     except AssertionError:
@@ -150,12 +158,13 @@ def test_keys_files_are_0600_and_never_printed(deployment, tmp_path):
     assert '"gone"' not in conf and '"op"' in conf and '"enable_mtls": true' in conf
 
 
-def test_observer_sees_the_ranges_and_its_commands_move_nothing(robot):
+def test_observer_sees_the_ranges_and_its_commands_reach_the_edge_move_nothing_and_are_counted(robot):
     op, obs = robot
     t0 = time.monotonic()
     obs.wait_for("sensor/ranges", since=t0)
     x0 = obs.wait_for("sim/truth", since=t0)["x"]
     mode0 = obs.wait_for("mode", since=t0)
+    before = stats(obs, time.monotonic())
     for k in range(15):
         obs.put("mode_set", {"auto": True, "source": "console"}, k)
         obs.put("cmd_walk", {"x": 1.0, "y": 0.0, "rotation": 0.0, "source": "console"}, k)
@@ -165,30 +174,32 @@ def test_observer_sees_the_ranges_and_its_commands_move_nothing(robot):
     assert later and abs(later[-1]["x"] - x0) < 0.01
     assert not obs.wait_for("mode", since=time.monotonic())["auto"] and not mode0["auto"]
     errors = stats(obs, time.monotonic())
-    # zenoh's access control dropped them before any callback of the edge (DESIGN.md): nothing of
-    # them reached the edge's core; the edge saw the observer connect with its role
-    assert not any(k.startswith(("cmd_walk.", "mode_set.")) for k in errors), errors
+    # the router marked them with the observer's priority: the edge refused and counted each
+    assert errors.get("cmd_walk.refused.role", 0) - before.get("cmd_walk.refused.role", 0) == 15, errors
+    assert errors.get("mode_set.refused.role", 0) - before.get("mode_set.refused.role", 0) == 15, errors
     assert errors.get("acl.connected.observer", 0) >= 1 and errors.get("acl.connected.operator", 0) >= 1
+    # every other client's subscriber sees the mark too (the console shows no refused walk:
+    # ops-console/console/hub.py); the observer's own session delivers its own put unmarked
+    marks = {(k, p) for t, k, p in op.marks if t >= t0}
+    assert ("hex/hex1/cmd/walk", int(getattr(zenoh.Priority, ROLE_PRIORITY["observer"].upper()))) in marks
 
 
-def test_operator_drives_the_simulated_robot_and_lies_about_its_source_are_refused(robot):
-    op, obs = robot
-    op.put("mode_set", {"auto": False, "source": "console"})
-    x0 = op.wait_for("sim/truth", since=time.monotonic())["x"]
-    end = time.monotonic() + 8
-    k = 0
-    while time.monotonic() < end:
-        op.put("cmd_walk", {"x": 1.0, "y": 0.0, "rotation": 0.0, "source": "console"}, k)
-        k += 1
-        time.sleep(0.1)
-        if op.of("sim/truth", since=time.monotonic() - 0.2)[-1:] and op.of("sim/truth")[-1]["x"] > x0 + 0.05:
-            break
-    assert op.of("sim/truth")[-1]["x"] > x0 + 0.05, "the operator's walk did not move the body"
-    # an operator claiming a source no role allowed on the key sends: refused and counted
-    op.put("cmd_neutral", {"source": "brain"})
-    op.put("cmd_neutral", {"source": "brain"}, 1)
-    errors = stats(op, time.monotonic() + 0.1)
-    assert errors.get("cmd_neutral.refused.source_role", 0) >= 2, errors
+def test_the_operators_certificate_under_another_id_gets_nothing(deployment, robot):
+    d, _, _ = deployment
+    op, _ = robot
+    p = prepare(d / "op.json5")
+    assert p.zid is not None
+    p.config.insert_json5("id", json.dumps(f"{int(p.zid, 16) + len(zid_slots(p.zid)):x}"))  # not one of its ids
+    other = Client(p.config)  # TLS admits it (the CA signed the certificate): the access control gives it nothing
+    try:
+        time.sleep(1.5)
+        assert other.samples == []
+        other.put("cmd_stop", {"engaged": True, "source": "console"})
+        time.sleep(0.5)
+        assert not op.wait_for("mode", since=time.monotonic())["stopped"]
+        assert not any(k.startswith("cmd_stop.") for k in stats(op, time.monotonic()))
+    finally:
+        other.close()
 
 
 def test_a_client_without_certificate_cannot_open_a_session(deployment, robot):
@@ -248,7 +259,7 @@ def test_each_role_gets_exactly_its_rules_through_the_edge(deployment, robot):
     edge publishes the edge's keys."""
     d, _, _ = deployment
     op, obs = robot
-    br = Client(prepare(d / "br.json5").config)
+    br = Client(prepare(d / "br.json5"))
     try:
         queryable = br.session.declare_queryable(schemas.key("params_brain", "hex1"),
                                                  lambda q: q.reply(q.key_expr, b'{"kp": 1.0}'))
@@ -258,7 +269,7 @@ def test_each_role_gets_exactly_its_rules_through_the_edge(deployment, robot):
         # an operator's own queryable on the brain's key is not declared to anyone else
         fake = op.session.declare_queryable(schemas.key("params_brain", "hex1"), lambda q: q.reply(q.key_expr, b"fake"))
         time.sleep(0.3)
-        op2 = Client(prepare(d / "op.json5").config)
+        op2 = Client(prepare(d / "op.json5"))  # beside op, with the certificate's next id
         try:
             replies = [r.ok.payload.to_bytes() for r in op2.session.get(schemas.key("params_brain", "hex1"), timeout=2.0)
                        if r.ok]
@@ -322,7 +333,8 @@ def test_the_brain_and_stop_as_processes_with_their_certificates(deployment, rob
         obs.wait_for("mode", lambda m: m["stopped"] is stopped, since=time.monotonic() - 1)  # the observer sees it
     r = subprocess.run(HEXWIRE + ["stop", "--zenoh-config", str(d / "obs.json5"), "--timeout", "1"],
                        capture_output=True, text=True, timeout=30)
-    assert r.returncode == 2 and "no edge daemon confirmed the Stop" in r.stderr  # an observer's Stop is denied
+    assert r.returncode == 2 and "no edge daemon confirmed the Stop" in r.stderr  # an observer's Stop is refused
+    assert stats(op, time.monotonic()).get("cmd_stop.refused.role", 0) >= 1
 
 
 def test_clients_check_the_robots_name_against_its_certificate(tmp_path):
@@ -344,4 +356,46 @@ def test_clients_check_the_robots_name_against_its_certificate(tmp_path):
     try:
         zenoh.open(prepare(right.dir / "lap.json5").config).close()
     finally:
+        router.close()
+
+
+def test_the_router_marks_each_command_with_its_senders_role_before_its_own_subscribers(tmp_path):
+    """What the edge's subscriber sees: the priority the router's qos.network overwrite gave the
+    command on ingress, by the sender's zenoh id, whatever priority the sender put it with."""
+    d = Deployment(tmp_path / "k")
+    d.init("hex1", f"tls/127.0.0.1:{free_port()}")
+    for name, role in (("op", "operator"), ("obs", "observer"), ("br", "brain")):
+        d.issue(name, role)
+    router = zenoh.open(prepare(d.dir / "robot.json5").config)
+    got = []
+    sub = router.declare_subscriber("hex/hex1/**", lambda s: got.append((str(s.key_expr), int(s.priority))))
+    clients = {n: open_prepared(prepare(d.dir / f"{n}.json5")) for n in ("op", "obs", "br")}
+    try:
+        time.sleep(0.5)
+        for n, s in clients.items():
+            s.put("hex/hex1/cmd/walk", n.encode(), priority=zenoh.Priority.REAL_TIME)  # a lie, overwritten
+            s.put("hex/hex1/mode/set", n.encode())
+            s.put("hex/hex1/sim/truth", n.encode())  # no role here may put it: denied, never seen
+        deadline = time.monotonic() + 5
+        while len(got) < 6 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.3)
+        prio = {r: int(getattr(zenoh.Priority, p.upper())) for r, p in ROLE_PRIORITY.items()}
+        assert sorted(got) == sorted([("hex/hex1/cmd/walk", prio["operator"]), ("hex/hex1/mode/set", prio["operator"]),
+                                      ("hex/hex1/cmd/walk", prio["observer"]), ("hex/hex1/mode/set", prio["observer"]),
+                                      ("hex/hex1/cmd/walk", prio["brain"]), ("hex/hex1/mode/set", prio["brain"])])
+        # a second process with the operator's certificate takes its next id, and is marked alike
+        op2 = open_prepared(prepare(d.dir / "op.json5"))
+        try:
+            assert str(op2.zid()) == zid_slots(str(clients["op"].zid()))[1]
+            time.sleep(0.3)
+            op2.put("hex/hex1/cmd/stop", b"op2")
+            time.sleep(0.5)
+            assert ("hex/hex1/cmd/stop", prio["operator"]) in got
+        finally:
+            op2.close()
+    finally:
+        for s in clients.values():
+            s.close()
+        sub.undeclare()
         router.close()

@@ -13,6 +13,7 @@ import time
 
 from hexwire import payload, schemas
 from hexwire.refusals import Refusals
+from hexwire.roles import refusal, role_of_priority
 
 log = logging.getLogger("hexwire.ops")
 
@@ -29,6 +30,9 @@ MAX_EVENT_STREAMS = 16         # open /api/events streams at once; more are answ
 # origin of the page's run time (with `hexwire run`, the start of the run)
 ROBOT_CLOCK = frozenset({"sensor_ranges", "sensor_corridor", "mode", "edge_stats", "motor_status", "motor_debug",
                          "brain_decision", "brain_regulation"})
+# what the console shows of the edge's inputs: a command the edge refuses by its sender's role
+# (an observer's walk, an operator claiming the brain's source) is counted, never shown in force
+EDGE_INPUTS = frozenset({"cmd_walk"})
 UNEXPECTED = "unexpected"      # the refusal reason of a sample the pump failed on in a way it did not foresee
 
 
@@ -61,7 +65,9 @@ class EventHub:
             if size > payload.MAX_BYTES:  # not even copied: the pump only counts it
                 self._enqueue(name, ("too_large", name, size))
             else:
-                self._enqueue(name, ("msg", name, sample.payload.to_bytes()))
+                # under the secure config the edge's router marks a command with its sender's role
+                role = role_of_priority(sample.priority) if name in EDGE_INPUTS else None
+                self._enqueue(name, ("msg", name, sample.payload.to_bytes(), role))
         return callback
 
     def on_alive(self, sample) -> None:
@@ -128,6 +134,10 @@ class EventHub:
             msg = payload.decode(name, item[2])
         except schemas.MessageError as exc:
             return self.refuse(name, exc.code, str(exc))
+        role = item[3] if len(item) > 3 else None
+        why = refusal(name, role, msg.get("source")) if role is not None else None
+        if why is not None:
+            return self.refuse(name, why, f"put by the {role} with source {msg.get('source')!r}: the edge refuses it")
         with self._lock:
             self.latest[name] = msg
             first = self.origin_ns is None and name in ROBOT_CLOCK

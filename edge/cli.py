@@ -98,7 +98,7 @@ def run_edge(args) -> int:
     signal.signal(signal.SIGTERM, lambda *_: node.stop())
     logging.getLogger("hexwire.edge").info("edge %s for robot %s on %s bus at %d Hz, %s frames%s", node.node_id,
                                            cfg.robot, args.bus, cfg.spi_hz, cfg.protocol,
-                                           ", zenoh access control on (sources checked against roles)" if secure else "")
+                                           ", zenoh access control on (each command checked against its sender's role and source)" if secure else "")
     until = None if args.duration is None else clock.now_ns() + int(args.duration * 1e9)
     try:
         node.run(until)

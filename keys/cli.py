@@ -46,9 +46,9 @@ def register(sub) -> None:
     r.add_argument("dir", metavar="DIR")
     r.add_argument("name", metavar="NAME")
     r.set_defaults(run=_run(_revoke))
-    ls = ks.add_parser("list", help="every certificate: name, role, common name, serial, not-after, revoked",
-                       description="Prints every certificate of DIR: name, role, common name, serial, not-after, "
-                       "revoked; no key is ever printed.")
+    ls = ks.add_parser("list", help="every certificate: name, role, common name, serial, zenoh id, not-after, revoked",
+                       description="Prints every certificate of DIR: name, role, common name, serial, first zenoh id, "
+                       "not-after, revoked; no key is ever printed.")
     ls.add_argument("dir", metavar="DIR")
     ls.add_argument("--json", action="store_true", help="one JSON document on stdout")
     ls.set_defaults(run=_run(_list))
@@ -99,9 +99,9 @@ def _list(args) -> int:
     if args.json:
         print(json.dumps({"certificates": certs}))
         return 0
-    rows = [(c["name"], c["role"], c["cn"], f"{int(c['serial']):x}", c["not_after"], "yes" if c["revoked"] else "no")
-            for c in certs]
-    head = ("name", "role", "common name", "serial", "not after", "revoked")
+    rows = [(c["name"], c["role"], c["cn"], f"{int(c['serial']):x}", c.get("zid", ""),
+             c["not_after"], "yes" if c["revoked"] else "no") for c in certs]
+    head = ("name", "role", "common name", "serial", "zenoh id", "not after", "revoked")
     widths = [max(len(r[k]) for r in rows + [head]) for k in range(len(head))]
     for r in [head] + rows:
         print("  ".join(v.ljust(w) for v, w in zip(r, widths)).rstrip())

@@ -85,7 +85,8 @@ class Deployment:
         text = zconfigs.render(conf, f"Zenoh config of the edge of robot {state['robot']} (hexwire keys; do not edit, "
                                "re-made by issue and revoke).\nhexwire edge --zenoh-config robot.json5: a router "
                                "on TLS with client certificates required,\naccess control deny by default, one "
-                               "subject per issued certificate (hexwire/roles.py).\nFile names are relative to "
+                               "subject per issued certificate and its zenoh ids,\neach role's commands marked with "
+                               "its priority (hexwire/roles.py).\nFile names are relative to "
                                "this file's folder (hexwire resolves them).")
         tmp = self.dir / "robot.json5.tmp"
         tmp.write_text(text)
@@ -125,7 +126,8 @@ class Deployment:
 
     @staticmethod
     def _entry(name: str, role: str, cert) -> dict:
-        return {"name": name, "role": role, "cn": name, "serial": str(cert.serial_number), "zid": zid_of(cert.serial_number),
+        return {"name": name, "role": role, "cn": name, "serial": str(cert.serial_number),
+                **({} if role == "robot" else {"zid": zid_of(cert.serial_number)}),
                 "not_after": cert.not_valid_after_utc.strftime("%Y-%m-%dT%H:%M:%SZ"), "revoked": False}
 
     def issue(self, name: str, role: str, connect: str | None = None, not_before: dt.datetime | None = None,

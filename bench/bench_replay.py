@@ -32,7 +32,7 @@ MESSAGE = {"stamp_ns": 0, "seq": 0, "ir_down": 0.11, "ir_fl": 0.33, "ir_bl": 0.3
 
 
 def replay_speed(runs: int) -> None:
-    from hexwire.ops.replay import core as replay
+    from hexwire.brain import replay
     from hexwire.record.recording import load
 
     print("replay through the brain core (recorded time / wall time, median of %d runs)" % runs)

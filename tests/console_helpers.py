@@ -70,10 +70,10 @@ class Robotside:
 
 
 class ServedConsole:
-    def __init__(self, robot: str = "hex1", maze: str | None = None):
+    def __init__(self, robot: str = "hex1", maze: str | None = None, recordings: str | None = None):
         self.session = open_session()
         self.console = Console(self.session, robot, maze_view(maze) if maze else None, node_id="test")
-        self.server = ConsoleServer(self.console, "127.0.0.1", 0)
+        self.server = ConsoleServer(self.console, "127.0.0.1", 0, recordings)
         self.server.start()
         self.port = self.server.server_address[1]
         self.url = self.server.url

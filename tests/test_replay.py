@@ -11,7 +11,7 @@ import pytest
 
 from hexwire import schemas
 from hexwire.brain import params as brain_params
-from hexwire.ops.replay import core as replay
+from hexwire.brain import replay
 from hexwire.record.recording import RecordingError, load
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -1,4 +1,5 @@
-"""`hexwire console [--robot ID] [--port N] [--host ADDR] [--maze FILE] [--zenoh-config FILE] [--node-id ID]`:
+"""`hexwire console [--robot ID] [--port N] [--host ADDR] [--maze FILE] [--zenoh-config FILE] [--node-id ID]
+[--recordings DIR]`:
 serve the web ops console (server.py) until SIGTERM or Ctrl-C."""
 
 from __future__ import annotations
@@ -7,6 +8,7 @@ import argparse
 import logging
 import os
 import signal
+from pathlib import Path
 
 from hexwire import schemas
 from hexwire.ops.console.server import Console, ConsoleServer
@@ -26,6 +28,11 @@ def maze_view(path: str) -> dict:
             "start_heading": m.start_heading}
 
 
+def default_recordings() -> str:
+    repo = Path(__file__).resolve().parents[2] / "recordings"
+    return str(repo) if repo.is_dir() else os.path.join(os.getcwd(), "recordings")
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("console", help="the web ops console: steer the robot, watch telemetry, switch modes",
                        description="A web page (served on loopback by default) that shows the robot live and "
@@ -36,6 +43,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "login, so anyone who reaches it can drive the robot)")
     p.add_argument("--maze", metavar="FILE", help="maze file to draw under the simulator's truth pose")
     p.add_argument("--zenoh-config", metavar="FILE", help="a zenoh config file (default: peer mode, loopback only)")
+    p.add_argument("--recordings", metavar="DIR", default=default_recordings(),
+                   help="the folder of MCAP recordings the Replay view opens (default: the repository's recordings/ "
+                   "when it exists, else ./recordings)")
     p.add_argument("--node-id", metavar="ID", help="id in the liveliness token hex/<r>/alive/console/<id> (default: the process id)")
     p.set_defaults(run=run_console)
 
@@ -60,7 +70,7 @@ def run_console(args) -> int:
         return fail("console", f"cannot start the zenoh session: {exc}")
     console = Console(session, args.robot, maze, args.node_id or str(os.getpid()))
     try:
-        server = ConsoleServer(console, args.host, args.port)
+        server = ConsoleServer(console, args.host, args.port, args.recordings)
     except OSError as exc:
         console.close()
         session.close()

@@ -29,6 +29,7 @@ from hexwire import payload, schemas
 from hexwire.ops.console.commands import COMMANDS, MAX_BODY, CommandError, build_command, parse_request
 from hexwire.ops.console.hub import SUBSCRIBED, EventHub
 from hexwire.ops.console.params import ParamsAnalysis, ParamsError, build_change, params_fields
+from hexwire.ops.console.replay_view import Recordings, ReplayError
 
 log = logging.getLogger("hexwire.ops")
 
@@ -374,6 +375,8 @@ class _Handler(BaseHTTPRequestHandler):
         path = self.path.split("?", 1)[0]
         if path == "/api/robots":
             return self._json(HTTPStatus.OK, {"robots": self.server.station.robots(), "default": self.server.console.robot})
+        if path in ("/api/recordings", "/api/replay"):
+            return self._replay(path)
         if path.startswith("/api/"):
             self.console = self._target()
         console = getattr(self, "console", None)
@@ -394,6 +397,28 @@ class _Handler(BaseHTTPRequestHandler):
         if file is None:
             return self._json(HTTPStatus.NOT_FOUND, {"error": f"{path[:120]}: no such page"})
         self._send(HTTPStatus.OK, file.read_bytes(), STATIC_TYPES[file.suffix], PAGE_HEADERS)
+
+    def _replay(self, path: str) -> None:
+        """GET /api/recordings (the folder's .mcap files), GET /api/replay?file=NAME (one as a timeline)."""
+        recordings = self.server.recordings
+        if recordings is None:
+            raise Refused(HTTPStatus.NOT_FOUND, "no recordings folder: start the console with --recordings DIR")
+        query = self.path.partition("?")[2]
+        if path == "/api/recordings":
+            if query:
+                raise Refused(HTTPStatus.BAD_REQUEST, "/api/recordings takes no query")
+            return self._json(HTTPStatus.OK, {"folder": str(recordings.folder), "recordings": recordings.listing()})
+        try:
+            params = urllib.parse.parse_qs(query, keep_blank_values=True, strict_parsing=True, max_num_fields=2)
+        except ValueError as exc:
+            raise Refused(HTTPStatus.BAD_REQUEST, f"the query {query[:80]!r} is not name=value pairs: {exc}") from None
+        if set(params) != {"file"} or len(params["file"]) != 1:
+            raise Refused(HTTPStatus.BAD_REQUEST, "name one recording: /api/replay?file=NAME.mcap")
+        try:
+            doc = recordings.load(params["file"][0])
+        except ReplayError as exc:
+            raise Refused(HTTPStatus(exc.status), str(exc)) from None
+        self._json(HTTPStatus.OK, doc)
 
     def _params_get(self) -> None:
         status, got = self.console.params()
@@ -498,8 +523,9 @@ class ConsoleServer(ThreadingHTTPServer):
     allow_reuse_address = True
     request_queue_size = 32
 
-    def __init__(self, console: Console, host: str = "127.0.0.1", port: int = 8470):
+    def __init__(self, console: Console, host: str = "127.0.0.1", port: int = 8470, recordings: str | None = None):
         self.console = console
+        self.recordings = Recordings(recordings) if recordings is not None else None
         self.station = Station(console)
         self.stopping = threading.Event()
         self.static = {p.name: p for p in WEB_DIR.iterdir() if p.suffix in STATIC_TYPES}

@@ -10,7 +10,7 @@ import time
 
 from hexwire import progress, schemas
 from hexwire.brain import params as brain_params
-from hexwire.ops.replay import core as replay
+from hexwire.brain import replay
 from hexwire.record.mcap_log import REFUSED_METADATA, McapLog
 from hexwire.record.recording import RecordingError, load
 from hexwire.zsession import open_session

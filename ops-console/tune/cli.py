@@ -13,7 +13,7 @@ import time
 from hexwire import payload as hexwire_payload
 from hexwire import progress, schemas
 from hexwire.brain import params as brain_params
-from hexwire.ops.replay import core as replay
+from hexwire.brain import replay
 from hexwire.ops.tune import loop as tune_loop
 from hexwire.ops.tune import model as tune_model
 from hexwire.ops.tune import plot as tune_plot

@@ -60,7 +60,7 @@ class Rolling {
 }
 
 const charts = {};
-const chartState = { paused: false, pausedAt: null, latest: null, redraws: 0, since: performance.now(), rate: 0 };
+const chartState = { replay: null, paused: false, pausedAt: null, latest: null, redraws: 0, since: performance.now(), rate: 0 };
 
 function makeCharts() {
   charts.ranges = new Rolling($("chart-ranges"), RANGES.map(([, label]) => label), (m) => RANGES.map(([name]) => m[name]));
@@ -78,6 +78,7 @@ function makeCharts() {
 const FEEDS = { sensor_ranges: ["ranges"], brain_regulation: ["errors", "terms", "commands"], edge_stats: ["bus", "poll"] };
 telemetryListeners.push((name, msg) => {
   const targets = FEEDS[name];
+  if (chartState.replay) return;
   if (!targets || !charts.ranges) return;
   const t = runTime(msg.stamp_ns);
   if (t === null) return;
@@ -86,6 +87,7 @@ telemetryListeners.push((name, msg) => {
 });
 
 function windowEnd() {
+  if (chartState.replay) return chartState.replay.clock;  // replay.js: the replay clock
   if (!chartState.paused) return chartState.latest;
   return chartState.pausedAt - Number($("scroll").value);
 }
@@ -94,7 +96,7 @@ function redraw() {
   if (chartState.latest === null) return;
   const hi = windowEnd();
   for (const c of Object.values(charts)) {
-    if (!chartState.paused) c.trim(chartState.latest);
+    if (!chartState.paused && !chartState.replay) c.trim(chartState.latest);
     if (c.dirty || chartState.paused || c.lastHi !== hi) { c.draw(hi - WINDOW_S, hi); c.lastHi = hi; }
   }
   chartState.redraws++;

@@ -23,7 +23,9 @@ const api = (path) => (ROBOT ? `api/${path}?robot=${encodeURIComponent(ROBOT)}` 
 const state = { auto: null, stopped: false, stopReason: "", stopWanted: null, stopTimer: null, stopUnconfirmed: false,
                 held: new Set(), walking: false, timer: null, inflight: 0, seenAt: {}, alive: {},
                 trail: [], maze: null, decisions: [], debug: [], gone: {}, origin: null,
-                pad: { x: 0, y: 0, rotation: 0 }, padIndex: null, padStopDown: false };
+                pad: { x: 0, y: 0, rotation: 0 }, padIndex: null, padStopDown: false, replay: false };
+// In Replay (replay.js) the page shows a recording: live commands are off (the Stop stays live).
+const REPLAY_BLOCKED = "Replay: live commands are disabled (the Stop still works); back to Live to drive.";
 const telemetryListeners = [];  // (name, msg) for every telemetry message: the charts (charts.js)
 // Run time: seconds since the first robot-clock message the console received (the server's origin)
 const runTime = (stampNs) => (state.origin === null ? null : (stampNs - state.origin) / 1e9);
@@ -37,6 +39,7 @@ $("error-close").onclick = () => { $("error").hidden = true; };
 // robot walking until the edge's deadman.
 let lastSend = Promise.resolve();
 function send(cmd) {
+  if (state.replay && cmd.kind !== "stop") { $("drive-hint").textContent = REPLAY_BLOCKED; return Promise.resolve(false); }
   state.inflight++;
   const next = lastSend.then(() => post(cmd));
   lastSend = next.catch(() => {});
@@ -137,6 +140,7 @@ function renderStop() {
 }
 
 function press(key) {
+  if (state.replay) { $("drive-hint").textContent = REPLAY_BLOCKED; return; }
   if (state.stopped) { $("drive-hint").textContent = "The Stop is engaged: the edge ignores every walk. Release it first."; return; }
   if (state.auto === true) { $("drive-hint").textContent = "Auto mode: the brain drives. Switch to Manual to steer."; return; }
   if (!state.held.has(key)) { state.held.add(key); drive(); }
@@ -184,7 +188,7 @@ function readPad() {
   const want = { x: -dead(gp.axes[1]), y: -dead(gp.axes[0]), rotation: -dead(gp.axes[2]) };
   for (const k in want) want[k] = Math.round(want[k] * 100) / 100 || 0;
   const moving = want.x !== 0 || want.y !== 0 || want.rotation !== 0;
-  const blocked = state.stopped ? "the Stop is engaged: release it first" : state.auto === true ? "auto mode: the brain drives" : "";
+  const blocked = state.replay ? "Replay: live commands are disabled" : state.stopped ? "the Stop is engaged: release it first" : state.auto === true ? "auto mode: the brain drives" : "";
   $("gamepad").textContent = `Gamepad ${gp.id.slice(0, 40)}: ` + (blocked && moving ? `ignored, ${blocked}.`
     : moving ? `walk x ${want.x} y ${want.y} rotation ${want.rotation}` : "at rest (left stick walks, right stick turns, B stops)");
   const next = blocked ? { x: 0, y: 0, rotation: 0 } : want;
@@ -346,6 +350,7 @@ function onEvent(ev) {
   if (e.type === "origin") { state.origin = e.stamp_ns; return; }
   if (e.type === "msg" && show[e.name]) {
     state.seenAt[e.name] = Date.now();
+    if (state.replay) return;  // the page shows the recording
     if (e.name === "sensor_ranges" || e.name === "edge_stats") state.lastStamp = e.msg.stamp_ns;
     show[e.name](e.msg);
     for (const f of telemetryListeners) f(e.name, e.msg);

@@ -157,7 +157,7 @@ def page(served, tmp_path_factory):
 
 def choose(browser, name):
     browser.js(f"(() => {{ const s = document.getElementById('replay-file'); s.value = {json.dumps(name)}; "
-               "s.dispatchEvent(new Event('change')); }})()")
+               "s.dispatchEvent(new Event('change')); })()")
 
 
 def test_replay_in_the_browser_plays_scrubs_and_marks_divergences(page, tmp_path_factory):
@@ -188,7 +188,12 @@ def test_replay_in_the_browser_plays_scrubs_and_marks_divergences(page, tmp_path
     pose2 = page.js("window.hexwireReplay.pose")
     assert pose2 != pose1
     assert page.js("hexwireCharts.charts.ranges.cols[0].length") > 100
+    time.sleep(0.3)
     page.screenshot(out / "replay-corridor.png")
+    page.js("document.getElementById('charts-box').scrollIntoView()")
+    time.sleep(0.3)
+    page.screenshot(out / "replay-charts.png")
+    page.js("window.scrollTo(0, 0)")
 
     choose(page, "tampered.mcap")
     wait_for(lambda: page.js("!!(window.hexwireReplay.doc && window.hexwireReplay.doc.file === 'tampered.mcap')"),
@@ -199,6 +204,7 @@ def test_replay_in_the_browser_plays_scrubs_and_marks_divergences(page, tmp_path
     page.js(f"(() => {{ const s = document.getElementById('replay-scrub'); s.value = '{t}'; s.dispatchEvent(new Event('input')); }})()")
     assert page.js("document.querySelectorAll('#replay-compare td.diff').length") >= 1
     assert "brain_regulation" in page.js("document.getElementById('replay-divergences').textContent")
+    time.sleep(0.3)  # a redraw of the charts (every 100 ms)
     page.screenshot(out / "replay-divergence.png")
 
     choose(page, "truncated.mcap")

@@ -383,7 +383,7 @@ function renderNodes() {
   const t = state.lastStamp === undefined ? null : runTime(state.lastStamp);
   $("runtime").textContent = t === null ? "run time —" : `run time ${t.toFixed(0)} s`;
   $("runtime").className = "chip " + (t === null || !edgeUp ? "gone" : "");
-  const label = (id, name) => { const a = age(name); $(id).textContent = a === null ? "(none yet)" : a < 1 ? "" : `(${a.toFixed(0)} s old)`; };
+  const label = (id, name) => { if (state.replay) { $(id).textContent = "(replay)"; return; } const a = age(name); $(id).textContent = a === null ? "(none yet)" : a < 1 ? "" : `(${a.toFixed(0)} s old)`; };
   label("ranges-age", "sensor_ranges");
   label("stats-age", "edge_stats");
 }

@@ -8,6 +8,11 @@
 
 const replay = { doc: null, clock: 0, playing: false, speed: 1, last: null, timer: null };
 charts.replay = new Rolling($("chart-replay"), ["recorded heading out", "recomputed heading out", "recorded walk rotation", "recomputed walk rotation"], () => []);
+// recorded thick and pale, recomputed thin on top: where they agree, one line inside the other
+for (const [k, s] of charts.replay.plot.series.entries()) if (k) { s.width = k % 2 ? 5 : 1.5; s.stroke = () => ["#9db5ea", "#c62828", "#9fd3ad", "#1a7f37"][k - 1]; }
+function fitCharts() {
+  for (const c of Object.values(charts)) c.plot.setSize({ width: Math.max(300, c.plot.root.parentElement.clientWidth), height: 170 });
+}
 
 function lastAt(list, t) {  // index of the last [time, msg] at or before t, -1 if none
   let lo = 0, hi = list.length - 1, found = -1;
@@ -29,6 +34,7 @@ function setMode(replaying) {
     releaseAll();  // never leave the live robot walking
     $("drive-hint").textContent = REPLAY_BLOCKED;
     chartState.replay = { clock: replay.clock };
+    fitCharts();
     listRecordings();
   } else {
     pause();

@@ -58,6 +58,7 @@ def served(tmp_path_factory):
         use_private_hub(mp)
         robot = Robotside(edge_token=True)
         s = ServedConsole(recordings=str(folder))
+        s.robotside = robot
         yield s
         s.close()
         robot.close()
@@ -160,7 +161,7 @@ def choose(browser, name):
                "s.dispatchEvent(new Event('change')); })()")
 
 
-def test_replay_in_the_browser_plays_scrubs_and_marks_divergences(page, tmp_path_factory):
+def test_replay_in_the_browser_plays_scrubs_and_marks_divergences(page, served, tmp_path_factory):
     out = Path(tmp_path_factory.getbasetemp())
     page.click("#btn-replay")
     wait_for(lambda: page.js("document.querySelectorAll('#replay-file option').length") >= 5, what="the recordings listed")
@@ -171,9 +172,13 @@ def test_replay_in_the_browser_plays_scrubs_and_marks_divergences(page, tmp_path
     assert page.js("document.getElementById('replay-count').textContent") == "0 divergences"
     pose0 = page.js("window.hexwireReplay.pose")
     # a live key does nothing in Replay, and the page says why
+    served.robotside.drain("cmd_walk")
     page.key("keyDown", "w")
+    time.sleep(0.4)
     page.key("keyUp", "w")
     assert "Replay" in page.js("document.getElementById('drive-hint').textContent")
+    time.sleep(0.3)
+    assert served.robotside.drain("cmd_walk") == []  # nothing reached zenoh
     page.js("(() => { const s = document.getElementById('replay-speed'); s.value = '10'; s.dispatchEvent(new Event('change')); })()")
     page.click("#replay-play")
     time.sleep(1.5)

@@ -22,6 +22,7 @@ from hexwire.sim.maze import load as load_maze
 
 MAX_SAMPLES = 2000        # per series sent to the page
 MAX_DIVERGENCES = 500     # listed (all are counted)
+MAX_CACHED = 8           # files kept computed
 MAX_FILE_BYTES = 200 * 1024 * 1024
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,120}\.mcap")
 RANGE_FIELDS = ("ir_down", "ir_fl", "ir_bl", "ir_fr", "ir_br", "lidar")
@@ -105,6 +106,8 @@ class Recordings:
                 doc = self._build(path)
             except RecordingError as exc:
                 raise ReplayError(422, str(exc).replace(str(path), name)) from None
+            if len(self._cache) >= MAX_CACHED:
+                self._cache.pop(next(iter(self._cache)))  # the oldest
             self._cache[name] = (stamp, doc)
             return doc
 

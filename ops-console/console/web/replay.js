@@ -25,13 +25,13 @@ function lastAt(list, t) {  // index of the last [time, msg] at or before t, -1 
 const at = (list, t) => { const k = lastAt(list || [], t); return k < 0 ? null : list[k][1]; };
 
 function setMode(replaying) {
+  if (replaying && !state.replay) releaseAll();  // never leave the live robot walking: a zero walk, before sends are off
   state.replay = replaying;
   document.body.classList.toggle("replaying", replaying);
   $("btn-replay").classList.toggle("on", replaying);
   $("btn-live").classList.toggle("on", !replaying);
   $("replay-box").hidden = !replaying;
   if (replaying) {
-    releaseAll();  // never leave the live robot walking
     $("drive-hint").textContent = REPLAY_BLOCKED;
     chartState.replay = { clock: replay.clock };
     fitCharts();

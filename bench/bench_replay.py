@@ -1,9 +1,10 @@
 """Replay speed and recorder throughput. Prints figures; it is not a test.
 
-    .venv/bin/python bench/bench_replay.py [--runs N] [--seconds S]
+    .venv/bin/python bench/bench_replay.py [--runs N] [--seconds S] [--no-before] [--replay-only]
 
 1. Replay of each golden recording through the brain's pure core: recorded time over wall time
-   (median of N runs), as a multiple of real time.
+   (median of N runs), as a multiple of real time: the old path (before) and the present one
+   (after) side by side, their results checked equal.
 2. Side by side in one run, on one private loopback hub: the raw zenoh rate (a publisher and a
    counting subscriber session) and `hexwire record` (the real command, a separate process) at
    rising offered rates; the recorder's sustained rate is the highest offered rate at which the
@@ -12,6 +13,8 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import dataclasses
 import json
 import os
 import signal
@@ -23,6 +26,11 @@ import tempfile
 import time
 from pathlib import Path
 
+from hexwire import schemas
+from hexwire.brain import core, replay
+from hexwire.record.recording import load
+from hexwire.zsession import open_session
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
@@ -31,26 +39,53 @@ MESSAGE = {"stamp_ns": 0, "seq": 0, "ir_down": 0.11, "ir_fl": 0.33, "ir_bl": 0.3
            "lidar": 2.7}
 
 
-def replay_speed(runs: int) -> None:
-    from hexwire.brain import replay
-    from hexwire.record.recording import load
+@contextlib.contextmanager
+def before_path():
+    """The replay as it was before issue 17's speed-up, for the before figure: the old comparison
+    (brain.replay.run_legacy), dataclasses.replace in the core, json.dumps for canonical JSON and the
+    recursive NaN search on every message."""
+    saved = core.replace, schemas.canonical_json, schemas._all_finite
+    core.replace, schemas.canonical_json, schemas._all_finite = (dataclasses.replace, schemas._slow_canonical_json,
+                                                                 lambda value: False)
+    try:
+        yield
+    finally:
+        core.replace, schemas.canonical_json, schemas._all_finite = saved
 
-    print("replay through the brain core (recorded time / wall time, median of %d runs)" % runs)
+
+def timed(fn, runs: int) -> tuple[float, object]:
+    walls, result = [], None
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        result = fn()
+        walls.append(time.perf_counter() - t0)
+    return statistics.median(walls), result
+
+
+def replay_speed(runs: int, before: bool = True) -> None:
+
+    print("replay through the brain core (recorded time / wall time, median of %d runs)%s"
+          % (runs, ": before (--no-before: leave it out) and after" if before else ""))
     for path in sorted((ROOT / "recordings").glob("*.mcap")):
         rec = load(str(path))
-        walls = []
-        for _ in range(runs):
-            t0 = time.perf_counter()
-            result = replay.run(rec)
-            walls.append(time.perf_counter() - t0)
-        wall = statistics.median(walls)
-        print(f"  {path.stem:<10} {rec.duration_ns / 1e9:7.1f} s recorded, {result.inputs:6d} inputs, "
-              f"{len(rec.records):6d} messages: {wall:6.3f} s, {rec.duration_ns / 1e9 / wall:7.1f}x real time")
+        wall, result = timed(lambda: replay.run(rec), runs)
+        line = (f"  {path.stem:<10} {rec.duration_ns / 1e9:7.1f} s recorded, {result.inputs:6d} inputs, "
+                f"{len(rec.records):6d} messages: ")
+        after = rec.duration_ns / 1e9 / wall
+        if before:
+            with before_path():
+                wall0, result0 = timed(lambda: replay.run_legacy(rec), runs)
+            assert (result0.divergences, result0.compared, result0.inputs) == \
+                (result.divergences, result.compared, result.inputs), path
+            line += (f"before {wall0:6.3f} s, {rec.duration_ns / 1e9 / wall0:7.1f}x real time; "
+                     f"after {wall:6.3f} s, {after:7.1f}x real time ({wall0 / wall:4.1f} times faster)")
+        else:
+            line += f"{wall:6.3f} s, {after:7.1f}x real time"
+        print(line)
 
 
 def offer(pub, rate: int, seconds: float, seq0: int) -> int:
     """Publish at `rate` messages/s for `seconds`; returns how many were sent."""
-    from hexwire import schemas
     n = int(rate * seconds)
     start = time.perf_counter()
     for i in range(n):
@@ -62,9 +97,6 @@ def offer(pub, rate: int, seconds: float, seq0: int) -> int:
 
 
 def throughput(seconds: float) -> None:
-    from hexwire import schemas
-    from hexwire.record.recording import load
-    from hexwire.zsession import open_session
     import zenoh
 
     with socket.socket() as s:
@@ -123,9 +155,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--seconds", type=float, default=2.0)
+    ap.add_argument("--no-before", action="store_true", help="leave out the replay's before figure (the old path)")
+    ap.add_argument("--replay-only", action="store_true", help="only the replay speed, not the recorder's throughput")
     args = ap.parse_args()
-    replay_speed(args.runs)
-    throughput(args.seconds)
+    replay_speed(args.runs, before=not args.no_before)
+    if not args.replay_only:
+        throughput(args.seconds)
 
 
 if __name__ == "__main__":

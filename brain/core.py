@@ -15,7 +15,7 @@ each step; one walk command goes out per frame, so the edge's deadman never star
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 from hexwire import schemas
 
@@ -71,6 +71,20 @@ class BrainState:
     speed_mps: float | None = None
     pid_offset: PidState = PidState()
     pid_heading: PidState = PidState()
+
+
+def replace(obj, **changes):
+    """dataclasses.replace for the frozen, slot-less dataclasses of this module (plain fields, no
+    __post_init__, no InitVar): the same new object, without dataclasses' walk over the fields,
+    which was the largest single cost of a step. An unknown field name is refused as there."""
+    new = object.__new__(obj.__class__)
+    d = new.__dict__
+    d.update(obj.__dict__)
+    for k in changes:
+        if k not in d:
+            raise TypeError(f"{obj.__class__.__name__}: no field '{k}'")
+    d.update(changes)
+    return new
 
 
 def initial_state(params: dict | None = None) -> BrainState:
@@ -169,17 +183,16 @@ def _on_ranges(s: BrainState, msg: dict, out: _Out) -> BrainState:
     if not s.auto:
         return s
     seen = perceive(msg, s.params["thresholds"], s.geo)
-    handler = {"settle": _settle, "observe": _observe, "advance": _advance, "turn": _turn,
-               "done": _hold, "idle": _hold}[s.phase]
+    handler = _HANDLERS[s.phase]
     s, cmd, terms = handler(s, seen, now, dt, out)
-    x, y, rot = (_cmd(v) for v in cmd)
+    x, y, rot = _cmd(cmd[0]), _cmd(cmd[1]), _cmd(cmd[2])
     off_t, head_t = terms
     out.add("cmd_walk", now, {"x": x, "y": y, "rotation": rot, "source": "brain"})
     out.add("brain_regulation", now, {
         "offset_m": None if seen.offset_m is None else _r(seen.offset_m),
         "heading_rad": None if seen.heading_rad is None else _r(seen.heading_rad),
-        "offset_terms": {k: _r(v) for k, v in off_t.as_dict().items()},
-        "heading_terms": {k: _r(v) for k, v in head_t.as_dict().items()},
+        "offset_terms": {"p": _r(off_t.p), "i": _r(off_t.i), "d": _r(off_t.d), "out": _r(off_t.out)},
+        "heading_terms": {"p": _r(head_t.p), "i": _r(head_t.i), "d": _r(head_t.d), "out": _r(head_t.out)},
         "command": {"x": x, "y": y, "rotation": rot}})
     return s
 
@@ -313,3 +326,6 @@ def _check_turn(s: BrainState, seen: Perception, now: int, out: _Out):
                 votes=(), observe_frames=0)
     _decision(out, s, now, "complete_turn", f"motor idle, {why}")
     return s, STOP, NO_TERMS
+
+
+_HANDLERS = {"settle": _settle, "observe": _observe, "advance": _advance, "turn": _turn, "done": _hold, "idle": _hold}

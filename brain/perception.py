@@ -62,16 +62,21 @@ class Perception:
         return self.blank
 
 
+_OPEN_SIDE, _UNKNOWN_SIDE, _BENT_WALL = Side(OPEN, None, None), Side(UNKNOWN, None, None), Side(WALL, None, None)
+
+
 def _side(front: float | None, back: float | None, sign: float, geo: Geometry, th: dict) -> Side:
-    near = [r is not None and r < th["side_wall_m"] for r in (front, back)]
-    if not any(near):
-        return Side(OPEN, None, None)
-    if not all(near):
-        return Side(UNKNOWN, None, None)
+    limit = th["side_wall_m"]
+    near_front = front is not None and front < limit
+    near_back = back is not None and back < limit
+    if not (near_front or near_back):
+        return _OPEN_SIDE
+    if not (near_front and near_back):
+        return _UNKNOWN_SIDE
     angle = math.atan((front - back) * sign / (2 * geo.ir_half_fore_aft_m))
     distance = ((front + back) / 2 + geo.ir_half_lateral_m) * math.cos(angle)
     if abs(angle) > th["max_wall_angle_rad"]:
-        return Side(WALL, None, None)
+        return _BENT_WALL
     return Side(WALL, angle, distance)
 
 

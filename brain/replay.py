@@ -3,6 +3,7 @@ order; the outputs are compared with the recorded ones after canonical JSON, byt
 
 from __future__ import annotations
 
+import gc
 import json
 import math
 from collections import Counter
@@ -15,6 +16,7 @@ from hexwire.record.recording import Record, Recording
 
 INPUTS = set(core.INPUTS)
 OUTPUTS = ("cmd_walk", "brain_decision", "brain_regulation")
+PROGRESS_EVERY = 2000
 
 
 def is_brain_output(r: Record) -> bool:
@@ -57,6 +59,85 @@ def initial_params(recording: Recording, override: dict | None) -> dict | None:
 
 def run(recording: Recording, params: dict | None = None,
         progress: Callable[[int, int], None] | None = None) -> ReplayResult:
+    """The recording's inputs through the core, its outputs compared byte for byte after canonical
+    JSON. A replayed output's canonical JSON is compared with the recorded payload first: when they
+    are the same bytes, the recorded message (the payload parsed) has those canonical bytes too
+    (canonical JSON parses back to the same message), so they are equal; only when they differ is
+    the recorded message made canonical, and that comparison decides, as it always did.
+
+    The cyclic garbage collector is paused meanwhile (the messages make no cycles; its passes over
+    the growing list of outputs cost a third of the time), and resumed as it was."""
+    paused = gc.isenabled()
+    gc.disable()
+    try:
+        return _run(recording, params, progress)
+    finally:
+        if paused:
+            gc.enable()
+
+
+def _run(recording: Recording, params: dict | None,
+         progress: Callable[[int, int], None] | None) -> ReplayResult:
+    robot = recording.robot
+    state = core.initial_state(initial_params(recording, params))
+    step = core.step
+    result = ReplayResult()
+    produced = result.produced
+    expected: dict[str, list[Record]] = {k: [] for k in OUTPUTS}
+    outputs, inputs = frozenset(OUTPUTS), frozenset(INPUTS)
+    records = recording.records
+    total = len(records)
+    n_inputs = 0
+    for start in range(0, total, PROGRESS_EVERY):
+        if progress:
+            progress(start, total)
+        for r in records[start:start + PROGRESS_EVERY]:
+            name = r.name
+            if name in inputs:
+                msg = r.message
+                if msg is None or (robot and r.robot != robot):
+                    continue
+                state, out = step(state, ((name, msg),))
+                n_inputs += 1
+                t = r.log_time_ns
+                for o in out:
+                    if o[0] in outputs:
+                        produced.append((t, o[0], o[1]))
+            elif name in outputs:
+                if (robot and r.robot != robot) or not is_brain_output(r):
+                    continue
+                expected[name].append(r)
+    result.inputs = n_inputs
+    if progress:
+        progress(total, total)
+    got: dict[str, list[tuple[int, dict]]] = {k: [] for k in OUTPUTS}
+    for t, name, msg in produced:
+        got[name].append((t, msg))
+    canonical = schemas.canonical_json
+    for name in OUTPUTS:
+        exp, out = expected[name], got[name]
+        key = schemas.key(name, robot) if robot else name
+        n_exp, n_out = len(exp), len(out)
+        for i in range(max(n_exp, n_out)):
+            e = exp[i] if i < n_exp else None
+            g = out[i] if i < n_out else None
+            g_bytes = canonical(g[1]) if g is not None else None
+            if e is not None and g_bytes is not None and g_bytes == e.data:
+                continue
+            e_bytes = canonical(e.message) if e is not None else None
+            if e_bytes is not None and g_bytes is not None and e_bytes == g_bytes:
+                continue
+            t = e.log_time_ns if e is not None else g[0]
+            result.divergences.append(Divergence(i, t, key, e_bytes.decode() if e_bytes is not None else None,
+                                                 g_bytes.decode() if g_bytes is not None else None))
+        result.compared += max(n_exp, n_out)
+    return result
+
+
+def run_legacy(recording: Recording, params: dict | None = None,
+               progress: Callable[[int, int], None] | None = None) -> ReplayResult:
+    """The replay as it was before it was made fast (bench/bench_replay.py's before figure): every
+    recorded and every replayed output through canonical_json, then compared."""
     robot = recording.robot
     state = core.initial_state(initial_params(recording, params))
     result = ReplayResult()

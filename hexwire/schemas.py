@@ -113,6 +113,33 @@ def _non_finite(value: Any, path: str = "") -> str | None:
     return None
 
 
+def _all_finite(value: Any) -> bool:
+    """True when `value` surely holds no NaN or infinity (then _non_finite would say None); False
+    sends the caller to _non_finite for the path. No paths are built: the common case is cheap."""
+    cls = value.__class__
+    if cls is float:
+        return value - value == 0.0  # inf - inf and nan - nan are nan
+    if cls is dict:
+        items = value.values()
+    elif cls is list:
+        items = value
+    elif cls in (int, str, bool) or value is None:
+        return True
+    else:
+        return False  # a subclass or another type: let _non_finite judge it
+    for v in items:
+        c = v.__class__
+        if c is float:
+            if v - v != 0.0:
+                return False
+        elif c is dict or c is list:
+            if not _all_finite(v):
+                return False
+        elif not (v is None or c is int or c is str or c is bool):
+            return False
+    return True
+
+
 def validate(schema_name: str, message: Any) -> dict:
     """Return `message` if it fits `schemas/zenoh/<schema_name>.schema.json`, else raise MessageError
     naming the first offending field (errors are ordered by path so the choice is deterministic).
@@ -125,7 +152,7 @@ def validate(schema_name: str, message: Any) -> dict:
     except fastjsonschema.JsonSchemaException:
         errors = sorted(_validator(schema_name).iter_errors(message), key=lambda e: (list(map(str, e.path)), e.message))
     if not errors:
-        bad = _non_finite(message)
+        bad = None if _all_finite(message) else _non_finite(message)
         if bad is not None:
             raise MessageError(schema_name, bad, "is not a finite number (NaN or infinity)")
         return message
@@ -142,6 +169,37 @@ def validate(schema_name: str, message: Any) -> dict:
     raise MessageError(schema_name, path or "(message)", err.message)
 
 
+def _slow_canonical_json(message: Any) -> bytes:
+    return json.dumps(message, sort_keys=True, separators=(",", ":"), ensure_ascii=False).encode("utf-8")
+
+
+def _make_fast_encoder():
+    """json.dumps builds an encoder on every call, a large part of its cost on a small message: this
+    is the C encoder json.dumps(sort_keys=True, separators=(",", ":"), ensure_ascii=False) builds,
+    made once (no circular-reference markers: a failure of any kind goes to json.dumps, which then
+    raises its own error). None if this Python has no C encoder or it does not give json.dumps's
+    bytes on a probe."""
+    make = getattr(json.encoder, "c_make_encoder", None)
+    if make is None:
+        return None
+    try:
+        enc = make(None, json.JSONEncoder().default, json.encoder.encode_basestring, None, ":", ",", True, False, True)
+        probe = {"z": [1, -0.0, 1e-07, 1e16, 0.1, True, None, "é\u2028\"\\"], "a": {"b": -3, "c": 2.5}, "é": ""}
+        if "".join(enc(probe, 0)).encode("utf-8") != _slow_canonical_json(probe):
+            return None
+    except Exception:
+        return None
+    return enc
+
+
+_FAST_ENCODER = _make_fast_encoder()
+
+
 def canonical_json(message: Any) -> bytes:
     """The one byte form of a message: sorted keys, no spaces, UTF-8."""
-    return json.dumps(message, sort_keys=True, separators=(",", ":"), ensure_ascii=False).encode("utf-8")
+    if _FAST_ENCODER is not None and message.__class__ is dict:
+        try:
+            return "".join(_FAST_ENCODER(message, 0)).encode("utf-8")
+        except Exception:
+            pass  # json.dumps says what is wrong (or, for a circular message, that it is circular)
+    return _slow_canonical_json(message)

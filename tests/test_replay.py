@@ -176,3 +176,24 @@ def test_refused_payloads_in_a_recording_are_skipped_by_replay_and_view_and_kept
     assert [(r.log_time_ns, r.key, r.refused, r.data) for r in blessed.refused] == \
         [(r.log_time_ns, r.key, r.refused, r.data) for r in rec.refused]
     assert blessed.metadata == rec.metadata  # the counts of what was refused and dropped too
+
+
+def test_several_files_replay_in_parallel_reported_in_the_order_given():
+    files = [str(ROOT / "recordings" / n) for n in ("l-turn.mcap", "corridor.mcap")]
+    both = hexwire("replay", *files, "--check")
+    assert both.returncode == 0, both.stdout + both.stderr
+    assert both.stdout == "".join(hexwire("replay", f, "--check").stdout for f in files)
+    missing = hexwire("replay", files[1], str(ROOT / "recordings" / "no-such.mcap"), "--check", "--json")
+    assert missing.returncode == 2 and "no-such.mcap" in missing.stderr
+    reports = json.loads(missing.stdout)
+    assert [r and r["file"] for r in reports] == [files[1], None] and reports[0]["divergences"] == 0
+
+
+def test_the_fast_comparison_finds_what_the_old_one_found(tmp_path):
+    rec = load(str(ROOT / "recordings" / "corridor.mcap"))
+    gains = json.loads(changed_gain_file(tmp_path).read_text())
+    for params in (None, gains):
+        new, old = replay.run(rec, params), replay.run_legacy(rec, params)
+        assert (new.divergences, new.compared, new.inputs) == (old.divergences, old.compared, old.inputs)
+        assert [schemas.canonical_json(m) for *_, m in new.produced] == [schemas.canonical_json(m) for *_, m in old.produced]
+    assert new.divergences

@@ -1,12 +1,19 @@
-"""`hexwire replay FILE [--check] [--bless] [--params FILE] [--report FILE] [--publish]`."""
+"""`hexwire replay FILE... [--check] [--bless] [--params FILE] [--report FILE] [--publish]`.
+
+Several files are replayed in parallel processes (one per core, at most one per file); each file's
+verdict and figures are printed in the order the files were given, and the exit status is the worst
+of them (2 over 1 over 0)."""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import json
 import os
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 
 from hexwire import progress, schemas
 from hexwire.brain import params as brain_params
@@ -74,6 +81,40 @@ def publish(recording, result, robot: str, config: str | None) -> None:
 
 
 def run_replay(args) -> int:
+    files = args.file
+    if len(files) == 1:
+        args.file = files[0]
+        return replay_one(args)
+    for flag in ("report", "publish", "bless"):
+        if getattr(args, flag):
+            print(f"hexwire replay: --{flag} takes one file ({len(files)} given)", file=sys.stderr)
+            return 2
+    workers = max(1, min(len(files), os.cpu_count() or 1))
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        done = list(pool.map(_replay_captured, [argparse.Namespace(**{**vars(args), "file": f}) for f in files]))
+    codes, reports = [], []
+    for code, out, err in done:  # in the order given
+        sys.stderr.write(err)
+        if args.json:  # one JSON document still: the list of the reports, null for a file not replayed
+            reports.append(json.loads(out) if out.strip() else None)
+        else:
+            sys.stdout.write(out)
+        codes.append(code)
+    if args.json:
+        print(json.dumps(reports, indent=2))
+    sys.stdout.flush()
+    return 2 if 2 in codes else max(codes)
+
+
+def _replay_captured(args) -> tuple[int, str, str]:
+    """replay_one in a worker process: its exit status, standard output and standard error."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = replay_one(args)
+    return code, out.getvalue(), err.getvalue()
+
+
+def replay_one(args) -> int:
     try:
         with progress.bar(f"reading {os.path.basename(args.file)}", " msg") as b:
             recording = load(args.file, progress.tracker(b))
@@ -137,7 +178,7 @@ def run_replay(args) -> int:
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("replay", help="replay a recording through the brain and compare its outputs",
         description="Feeds a recording's brain inputs through the brain core on the recorded clock and compares every output with the recorded one, byte for byte; --check exits 1 on a divergence, --bless rewrites the expected outputs.")
-    p.add_argument("file", help="an MCAP recording")
+    p.add_argument("file", nargs="+", help="an MCAP recording; several are replayed in parallel, reported in the order given")
     p.add_argument("--check", action="store_true", help="exit 1 on any divergence")
     p.add_argument("--json", action="store_true",
                    help="print the report (what --report writes) as the one JSON document on stdout; the verdict on stderr")

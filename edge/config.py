@@ -30,6 +30,9 @@ class EdgeConfig:
     # under the secure config (zenoh access control on): a command's source must be one that a
     # role allowed to put its key may claim (hexwire/roles.py), else it is refused (source_role)
     source_roles: bool = False
+    # a command that comes while a poll runs goes out before the next transaction (False: the
+    # old schedule, a step's motor and sensor transactions first; kept for bench/bench_walk.py)
+    preempt: bool = True
 
     @classmethod
     def defaults(cls, **overrides) -> "EdgeConfig":

@@ -375,10 +375,16 @@ class EdgeCore:
                 return Job.request(kind, by_name(kind).id)
         return None
 
+    def command_waiting(self) -> bool:
+        """A command for the motor unit is waiting (stop, neutral, a changed walk, a speed): what
+        the runner pre-empts a sensor poll for. Keep-alives and polls are not commands."""
+        return (self.stop_first is not None or self.neutral_pending or self.walk_dirty
+                or self.speed_pending is not None)
+
     def next_due_ns(self, unit: str) -> int | None:
         """The earliest time next_job(unit) will have a job (None: only when an input comes)."""
         if unit == "motor":
-            if self.stop_first is not None or self.neutral_pending or self.walk_dirty or self.speed_pending is not None:
+            if self.command_waiting():
                 return 0
             times = [0 if self.walk_sent_ns is None else self.walk_sent_ns + self.cfg.keepalive_ms * 1_000_000]
             times += [self._due[k] for k in MOTOR_POLLS if self._due[k] >= 0]

@@ -100,7 +100,7 @@ class EdgeNode:
         while not self._stop.is_set():
             if self.recorder is not None:
                 self.recorder.tick(time.time_ns())
-            self.runner.step(self._drain(first), emit=self._emit)
+            self.runner.step(self._drain(first), emit=self._emit, poll=lambda: self._drain([]))
             first = []
             now = clock.now_ns()
             if until_ns is not None and now >= until_ns:

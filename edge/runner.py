@@ -35,31 +35,53 @@ class EdgeRunner:
     def link_stats(self) -> dict:
         return {u: link.stats for u, link in self.links.items()}
 
-    def step(self, inputs: Iterable = (), emit: Callable[[list], None] | None = None) -> list:
+    def step(self, inputs: Iterable = (), emit: Callable[[list], None] | None = None,
+             poll: Callable[[], list] | None = None) -> list:
         """Take the inputs, run the deadman and stats, then at most one transaction per unit
         (motor first: commands are the safety path). Returns the Publish and Log items, or hands
         them to `emit` as soon as each part is done (a live node publishes a reply before the
-        next transaction starts) and returns []."""
+        next transaction starts) and returns [].
+
+        `poll` (cfg.preempt; a live node's inbox): asked for inputs that came since, after the
+        motor transaction. When they leave a command waiting (core.command_waiting), the command
+        goes out before the sensor transaction, so it waits for at most the one transaction under
+        way. At most one such extra motor transaction a step: the sensor still gets every step's
+        second slot and cannot be starved by a stream of commands. Without `poll` (in process, the
+        golden recordings) the frames are those of the old schedule."""
         core, outs = self.core, []
         now = self.clock.now_ns()
         for item in inputs:
             outs += core.on_input(item, now)
         outs += core.tick(now, self.link_stats())
-        for unit in ("motor", "sensor"):
-            if emit is not None and outs:
-                emit(outs)
-                outs = []
-            link = self.links[unit]
-            now = self.clock.now_ns()
-            if link.ready_at_ns > now:
-                continue
-            job = core.next_job(unit, now)
-            if job is not None:
-                res = link.run(job)
-                outs += core.on_result(unit, res, res.end_ns)
+        outs = self._transaction("motor", emit, outs)
+        if poll is not None and self.cfg.preempt:
+            late = poll()
+            if late:
+                now = self.clock.now_ns()
+                for item in late:
+                    outs += core.on_input(item, now)
+                if core.command_waiting():
+                    outs = self._transaction("motor", emit, outs)
+        outs = self._transaction("sensor", emit, outs)
         if emit is not None:
             emit(outs)
             return []
+        return outs
+
+    def _transaction(self, unit: str, emit, outs: list) -> list:
+        """Hand `outs` to emit, then run unit's next job if its link is ready; returns what is
+        still to emit (all of it without emit)."""
+        if emit is not None and outs:
+            emit(outs)
+            outs = []
+        link = self.links[unit]
+        now = self.clock.now_ns()
+        if link.ready_at_ns > now:
+            return outs
+        job = self.core.next_job(unit, now)
+        if job is not None:
+            res = link.run(job)
+            outs = outs + self.core.on_result(unit, res, res.end_ns)
         return outs
 
     def next_wake_ns(self) -> int:

@@ -42,12 +42,14 @@ class EdgeRunner:
         them to `emit` as soon as each part is done (a live node publishes a reply before the
         next transaction starts) and returns [].
 
-        `poll` (cfg.preempt; a live node's inbox): asked for inputs that came since, after the
-        motor transaction. When they leave a command waiting (core.command_waiting), the command
-        goes out before the sensor transaction, so it waits for at most the one transaction under
-        way. At most one such extra motor transaction a step: the sensor still gets every step's
-        second slot and cannot be starved by a stream of commands. Without `poll` (in process, the
-        golden recordings) the frames are those of the old schedule."""
+        `poll` (cfg.preempt; a live node's inbox): asked for inputs that came since, between
+        transactions: after the motor transaction, and inside the sensor poll, between its request
+        (ACKed) and its reply, which are then two transfers of the same bytes. When they leave a
+        command waiting (core.command_waiting), the command goes out there, so it waits for at
+        most the motor transaction or the part of the sensor poll under way. At most one such
+        command before the sensor poll and one inside it: the sensor gets its poll every step and
+        cannot be starved by a stream of commands. Without `poll` (in process, the golden
+        recordings) the transfers are those of the old schedule."""
         core, outs = self.core, []
         now = self.clock.now_ns()
         for item in inputs:
@@ -55,20 +57,36 @@ class EdgeRunner:
         outs += core.tick(now, self.link_stats())
         outs = self._transaction("motor", emit, outs)
         if poll is not None and self.cfg.preempt:
-            late = poll()
-            if late:
-                now = self.clock.now_ns()
-                for item in late:
-                    outs += core.on_input(item, now)
-                if core.command_waiting():
-                    outs = self._transaction("motor", emit, outs)
-        outs = self._transaction("sensor", emit, outs)
+            outs = self._preempt(poll, emit, outs)
+            if emit is not None and outs:
+                emit(outs)
+                outs = []
+            box = [outs]
+
+            def between() -> None:
+                box[0] = self._preempt(poll, emit, box[0])
+            sensor_outs = self._transaction("sensor", emit, [], between)
+            outs = box[0] + sensor_outs
+        else:
+            outs = self._transaction("sensor", emit, outs)
         if emit is not None:
             emit(outs)
             return []
         return outs
 
-    def _transaction(self, unit: str, emit, outs: list) -> list:
+    def _preempt(self, poll: Callable[[], list], emit, outs: list) -> list:
+        """Take what `poll` gives; a command it leaves waiting goes to the motor unit now."""
+        late = poll()
+        if not late:
+            return outs
+        now = self.clock.now_ns()
+        for item in late:
+            outs = outs + self.core.on_input(item, now)
+        if self.core.command_waiting():
+            outs = self._transaction("motor", emit, outs)
+        return outs
+
+    def _transaction(self, unit: str, emit, outs: list, between=None) -> list:
         """Hand `outs` to emit, then run unit's next job if its link is ready; returns what is
         still to emit (all of it without emit)."""
         if emit is not None and outs:
@@ -80,7 +98,7 @@ class EdgeRunner:
             return outs
         job = self.core.next_job(unit, now)
         if job is not None:
-            res = link.run(job)
+            res = link.run(job, between)
             outs = outs + self.core.on_result(unit, res, res.end_ns)
         return outs
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass, field
+from typing import Callable
 
 from hexwire.frame import PROTOCOL, RAW_BYTES, Decoder, Frame, FrameError, by_id, encode_frame, to_v2
 from hexwire.frame.fields import FieldError, values
@@ -126,15 +127,18 @@ class Link:
         self.stats.bus_s += len(mosi) * 8 / self.bus.hz
         return miso
 
-    def run(self, job: Job) -> Result:
-        """One attempt now. The caller waits until `ready_at_ns` first."""
+    def run(self, job: Job, between: Callable[[], None] | None = None) -> Result:
+        """One attempt now. The caller waits until `ready_at_ns` first. With `between`, a data
+        request is two transfers, the request with its ACK slot and then the reply, the same
+        bytes; between() runs in the gap once the unit has ACKed (the runner sends a waiting
+        command on the other bus there; the gap is far below the slave's stale timeout)."""
         st = self.stats
         st.attempts += 1
         if self.failures_in_row:
             st.retries += 1
         res = Result(job, ok=False)
         try:
-            self._attempt(job, res)
+            self._attempt(job, res, between)
         except BusError as exc:
             res.cause, res.detail = "bus_error", str(exc)
         res.end_ns = self.clock.now_ns()
@@ -158,10 +162,11 @@ class Link:
     def _frame(self, direction: str, data: bytes, message: str | None, error: str | None) -> RawFrame:
         return RawFrame(self.unit, direction, bytes(data), message, error, 0)
 
-    def _attempt(self, job: Job, res: Result) -> None:
+    def _attempt(self, job: Job, res: Result, between: Callable[[], None] | None = None) -> None:
         frame = to_v2(job.frame) if self.v2 else job.frame
         head = reply_head_len(job.reply_id, self.v2) if job.reply_id is not None else 0
-        mosi = bytes([GARBAGE]) + frame + bytes(1 + head)
+        split = between is not None and head > 0
+        mosi = bytes([GARBAGE]) + frame + bytes(1 + (0 if split else head))
         sent = by_id(job.frame[0] >> PROTOCOL["id_shift"])
         res.frames.append(self._frame("mosi", frame, sent.name if sent else None, None))
         miso = self._xfer(mosi)
@@ -169,6 +174,10 @@ class Link:
             return
         if job.reply_id is None:
             res.ok = True
+            return
+        if split:
+            between()
+            self._read_reply(job, self._xfer(bytes(head)), res)
             return
         self._read_reply(job, miso[2 + len(frame):], res)
 

@@ -113,12 +113,13 @@ def test_a_stream_of_commands_does_not_starve_the_sensor():
     assert len(rig.ranges()) - n0 >= 20 * 1.0 * 2  # well above the 20 Hz floor: at least every other slot
 
 
-def test_without_commands_the_frames_are_the_old_schedule():
+def test_without_commands_the_bytes_are_those_of_the_old_schedule():
+    # with poll the sensor's request and reply are two transfers; the bytes on each bus are the same
     def frames(preempt: bool, use_poll: bool) -> dict:
         rig = Rig(preempt)
         rig.run(0.2, at=[(0.0, walk(0.4))])
         rig.run(1.0, use_poll=use_poll)
-        return {u: [m for _, m in log] for u, log in rig.wire.items()}
+        return {u: b"".join(m for _, m in log) for u, log in rig.wire.items()}
 
     old = frames(False, use_poll=False)
     assert frames(True, use_poll=True) == old

@@ -46,9 +46,10 @@ class EdgeRunner:
         transactions: after the motor transaction, and inside the sensor poll, between its request
         (ACKed) and its reply, which are then two transfers of the same bytes. When they leave a
         command waiting (core.command_waiting), the command goes out there, so it waits for at
-        most the motor transaction or the part of the sensor poll under way. At most one such
-        command before the sensor poll and one inside it: the sensor gets its poll every step and
-        cannot be starved by a stream of commands. Without `poll` (in process, the golden
+        most the motor transaction or the part of the sensor poll under way; a last look comes after
+        the sensor poll, before its reply is published. At most one such command before the sensor
+        poll, one inside it and one after it: the sensor gets its poll every step and cannot be
+        starved by a stream of commands. Without `poll` (in process, the golden
         recordings) the transfers are those of the old schedule."""
         core, outs = self.core, []
         now = self.clock.now_ns()
@@ -66,7 +67,8 @@ class EdgeRunner:
             def between() -> None:
                 box[0] = self._preempt(poll, emit, box[0])
             sensor_outs = self._transaction("sensor", emit, [], between)
-            outs = box[0] + sensor_outs
+            # and once more before the sensor's reply is published (a walk first, then the JSON)
+            outs = self._preempt(poll, None, box[0] + sensor_outs)
         else:
             outs = self._transaction("sensor", emit, outs)
         if emit is not None:

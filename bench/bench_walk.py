@@ -75,7 +75,13 @@ class Watch:
         self.after_ns = 0
         self.got: int | None = None
         self.frames = 0
+        self.ranges = 0
         session.declare_subscriber(schemas.key("spi_frame", robot, unit="motor"), self._on)
+        session.declare_subscriber(schemas.key("sensor_ranges", robot), self._on_ranges)
+
+    def _on_ranges(self, _sample) -> None:
+        with self.cond:
+            self.ranges += 1
 
     def _on(self, sample) -> None:
         msg = json.loads(sample.payload.to_bytes())
@@ -97,9 +103,11 @@ class Watch:
             return self.got
 
 
-def run(session, watch: Watch, robot: str, n: int, gap_ms: float, rng: random.Random) -> tuple[list[float], int]:
+def run(session, watch: Watch, robot: str, n: int, gap_ms: float, rng: random.Random) -> tuple[list[float], int, float]:
+    """(latencies in ms, commands whose frame never came, sensor/ranges per second meanwhile)"""
     pub = session.declare_publisher(schemas.key("cmd_walk", robot))
     lat, lost = [], 0
+    r0, w0 = watch.ranges, time.monotonic()
     for i in range(n):
         x = (0.10 + 0.01 * (i % 40)) * (1 if i % 2 else -1)
         body = {"stamp_ns": time.monotonic_ns(), "seq": i, "x": x, "y": 0.0, "rotation": 0.0, "source": "console"}
@@ -113,7 +121,7 @@ def run(session, watch: Watch, robot: str, n: int, gap_ms: float, rng: random.Ra
             lat.append((got - t0) / 1e6)
         time.sleep(rng.uniform(0, gap_ms) / 1000)
     pub.undeclare()
-    return lat, lost
+    return lat, lost, (watch.ranges - r0) / (time.monotonic() - w0)
 
 
 def pct(v: list[float], q: float) -> float:
@@ -167,14 +175,13 @@ def main() -> int:
     walk_ms = (1 + len(to_v2(walk_frame(0.5, 0.0, 0.0, False))) + 1) * 8 / args.spi_hz * 1000
     print(f"zenoh cmd/walk put -> walk frame's last byte on the motor bus, {args.spi_hz / 1000:g} kHz, "
           f"{args.commands} commands per schedule (the walk transaction itself: {walk_ms:.2f} ms of bus)")
-    print(f"  {'schedule':<20} {'n':>5} {'lost':>5} {'min':>7} {'median':>7} {'p90':>7} {'p99':>7} {'max':>7}  (ms)")
-    ok = True
-    for name, (lat, lost) in results.items():
+    print(f"  {'schedule':<20} {'n':>5} {'lost':>5} {'min':>7} {'median':>7} {'p90':>7} {'p99':>7} {'max':>7}  (ms)   sensor/ranges")
+    for name, (lat, lost, hz) in results.items():
         print(f"  {name:<20} {len(lat):>5} {lost:>5} {min(lat):7.2f} {statistics.median(lat):7.2f} "
-              f"{pct(lat, 0.9):7.2f} {pct(lat, 0.99):7.2f} {max(lat):7.2f}")
-    new_lat, new_lost = results["new (pre-empt)"]
-    ok = pct(new_lat, 0.99) <= TARGET_P99_MS and new_lost == 0
-    print(f"  target: new p99 <= {TARGET_P99_MS:g} ms: {'met' if ok else 'MISSED'}")
+              f"{pct(lat, 0.9):7.2f} {pct(lat, 0.99):7.2f} {max(lat):7.2f}        {hz:5.1f} Hz")
+    new_lat, new_lost, new_hz = results["new (pre-empt)"]
+    ok = pct(new_lat, 0.99) <= TARGET_P99_MS and new_lost == 0 and new_hz >= 20
+    print(f"  target: new p99 <= {TARGET_P99_MS:g} ms, no command lost, ranges >= 20 Hz: {'met' if ok else 'MISSED'}")
     return 0 if ok else 1
 
 

@@ -3,8 +3,8 @@ to the walk frame's last byte on the motor bus, the old schedule beside the new 
 
 The real processes on a private loopback zenoh hub (HEXWIRE_ZENOH_PORT, the hub this process's
 session): `hexwire sim` (its virtual SPI bus, paced in real time) and `hexwire edge --bus sim` at
---spi-hz (default 25 kHz), started once per schedule: `--no-preempt` (old: a command that comes
-while a poll runs waits for the step's motor and sensor transactions) and the default (new: it
+--spi-hz (default 25 kHz), started once per schedule: the default (old: a command that comes
+while a poll runs waits for the step's motor and sensor transactions) and `--preempt` (new: it
 goes out before the next transaction). Each schedule gets --commands walk commands (source
 console, manual mode), each one different from the one before, put after a random pause of
 0..--gap-ms once the previous one reached the bus, so they come at every phase of the poll cycle.
@@ -154,10 +154,10 @@ def main() -> int:
                 if time.monotonic() > end or sim.poll() is not None:
                     raise SystemExit(f"bench_walk: no simulator sockets; see {sim.log_path}")
                 time.sleep(0.05)
-            for name, flags in (("old (--no-preempt)", ["--no-preempt"]), ("new (pre-empt)", [])):
+            for name, flags in (("old (default)", []), ("new (--preempt)", ["--preempt"])):
                 edge = _start(HEXWIRE + ["edge", "--bus", "sim", "--spi-dir", spi, "--robot", args.robot,
                                          "--spi-hz", str(args.spi_hz), "--no-button", "--node-id", "bench-walk"] + flags,
-                              spi, "edge-" + ("old" if flags else "new"))
+                              spi, "edge-" + ("new" if flags else "old"))
                 try:
                     end = time.monotonic() + 30
                     while watch.frames < 20:

@@ -43,8 +43,8 @@ def register(sub) -> None:
     e.add_argument("--deadman-ms", type=int, metavar="N", help="stop when no walk command came for N ms while moving (default 500)")
     e.add_argument("--sensor-hz", type=float, metavar="HZ", help="sensor poll rate (default 0 = as fast as the bus allows)")
     e.add_argument("--node-id", metavar="ID", help="id in the liveliness token hex/<r>/alive/edge/<id> (default: the zenoh session id)")
-    e.add_argument("--no-preempt", action="store_true", help="the old schedule: a command that comes while a poll "
-                   "runs waits for the step's motor and sensor transactions (for comparison; default: it goes out next)")
+    e.add_argument("--preempt", action="store_true", help="a command that comes while a poll runs goes out before "
+                   "the next transaction (default: it waits for the step's motor and sensor transactions)")
     e.add_argument("--no-button", action="store_true", help="do not watch the start button on GPIO pin 37")
     e.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (default: run until SIGINT/SIGTERM)")
     e.add_argument("--record", metavar="DIR", help="record every message the edge sends and takes to MCAP files in "
@@ -83,7 +83,7 @@ def run_edge(args) -> int:
     try:
         cfg = EdgeConfig.defaults(robot=args.robot, spi_hz=args.spi_hz, deadman_ms=args.deadman_ms,
                                   sensor_hz=args.sensor_hz, protocol=args.protocol, source_roles=secure or None,
-                                  preempt=False if args.no_preempt else None)
+                                  preempt=True if args.preempt else None)
         buses = open_buses(args.bus, cfg.spi_hz, args.spi_dir)
     except (ValueError, BusError) as exc:
         return fail(args.command, str(exc))

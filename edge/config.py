@@ -30,9 +30,10 @@ class EdgeConfig:
     # under the secure config (zenoh access control on): a command's source must be one that a
     # role allowed to put its key may claim (hexwire/roles.py), else it is refused (source_role)
     source_roles: bool = False
-    # a command that comes while a poll runs goes out before the next transaction (False: the
-    # old schedule, a step's motor and sensor transactions first; kept for bench/bench_walk.py)
-    preempt: bool = True
+    # a command that comes while a poll runs goes out before the next transaction (`hexwire edge
+    # --preempt`). Off by default for now: splitting every sensor poll costs about 5 % of the
+    # sensor rate, and p99 is 14.5 ms, not yet the 10 ms of issue 17 (bench/bench_walk.py)
+    preempt: bool = False
 
     @classmethod
     def defaults(cls, **overrides) -> "EdgeConfig":

@@ -32,6 +32,10 @@ def _above_4(fd: int) -> int:
     return high
 
 
+# what chromium answers an evaluation while the page navigates
+NAVIGATING = ("Inspected target navigated or closed", "Cannot find context with specified id",
+              "Execution context was destroyed")
+
 class Browser:
     """Chromium with --remote-debugging-pipe: it reads commands on fd 3 and writes on fd 4, each a
     JSON message ended by a NUL byte."""
@@ -84,7 +88,15 @@ class Browser:
         return reply["result"]
 
     def js(self, expression: str):
-        result = self.call("Runtime.evaluate", session=True, expression=expression, returnByValue=True, awaitPromise=True)
+        for attempt in range(40):  # while the page navigates, chromium has no context to evaluate in
+            try:
+                result = self.call("Runtime.evaluate", session=True, expression=expression, returnByValue=True,
+                                   awaitPromise=True)
+                break
+            except AssertionError as exc:
+                if attempt == 39 or not any(m in str(exc) for m in NAVIGATING):
+                    raise
+                time.sleep(0.05)
         if "exceptionDetails" in result:
             raise AssertionError(f"{expression}: {result['exceptionDetails']}")
         return result["result"].get("value")

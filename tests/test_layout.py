@@ -14,6 +14,7 @@ from test_import_direction import LAYER_OF, package_dirs
 REPO = Path(__file__).resolve().parents[1]
 OTHER_PART_FOLDERS = ["firmware", "schemas", "mazes", "recordings", "bench", "deploy", "tests"]
 LINK = re.compile(r"\]\(([^)\s]+)\)")
+CLIMBING = re.compile(r"(?:\.\./)+[\w.-]+")  # a relative path that goes up, and where to
 
 
 def part_folders() -> list[Path]:
@@ -55,17 +56,25 @@ def test_the_front_door_is_short_and_starts_with_the_two_commands():
     assert "make run" in first_block and "make test" in first_block
 
 
-def test_nothing_reads_the_reference_folder_beside_the_repository():
-    """../shared is reference material for building hexwire; no code, Makefile or test names it."""
+def test_no_code_reaches_outside_the_repository():
+    """Nothing hexwire runs, installs or tests reads beside the repository: no code, Makefile or
+    config holds a relative path that climbs out of it, read from its own folder or from the
+    repository's root (where make and the tests run)."""
     tracked = subprocess.run(["git", "ls-files"], cwd=REPO, capture_output=True, text=True, check=True).stdout.split()
-    pattern = re.compile(r"\.\./shared|parents\[2\]\s*/\s*[\"']shared")
     found = []
     for name in tracked:
         if not name.endswith((".py", ".c", ".h", ".mk", ".toml", ".json", ".json5", ".service", ".sh")) \
                 and name not in ("Makefile", ".ci/run"):
             continue
-        if name == "tests/test_layout.py":
-            continue
         text = (REPO / name).read_text(errors="replace")
-        found += [f"{name}: {line.strip()}" for line in text.splitlines() if pattern.search(line)]
+        for line in text.splitlines():
+            for rel in CLIMBING.findall(line):
+                outside = [not (base / rel).resolve().is_relative_to(REPO) for base in ((REPO / name).parent, REPO)]
+                if all(outside):
+                    found.append(f"{name}: {line.strip()}")
     assert not found, "\n".join(found)
+
+
+def test_the_climbing_check_sees_a_path_out():
+    assert CLIMBING.findall('Path("../elsewhere/mazes")') == ["../elsewhere"]
+    assert not (REPO / "../elsewhere").resolve().is_relative_to(REPO)

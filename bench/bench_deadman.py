@@ -41,6 +41,8 @@ import threading
 import time
 from pathlib import Path
 
+from children import free_port, start
+
 from hexwire import schemas
 from hexwire.frame import decode
 from hexwire.sim.maze import MAZES_DIR
@@ -177,11 +179,6 @@ class Observer:
             return self.truth[-1][2] if self.truth else None
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
 
 def _wait(pred, timeout_s: float, what: str, procs: list[subprocess.Popen]) -> None:
     end = time.monotonic() + timeout_s
@@ -201,14 +198,6 @@ def _log_tail(p: subprocess.Popen) -> str:
         return ""
     return "; its last output:\n" + "\n".join(Path(log).read_text(errors="replace").splitlines()[-15:])
 
-
-def _start(argv: list[str], log_dir: str, name: str) -> subprocess.Popen:
-    """A child whose output goes to a file (a pipe nobody reads would stall it once full)."""
-    path = Path(log_dir) / f"{name}.log"
-    with open(path, "w") as log:
-        p = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)
-    p.log_path = path
-    return p
 
 
 def one_trial(kind: str, obs: Observer, proxy: Proxy, robot: str, walk_s: float, token: bool,
@@ -311,7 +300,7 @@ def main() -> int:
 
     from hexwire.zsession import open_session  # noqa: PLC0415
 
-    port = _free_port()
+    port = free_port()
     os.environ["HEXWIRE_ZENOH_PORT"] = str(port)
     session = open_session()  # the hub: the first session on the private port
     obs = Observer(session, args.robot)
@@ -321,10 +310,10 @@ def main() -> int:
     results: list[dict] = []
     with tempfile.TemporaryDirectory(prefix="hexwire-deadman-") as spi:
         try:
-            stack.append(_start(HEXWIRE + ["sim", "--maze", args.maze, "--robot", args.robot, "--spi-dir", spi,
+            stack.append(start(HEXWIRE + ["sim", "--maze", args.maze, "--robot", args.robot, "--spi-dir", spi,
                                            "--truth-hz", str(TRUTH_HZ)], spi, "sim"))
             _wait(lambda: (Path(spi) / "spi1.0.sock").exists(), 30, "simulator sockets", stack)
-            stack.append(_start(HEXWIRE + ["edge", "--bus", "sim", "--spi-dir", spi, "--robot", args.robot,
+            stack.append(start(HEXWIRE + ["edge", "--bus", "sim", "--spi-dir", spi, "--robot", args.robot,
                                            "--no-button", "--node-id", "bench-deadman"], spi, "edge"))
             _wait(lambda: len(obs.truth) > 0, 30, "sim/truth", stack)
             time.sleep(6.0)  # boot, servo scan and stand-up (about 5 s of simulated time)

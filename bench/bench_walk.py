@@ -24,7 +24,6 @@ import argparse
 import json
 import os
 import random
-import socket
 import statistics
 import subprocess
 import sys
@@ -32,6 +31,8 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+
+from children import free_port, start
 
 from hexwire import schemas
 from hexwire.edge.messages import walk_frame
@@ -41,20 +42,9 @@ from hexwire.sim.maze import MAZES_DIR
 HEXWIRE = [sys.executable, "-m", "hexwire.cli"]
 MAZE = MAZES_DIR / "corridor.maze"
 TARGET_P99_MS = 10.0
+OLD, NEW = "old (default)", "new (--preempt)"  # the two schedules, as printed
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _start(argv: list[str], log_dir: str, name: str) -> subprocess.Popen:
-    path = Path(log_dir) / f"{name}.log"
-    with open(path, "w") as log:
-        p = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)
-    p.log_path = path
-    return p
 
 
 def _stop(p: subprocess.Popen) -> None:
@@ -140,22 +130,22 @@ def main() -> int:
 
     from hexwire.zsession import open_session  # noqa: PLC0415 - after HEXWIRE_ZENOH_PORT is set
 
-    port = _free_port()
+    port = free_port()
     os.environ["HEXWIRE_ZENOH_PORT"] = str(port)
     session = open_session()  # the hub
     watch = Watch(session, args.robot)
     rng = random.Random(args.seed)
     results = {}
     with tempfile.TemporaryDirectory(prefix="hexwire-walk-") as spi:
-        sim = _start(HEXWIRE + ["sim", "--maze", str(MAZE), "--robot", args.robot, "--spi-dir", spi], spi, "sim")
+        sim = start(HEXWIRE + ["sim", "--maze", str(MAZE), "--robot", args.robot, "--spi-dir", spi], spi, "sim")
         try:
             end = time.monotonic() + 30
             while not (Path(spi) / "spi1.0.sock").exists():
                 if time.monotonic() > end or sim.poll() is not None:
                     raise SystemExit(f"bench_walk: no simulator sockets; see {sim.log_path}")
                 time.sleep(0.05)
-            for name, flags in (("old (default)", []), ("new (--preempt)", ["--preempt"])):
-                edge = _start(HEXWIRE + ["edge", "--bus", "sim", "--spi-dir", spi, "--robot", args.robot,
+            for name, flags in ((OLD, []), (NEW, ["--preempt"])):
+                edge = start(HEXWIRE + ["edge", "--bus", "sim", "--spi-dir", spi, "--robot", args.robot,
                                          "--spi-hz", str(args.spi_hz), "--no-button", "--node-id", "bench-walk"] + flags,
                               spi, "edge-" + ("new" if flags else "old"))
                 try:
@@ -179,7 +169,7 @@ def main() -> int:
     for name, (lat, lost, hz) in results.items():
         print(f"  {name:<20} {len(lat):>5} {lost:>5} {min(lat):7.2f} {statistics.median(lat):7.2f} "
               f"{pct(lat, 0.9):7.2f} {pct(lat, 0.99):7.2f} {max(lat):7.2f}        {hz:5.1f} Hz")
-    new_lat, new_lost, new_hz = results["new (pre-empt)"]
+    new_lat, new_lost, new_hz = results[NEW]
     ok = pct(new_lat, 0.99) <= TARGET_P99_MS and new_lost == 0 and new_hz >= 20
     print(f"  target: new p99 <= {TARGET_P99_MS:g} ms, no command lost, ranges >= 20 Hz: {'met' if ok else 'MISSED'}")
     return 0 if ok else 1

@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import pytest
+import zenoh
 from mcap.reader import make_reader
 
 from hexwire import schemas
@@ -243,7 +244,9 @@ def test_the_recorder_survives_bad_payloads_and_reports_them(tmp_path, session):
     proc = start_recorder(out, "--status", str(status))
     wait_recording(proc)
     wait_for(lambda: list(session.liveliness().get("hex/hex1/alive/recorder/*", timeout=0.5)), what="recorder token")
-    pub = session.declare_publisher(schemas.key("cmd_walk", "hex1"))
+    # BLOCK, and a matched subscriber first: on a loaded machine a dropped or unrouted put is the test's loss, not the recorder's
+    pub = session.declare_publisher(schemas.key("cmd_walk", "hex1"), congestion_control=zenoh.CongestionControl.BLOCK)
+    wait_for(lambda: pub.matching_status.matching, what="the recorder's subscriber matched")
     pub.put(json.dumps(walk(0, 1)))
     for _ in range(50):                 # a flood of one bad kind: counted every time, logged once
         pub.put(BAD_PAYLOADS["too_deep"])
@@ -253,7 +256,10 @@ def test_the_recorder_survives_bad_payloads_and_reports_them(tmp_path, session):
     time.sleep(1.0)
     assert proc.poll() is None, proc.stderr.read()
     read_status = lambda: json.loads(status.read_text()) if status.exists() else {}  # replaced whole, never half
-    wait_for(lambda: read_status().get("messages") == 54, what="the status file saying 54 messages")
+    try:
+        wait_for(lambda: read_status().get("messages") == 54, timeout=20.0, what="the status file saying 54 messages")
+    except AssertionError as exc:
+        raise AssertionError(f"{exc}; it says {read_status()}") from None
     first = read_status()
     assert first["refused"]["hex/hex1/cmd/walk.too_deep"] == 50 and first["files"] == [str(out)]
     wait_for(lambda: read_status()["stamp_ns"] > first["stamp_ns"], what="the status rewritten")

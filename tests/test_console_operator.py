@@ -21,7 +21,9 @@ import time
 import pytest
 
 from console_helpers import MAZES, Robotside, ServedConsole, ranges
+from live_console import live_console
 from test_console_browser import CHROMIUM, Browser, text
+from test_stop_latch import STILL_M
 from zenoh_helpers import use_private_hub, wait_for
 
 HOLD_TOKEN = ("import sys, time\nfrom hexwire import schemas\nfrom hexwire.zsession import open_session\n"
@@ -268,33 +270,9 @@ def test_on_a_real_run_the_gamepad_walks_the_robot_the_charts_follow_and_release
     """`hexwire run` in the corridor: the simulated gamepad walks the simulated robot (its truth
     moves), the range and bus charts take the readings while it walks; the stick released, the
     body is still within 0.6 s; in auto the regulation charts fill from the brain."""
-    from hexwire.sim.firmware import host_lib_dir
-    from hexwire.zsession import open_session
-    from test_console_stop_in_browser import URL
-    from test_stop_latch import STILL_M, Watcher, shut_down
-    from zenoh_helpers import free_port
-
-    if not os.path.exists(CHROMIUM):
-        pytest.fail(f"{CHROMIUM} is missing: `make setup` installs the Debian package chromium")
-    if not (host_lib_dir() / "libmotor.so").exists():
-        pytest.fail("the firmware host libraries are missing: run `make host-libs` first")
-    monkeypatch.setenv("HEXWIRE_ZENOH_PORT", str(free_port()))
-    proc = subprocess.Popen([sys.executable, "-m", "hexwire.cli", "run", "--maze", str(MAZES / "corridor.maze"),
-                             "--port", str(free_port()), "--record-dir", str(tmp_path / "rec")],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
-    session = watcher = browser = None
     shots = tmp_path_factory.getbasetemp()
-    try:
-        found = URL.search(proc.stdout.readline())
-        assert found, "hexwire run did not come up"
-        session = open_session()
-        watcher = Watcher(session)
-        browser = Browser(tmp_path / "profile")
-        browser.call("Page.navigate", session=True, url=found[1])
-        wait_for(lambda: browser.js("document.readyState") == "complete" and text(browser, "link") == "connected",
-                 timeout=15, what="the page connected")
-        wait_for(lambda: watcher.truth, timeout=10, what="the simulator's truth")
+    with live_console(tmp_path, monkeypatch, "--maze", str(MAZES / "corridor.maze")) as live:
+        browser, watcher = live.browser, live.watcher
         wait_for(lambda: text(browser, "mode-chip") == "MANUAL", timeout=10, what="manual mode on the page")
         assert browser.js(PAD)
         wait_for(lambda: "test pad" in text(browser, "gamepad"), timeout=5, what="the page seeing the gamepad")
@@ -321,11 +299,6 @@ def test_on_a_real_run_the_gamepad_walks_the_robot_the_charts_follow_and_release
         shot(browser, shots / "charts-auto.png", "charts-box")
         terms = browser.js("hexwireCharts.charts.terms.cols[1].filter((v) => v !== null).length")
         assert terms >= 10, f"{terms} offset p terms charted"
-    finally:
-        if browser:
-            browser.close()
-        code, err = shut_down(proc, session, watcher)
-    assert code == 0, err[-3000:]
 
 
 def test_with_three_robots_the_picker_lists_them_and_switching_shows_and_drives_the_other(tmp_path, tmp_path_factory, monkeypatch):
@@ -333,25 +306,9 @@ def test_with_three_robots_the_picker_lists_them_and_switching_shows_and_drives_
     console. The page's picker lists the three; choosing hex2 puts it in the URL, the page shows
     hex2's telemetry, and W on the page walks hex2 (its truth moves) while hex1 stands still."""
     from hexwire import payload, schemas
-    from hexwire.sim.firmware import host_lib_dir
-    from hexwire.zsession import open_session
-    from test_console_stop_in_browser import URL
-    from test_stop_latch import STILL_M, shut_down
-    from zenoh_helpers import free_port
 
-    if not os.path.exists(CHROMIUM):
-        pytest.fail(f"{CHROMIUM} is missing: `make setup` installs the Debian package chromium")
-    if not (host_lib_dir() / "libmotor.so").exists():
-        pytest.fail("the firmware host libraries are missing: run `make host-libs` first")
-    monkeypatch.setenv("HEXWIRE_ZENOH_PORT", str(free_port()))
-    proc = subprocess.Popen([sys.executable, "-m", "hexwire.cli", "run", "--robots", "3", "--maze", str(MAZES / "corridor.maze"),
-                             "--port", str(free_port()), "--record-dir", str(tmp_path / "rec")],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
-    session = browser = None
-    truth: dict[str, list[tuple[float, tuple]]] = {"hex1": [], "hex2": [], "hex3": []}
-    subs = []
     shots = tmp_path_factory.getbasetemp()
+    truth: dict[str, list[tuple[float, tuple]]] = {"hex1": [], "hex2": [], "hex3": []}
 
     def keep(robot):
         def callback(sample):
@@ -363,17 +320,10 @@ def test_with_three_robots_the_picker_lists_them_and_switching_shows_and_drives_
         poses = [p for t, p in list(truth[robot]) if t >= t0]
         return max((max(abs(a - b) for a, b in zip(p, poses[0])) for p in poses), default=0.0)
 
-    try:
-        line = proc.stdout.readline()
-        found = URL.search(line)
-        assert found, f"hexwire run --robots 3 did not come up: {line!r}"
-        assert "robots hex1, hex2, hex3" in line
-        session = open_session()
-        subs = [session.declare_subscriber(schemas.key("sim_truth", r), keep(r)) for r in truth]
-        browser = Browser(tmp_path / "profile")
-        browser.call("Page.navigate", session=True, url=found[1])
-        wait_for(lambda: browser.js("document.readyState") == "complete" and text(browser, "link") == "connected",
-                 timeout=15, what="the page connected")
+    with live_console(tmp_path, monkeypatch, "--robots", "3", "--maze", str(MAZES / "corridor.maze"), watch=False) as live:
+        browser = live.browser
+        assert "robots hex1, hex2, hex3" in live.line, live.line
+        subs = [live.session.declare_subscriber(schemas.key("sim_truth", r), keep(r)) for r in truth]
         wait_for(lambda: browser.js("[...document.querySelectorAll('#robot-pick option')].map((o) => o.value)") ==
                  ["hex1", "hex2", "hex3"], timeout=10, what="the picker listing three robots")
         assert browser.js("document.getElementById('robot-pick').value") == "hex1"
@@ -413,10 +363,5 @@ def test_with_three_robots_the_picker_lists_them_and_switching_shows_and_drives_
                  what=f"hex2's x {x2:.3f} on the page (hex1 is at {x1:.3f})")
         assert browser.js("document.querySelectorAll('#walls line').length") > 0, "hex2's page drew no maze"
         shot(browser, shots / "robots-hex2.png")
-    finally:
-        if browser:
-            browser.close()
-        for s in subs:
-            s.undeclare()
-        code, err = shut_down(proc, session, None)
-    assert code == 0, err[-3000:]
+        for sub in subs:
+            sub.undeclare()

@@ -6,52 +6,24 @@ keeps the robot still."""
 
 from __future__ import annotations
 
-import os
-import re
-import subprocess
-import sys
 import time
 
-import pytest
-
-from hexwire.sim.firmware import host_lib_dir
-from hexwire.zsession import open_session
-
 from console_helpers import MAZES
-from test_console_browser import CHROMIUM, Browser, text
-from test_stop_latch import BOUND_S, STILL_M, Commander, Watcher, shut_down
-from zenoh_helpers import free_port, wait_for
-
-URL = re.compile(r"(http://127\.0\.0\.1:\d+/)")
+from live_console import live_console
+from test_console_browser import text
+from test_stop_latch import BOUND_S, STILL_M, Commander
+from zenoh_helpers import wait_for
 
 
 def test_space_on_the_page_stops_the_brain_driven_robot_and_release_keeps_it_still(tmp_path, monkeypatch):
-    if not os.path.exists(CHROMIUM):
-        pytest.fail(f"{CHROMIUM} is missing: `make setup` installs the Debian package chromium")
-    if not (host_lib_dir() / "libmotor.so").exists():
-        pytest.fail("the firmware host libraries are missing: run `make host-libs` first")
-    monkeypatch.setenv("HEXWIRE_ZENOH_PORT", str(free_port()))
-    proc = subprocess.Popen([sys.executable, "-m", "hexwire.cli", "run", "--maze", str(MAZES / "corridor.maze"),
-                             "--port", str(free_port()), "--record-dir", str(tmp_path / "rec")],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
-    session = watcher = browser = None
-    brain_like = None
-    try:
-        found = URL.search(proc.stdout.readline())
-        assert found, "hexwire run did not come up"
-        session = open_session()
-        watcher = Watcher(session)
-        browser = Browser(tmp_path / "profile")
-        browser.call("Page.navigate", session=True, url=found[1])
-        wait_for(lambda: browser.js("document.readyState") == "complete" and text(browser, "link") == "connected",
-                 timeout=15, what="the page connected")
-        wait_for(lambda: watcher.truth, timeout=10, what="the simulator's truth")
-
+    commanders = []
+    with live_console(tmp_path, monkeypatch, "--maze", str(MAZES / "corridor.maze"), commanders=commanders) as live:
+        browser, watcher, session = live.browser, live.watcher, live.session
         browser.click("#btn-auto")
         wait_for(lambda: watcher.modes and watcher.modes[-1][1]["auto"], timeout=10, what="auto mode")
         wait_for(lambda: watcher.moved_since(0.0) > 0.03, timeout=40, what="the brain walking in auto")
         brain_like = Commander(session, "brain")  # a brain that keeps commanding through the Stop
+        commanders.append(brain_like)
         brain_like.start()
 
         pressed = time.monotonic()
@@ -78,8 +50,3 @@ def test_space_on_the_page_stops_the_brain_driven_robot_and_release_keeps_it_sti
         assert watcher.moved_since(t_release) < STILL_M, "the robot moved after Release without a manual command"
         assert text(browser, "mode-chip") == "MANUAL"
         browser.screenshot(tmp_path / "released.png")
-    finally:
-        if browser:
-            browser.close()
-        code, err = shut_down(proc, session, watcher, [brain_like] if brain_like else [])
-    assert code == 0, err[-3000:]

@@ -139,17 +139,16 @@ def _agreement_corpus():
 
 def test_fast_validator_agrees_with_the_reference():
     """The compiled validator decides valid messages alone, so it must never accept what
-    jsonschema refuses (nor refuse what it accepts), over real messages and field-wise mutations."""
-    from hexwire.schemas import _fast_validator, _validator
-    import fastjsonschema
+    jsonschema refuses (nor refuse what it accepts), over real messages and field-wise mutations;
+    a NaN or infinity it refuses and the reference accepts, and validate() names it."""
+    from hexwire.schemas import _all_finite, _fast_validator, _validator
 
     checked = 0
     for name, msg in _agreement_corpus():
-        try:
-            _fast_validator(name)(msg)
-            fast_ok = True
-        except fastjsonschema.JsonSchemaException:
-            fast_ok = False
-        assert fast_ok == _validator(name).is_valid(msg), (name, msg)
+        fast_ok = _fast_validator(name)(msg)
+        if _all_finite(msg):
+            assert fast_ok == _validator(name).is_valid(msg), (name, msg)
+        else:
+            assert not fast_ok, (name, msg)
         checked += 1
     assert checked > 1000

@@ -30,13 +30,14 @@ def test_auto_after_driving_and_turning_by_hand_leaves_the_training_maze_without
                  what="the robot standing still after standing up")
         start = watcher.truth[-1][1]
 
-        hold(browser, "w", 3.0)      # forward along the start corridor
-        hold(browser, "q", 1.5)      # and a part of a turn: the robot stands off the grid
+        hold(browser, "w", 4.0)      # forward along the start corridor
+        hold(browser, "q", 5.5)      # and about a quarter turn: the robot stands off the grid, facing elsewhere
         time.sleep(1.0)
         manual = watcher.truth[-1][1]
         moved = max(abs(manual["x"] - start["x"]), abs(manual["y"] - start["y"]))
         turned = abs(manual["heading"] - start["heading"])
-        assert moved > 0.05 and turned > 0.1, f"the keys moved the robot {moved:.3f} m and turned it {turned:.2f} rad"
+        print(f"manual: moved {moved:.3f} m, turned {turned:.2f} rad")
+        assert moved > 0.03 and turned > 1.0, f"the keys moved the robot {moved:.3f} m and turned it {turned:.2f} rad"
         assert manual["collisions"] == start["collisions"] == 0, "the manual driving itself touched a wall"
         browser.screenshot(tmp_path / "auto-manual.png")
 

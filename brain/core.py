@@ -62,6 +62,7 @@ class BrainState:
     tile: Tile = (0, 0)
     facing: int = N
     tile_map: TileMap = field(default_factory=TileMap)
+    known_map: TileMap | None = None   # a saved map (--map) the robot starts from at its start tile
     outside_tiles: int = 0
     votes: tuple = ()
     vote_ns: int = 0
@@ -87,9 +88,11 @@ def replace(obj, **changes):
     return new
 
 
-def initial_state(params: dict | None = None) -> BrainState:
+def initial_state(params: dict | None = None, tile_map: TileMap | None = None) -> BrainState:
+    """`tile_map`: a map saved by an earlier run from the same start (brain/mapfile.py); the robot
+    plans on it from the start, so it goes straight to a known exit."""
     p = params_mod.validate(params) if params is not None else params_mod.load()
-    return BrainState(params=p, geo=Geometry.from_schemas())
+    return BrainState(params=p, geo=Geometry.from_schemas(), tile_map=tile_map or TileMap(), known_map=tile_map)
 
 
 def _r(v: float) -> float:
@@ -167,7 +170,7 @@ def _on_mode(s: BrainState, msg: dict, out: _Out) -> BrainState:
         return s
     # Entering auto: wherever the robot was carried, the old map no longer holds.
     fresh = BrainState(params=s.params, geo=s.geo, auto=True, busy=s.busy, now_ns=s.now_ns, seq=s.seq,
-                       speed_mps=s.speed_mps, pid_offset=PidState(s.pid_offset.integral),
+                       tile_map=s.known_map or TileMap(), known_map=s.known_map, speed_mps=s.speed_mps, pid_offset=PidState(s.pid_offset.integral),
                        pid_heading=PidState(s.pid_heading.integral))
     return replace(fresh, phase="settle", since_ns=stamp)
 

@@ -4,12 +4,31 @@ candidate decision. The core acts on a candidate only when three in a row agree 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
-from .perception import OPEN, UNKNOWN, WALL, Perception
+from .perception import OPEN, UNKNOWN, WALL, Geometry, Perception
 from .tilemap import NAMES, Plan, Tile, TileMap, neighbour, plan, relative
 
 TURN_DECISIONS = {0: "go_forward", 1: "turn_left", -1: "turn_right", 2: "turn_around"}
 SIDE_TURNS = (("left", 1), ("ahead", 0), ("right", -1))
+RUN_TOLERANCE_M = 0.2      # a LIDAR reading this close to a whole number of tiles is a corridor's end
+RUN_HEADING_RAD = 0.15     # and only when the robot looks along the corridor within this much
+
+
+@lru_cache(maxsize=1)
+def _geometry() -> Geometry:
+    return Geometry.from_schemas()
+
+
+def lidar_run(seen: Perception, geo: Geometry) -> int | None:
+    """How many edges ahead the LIDAR shows open before a wall, from a tile centre; None when the
+    reading is not a whole number of tiles or the robot does not look along the corridor."""
+    if seen.lidar_m is None or (seen.heading_rad is not None and abs(seen.heading_rad) > RUN_HEADING_RAD):
+        return None
+    k = round((seen.lidar_m - geo.lidar_at_centre_m) / geo.tile_m)
+    if k < 0 or abs(seen.lidar_m - (geo.lidar_at_centre_m + k * geo.tile_m)) > RUN_TOLERANCE_M:
+        return None
+    return k
 
 
 @dataclass(frozen=True)
@@ -29,10 +48,13 @@ def _as_open(state: str) -> bool | None:
     return {OPEN: True, WALL: False, UNKNOWN: None}[state]
 
 
-def observe(m: TileMap, tile: Tile, facing: int, seen: Perception) -> tuple[TileMap, tuple]:
+def observe(m: TileMap, tile: Tile, facing: int, seen: Perception, geo: Geometry | None = None) -> tuple[TileMap, tuple]:
     """Record what is seen at `tile` (left, ahead, right of `facing`) and mark the tile visited.
     An obstacle ahead counts as a wall there; an ahead edge that cannot be told even when looked
-    at straight on is taken as a wall, so the robot does not come back to look at it forever."""
+    at straight on is taken as a wall, so the robot does not come back to look at it forever.
+    Down the corridor ahead, the LIDAR's reading of k tiles settles k open edges and a wall after
+    them (`TileMap.with_run`); no reading at all with walls beside is a line out of the maze (an
+    exit ray)."""
     ahead = WALL if seen.obstacle else seen.ahead
     states = {"left": seen.left.state, "ahead": ahead, "right": seen.right.state}
     openings = tuple(_as_open(states[name]) for name, _ in SIDE_TURNS)
@@ -42,11 +64,22 @@ def observe(m: TileMap, tile: Tile, facing: int, seen: Perception) -> tuple[Tile
             m = m.with_edge(tile, d, is_open)
         elif name == "ahead" and m.edge(tile, d) is None:
             m = m.with_edge(tile, d, False)
+    if not seen.obstacle and ahead == OPEN:
+        if seen.lidar_m is None:
+            m = m.with_exit(tile, facing)
+        else:
+            k = lidar_run(seen, geo or _geometry())
+            if k is not None and k >= 1:
+                m = m.with_run(tile, facing, k)
     return m.with_visit(tile), openings
 
 
 def _plan_reason(p: Plan, tile: Tile, facing: int) -> str:
     where = f"tile ({p.goal[0]}, {p.goal[1]})"
+    if p.kind == "exit":
+        if p.goal == tile and p.turn == 0:
+            return "the way out is straight ahead"
+        return f"towards the way out, {NAMES[p.goal_dir]} of {where}"
     if p.kind == "unseen":
         return f"look at the unseen {NAMES[p.goal_dir]} edge of {where}"
     if p.goal == tile and p.turn == 0:
@@ -58,18 +91,21 @@ def _plan_reason(p: Plan, tile: Tile, facing: int) -> str:
     return f"back towards {where}, open to unvisited ({nxt[0]}, {nxt[1]})"
 
 
-def decide(m: TileMap, tile: Tile, facing: int, seen: Perception, outside_tiles: int) -> Candidate:
+def decide(m: TileMap, tile: Tile, facing: int, seen: Perception, outside_tiles: int,
+           geo: Geometry | None = None) -> Candidate:
     """One candidate decision at a tile centre. `outside_tiles`: how many tiles in a row, up to the
-    one before this, saw nothing at all (the robot is leaving the maze)."""
+    one before this, saw nothing at all (the robot is leaving the maze). A tile that sees nothing
+    (the exit tile itself when the corridors beside it are long) makes straight on from it an exit
+    of the map (a saved map's way out)."""
     if seen.sees_nothing:
         openings = (True, True, True)
         if outside_tiles >= 1:
             return Candidate("exited", "no wall within sensor range for two tiles: out of the maze",
-                             openings, 0, m.with_visit(tile))
-        return Candidate("go_forward", "no wall within sensor range: leaving the maze", openings, 0,
-                         m.with_visit(tile))
+                             openings, 0, m)
+        m2 = m.with_exit(tile, facing).with_visit(tile)
+        return Candidate("go_forward", "no wall within sensor range: leaving the maze", openings, 0, m2)
 
-    m2, openings = observe(m, tile, facing, seen)
+    m2, openings = observe(m, tile, facing, seen, geo)
     if seen.obstacle and m2.edge(tile, facing) is False and openings[1] is False:
         prefix = "obstacle under the nose, taken as a wall ahead; "
     else:

@@ -4,9 +4,10 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 from hexwire import progress
-from hexwire.brain import params
+from hexwire.brain import mapfile, params
 from hexwire.sim.maze import load as load_maze
 from hexwire.sim.options import DEFAULT_FIRMWARE, FIRMWARES, add_world_arguments, sim_options, world_options
 from hexwire.sim.scenario import harness
@@ -30,6 +31,10 @@ def register(sub) -> None:
     s.add_argument("--sensor-hz", type=float, default=50.0, metavar="HZ",
                    help="the edge's sensor poll rate (default 50: the IRs refresh at 20 Hz; 0 = as fast as the "
                    "bus allows, the live default, about half the speed)")
+    s.add_argument("--map", metavar="FILE", help="start from the map an earlier run from the same start saved "
+                   "(--save-map): the robot goes straight to the exit it knows")
+    s.add_argument("--save-map", metavar="FILE", help="write the brain's map to FILE at the end of the run "
+                   "(JSON, schemas/map.schema.json; atomically)")
     s.add_argument("--json", action="store_true", help="print the summary as JSON")
     s.add_argument("--record", metavar="FILE", help="also write every message of the run to this MCAP file, "
                    "log time = simulated time (how the golden recordings in recordings/ are made)")
@@ -41,9 +46,12 @@ def run_scenario(args) -> int:
         return fail(args.command, f"--timeout {args.timeout}: must be a positive number of seconds")
     try:
         p = params.load(args.params)
+        known = mapfile.load(args.map) if args.map else None
         maze = load_maze(args.maze)
         world = world_options(args, maze)
         sim_options(args.firmware, **world)  # refused before a --record file is made
+        if args.save_map and not Path(args.save_map).resolve().parent.is_dir():
+            raise ValueError(f"--save-map {args.save_map}: no such folder")
     except (ValueError, OSError) as exc:
         return fail(args.command, str(exc))
     recorder = None
@@ -57,8 +65,8 @@ def run_scenario(args) -> int:
         with progress.bar(f"scenario {maze.name} seed {args.seed}", " sim s") as b:
             result = harness.run(maze, seed=args.seed, params=p, timeout_s=args.timeout, sensor_hz=args.sensor_hz,
                                  on_message=recorder.on_message if recorder else None, firmware=args.firmware,
-                                 progress=progress.tracker(b), **world)
-    except (ValueError, RuntimeError) as exc:  # a bad seed; a missing or failing AVR image (FirmwareError, AvrFault)
+                                 progress=progress.tracker(b), tile_map=known, save_map=args.save_map, **world)
+    except (ValueError, RuntimeError) as exc:  # a bad seed; a missing or failing AVR image (FirmwareError, AvrFault); --save-map not writable (MapFileError)
         return fail(args.command, str(exc))
     finally:
         if recorder:
@@ -70,7 +78,7 @@ def run_scenario(args) -> int:
         verdict = "left the maze" if s["exited"] else "did not leave the maze"
         print(f"{s['maze']} seed {s['seed']}, {s['firmware']} firmware: {verdict} in {s['sim_time_s']:.1f} s simulated, "
               f"{s['collisions']} collisions, path {s['path_length_m']:.2f} m "
-              f"(shortest {s['optimal_path_m']:.2f} m), real-time factor {result.real_time_factor:.1f}")
+              f"(shortest {s['optimal_path_m']:.2f} m), {result.tiles_walked} tiles walked, real-time factor {result.real_time_factor:.1f}")
         if result.decisions:
             last = result.decisions[-1]
             print(f"last decision: {last['decision']}: {last['reason']}")

@@ -11,7 +11,8 @@ import time
 from dataclasses import dataclass, field
 
 from hexwire import schemas
-from hexwire.brain import core
+from hexwire.brain import core, mapfile
+from hexwire.brain.tilemap import TileMap
 from hexwire.edge.buses import SimBus
 from hexwire.edge.clock import SimClock
 from hexwire.edge.config import UNITS, EdgeConfig
@@ -36,6 +37,7 @@ class Result:
     tiles_walked: int = 0                  # moves of the body centre from one maze tile to another (truth)
     collisions_at_start: int = 0           # collisions before the start button (standing up where it was put)
     wall_s: float = 0.0                    # real time the run took (for the real-time factor)
+    tile_map: TileMap | None = None        # the brain's map at the end (what --save-map writes)
 
     @property
     def ok(self) -> bool:
@@ -48,7 +50,8 @@ class Result:
 
 def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.0, robot: str = "hex1",
         sensor_hz: float = SENSOR_HZ, on_message=None, firmware: str = "host", spi_hz: int | None = None,
-        progress=None, slip: float = 0.0, start_pose: tuple[float, float, float] | None = None) -> Result:
+        progress=None, slip: float = 0.0, start_pose: tuple[float, float, float] | None = None,
+        tile_map: TileMap | None = None, save_map=None) -> Result:
     """Run until the robot has left the maze, the brain has given up, or timeout_s of simulated
     time. sensor_hz: the edge's sensor poll rate (0: as fast as the bus allows, the live
     default). `on_message(name, msg)`, if given, sees every message published on the way.
@@ -57,7 +60,10 @@ def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.
     None), if given, about every PROGRESS_EVERY_S of simulated time. slip and start_pose: as the
     Simulator takes them (`--slip`, `--start-pose`). Result.tiles_walked counts the body centre's
     moves from one tile of the maze to another, from the true pose (nothing the brain sees);
-    Result.collisions_at_start those the robot made standing up, before the brain was started."""
+    Result.collisions_at_start those the robot made standing up, before the brain was started.
+    tile_map: a map saved by an earlier run from the same start (brain/mapfile.py `load`), which the
+    brain starts from; save_map: a path the brain's map is written to at the end (atomically), as
+    Result.tile_map holds it."""
 
     # only what differs from the simulator's defaults
     sim_kw = sim_options(firmware, slip=slip, start_pose=start_pose)
@@ -66,7 +72,7 @@ def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.
     clock = SimClock(sim)
     cfg = EdgeConfig.defaults(robot=robot, sensor_hz=sensor_hz, **({"spi_hz": spi_hz} if spi_hz else {}))
     edge = EdgeRunner({u: SimBus(sim, u, cfg.spi_hz) for u in UNITS}, clock, cfg)
-    brain = core.initial_state(params)
+    brain = core.initial_state(params, tile_map=tile_map)
     result = Result(summary={})
 
     pending: list = [Liveliness(schemas.key("alive", robot, role="brain", id="scenario"), True)]
@@ -117,5 +123,8 @@ def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.
         if not pending:
             clock.wait_until(max(edge.next_wake_ns(), now + 1))
     result.summary = sim.summary()
+    result.tile_map = brain.tile_map
+    if save_map is not None:
+        mapfile.save(save_map, brain.tile_map, sim.maze.tile, maze=sim.maze.name)
     result.wall_s = time.perf_counter() - started
     return result

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import logging
 import signal
+from pathlib import Path
 
 from hexwire import schemas
-from hexwire.brain import core, params
+from hexwire.brain import core, mapfile, params
 from hexwire.brain.node import BrainNode
 from hexwire.usage import fail
 from hexwire.zsession import open_session
@@ -22,6 +23,10 @@ def register(sub) -> None:
     b.add_argument("--zenoh-config", metavar="FILE", help="a zenoh config file (default: peer mode, multicast "
                    "scouting off, loopback only: the hexwire hub on tcp/127.0.0.1:7447, see hexwire/zsession.py)")
     b.add_argument("--node-id", metavar="ID", help="id in the liveliness token hex/<r>/alive/brain/<id> (default: the zenoh session id)")
+    b.add_argument("--map", metavar="FILE", help="start from a map an earlier run from the same start saved "
+                   "(--save-map): the robot goes straight to the exit it knows")
+    b.add_argument("--save-map", metavar="FILE", help="write the brain's map to FILE (JSON, schemas/map.schema.json; "
+                   "atomically) when the robot has left the maze and when the brain stops")
     b.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (default: until SIGINT/SIGTERM)")
     b.set_defaults(run=run_brain)
 
@@ -30,11 +35,14 @@ def run_brain(args) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s brain %(levelname)s %(message)s")
     try:
         schemas.key("alive", args.robot, role="brain", id="x")
-        state = core.initial_state(params.load(args.params))
+        known = mapfile.load(args.map) if args.map else None
+        state = core.initial_state(params.load(args.params), tile_map=known)
+        if args.save_map and not Path(args.save_map).resolve().parent.is_dir():
+            raise ValueError(f"--save-map {args.save_map}: no such folder")
     except (ValueError, params.ParamError) as exc:
         return fail(args.command, str(exc))
     try:
-        node = BrainNode(state, open_session(args.zenoh_config), args.robot, args.node_id)
+        node = BrainNode(state, open_session(args.zenoh_config), args.robot, args.node_id, save_map=args.save_map)
     except Exception as exc:  # ZenohSessionError names the cause; zenoh's own errors too
         return fail(args.command, f"cannot start the zenoh session: {exc}")
     signal.signal(signal.SIGTERM, lambda *_: node.stop())

@@ -18,7 +18,7 @@ from hexwire import payload, schemas
 from hexwire.refusals import Refusals
 from hexwire.stopflag import StopFlag
 
-from . import core
+from . import core, mapfile
 
 log = logging.getLogger("hexwire.brain")
 SUBSCRIBED = ("sensor_ranges", "motor_status", "mode")
@@ -28,9 +28,13 @@ INBOX_LIMIT = 10_000  # inputs waiting for the loop; beyond it a flood is droppe
 
 
 class BrainNode:
-    def __init__(self, state: core.BrainState, session: zenoh.Session, robot: str = "hex1", node_id: str | None = None):
-        """`session`: an open zenoh session (hexwire.zsession.open_session); the node closes it."""
+    def __init__(self, state: core.BrainState, session: zenoh.Session, robot: str = "hex1", node_id: str | None = None,
+                 save_map=None):
+        """`session`: an open zenoh session (hexwire.zsession.open_session); the node closes it.
+        `save_map`: a path the brain's map is written to (atomically) when the robot has left the
+        maze and when the node closes."""
         self.state = state
+        self.save_map = save_map
         self.robot = robot
         self.keys = {n: schemas.key(n, robot) for n in SUBSCRIBED + PUBLISHED + ("params_brain",)}
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
@@ -84,6 +88,8 @@ class BrainNode:
         for name, msg in outs:
             if name in self._publishers:
                 self._publishers[name].put(schemas.canonical_json(msg))
+                if name == "brain_decision" and msg["decision"] == "exited":
+                    self.write_map()
             elif name == "params_refused":
                 self._refuse("params_brain", "schema", msg["reason"])
             elif name == "params_in_force":
@@ -144,6 +150,19 @@ class BrainNode:
     def stop(self) -> None:
         self._stop.set()
 
+    def write_map(self) -> bool:
+        """Write the brain's map to `save_map` (if given); a failure is logged, never raised."""
+        if self.save_map is None:
+            return False
+        try:
+            mapfile.save(self.save_map, self.state.tile_map, self.state.geo.tile_m)
+        except mapfile.MapFileError as exc:
+            log.error("%s", exc)
+            return False
+        log.info("map written to %s (%d tiles visited)", self.save_map, len(self.state.tile_map.visited))
+        return True
+
     def close(self) -> None:
+        self.write_map()
         self._token.undeclare()
         self.session.close()

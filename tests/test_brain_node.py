@@ -10,8 +10,9 @@ import pytest
 import zenoh
 
 from hexwire import schemas
-from hexwire.brain import initial_state, params
+from hexwire.brain import initial_state, mapfile, params
 from hexwire.brain.node import BrainNode
+from hexwire.brain.tilemap import N, TileMap
 from test_brain_perception import readings
 
 
@@ -120,3 +121,25 @@ def test_hostile_payloads_on_every_input_are_refused_counted_and_the_node_serves
     assert wait_for(lambda: stats and stats[-1]["refused"].get("sensor_ranges.too_deep") == 2, timeout=5)
     schemas.validate("brain_stats", stats[-1])
     del sub
+
+
+def test_the_node_writes_its_map_when_the_robot_exits_and_when_it_closes(tmp_path):
+    known = TileMap().with_visit((0, 0)).with_edge((0, 0), N, True).with_exit((0, 0), N)
+    saved = tmp_path / "m.json"
+    node = BrainNode(initial_state(tile_map=known), zenoh.open(conf(listen=[f"tcp/127.0.0.1:{free_port()}"])), "hex7",
+                     "t2", save_map=saved)
+    try:
+        node._step([("mode", {"stamp_ns": 0, "seq": 0, "auto": True, "stopped": False, "reason": "test"})])
+        assert node.state.tile_map == known                   # Auto starts from the map it was given
+        blank = {"ir_down": None, "ir_fl": None, "ir_bl": None, "ir_fr": None, "ir_br": None, "lidar": None}
+        for k in range(1, 400):                                # nothing in range: out of the maze
+            outs = node._step([("sensor_ranges", {"stamp_ns": k * 50_000_000, "seq": k, **blank})])
+            if any(n == "brain_decision" and m["decision"] == "exited" for n, m in outs):
+                break
+        else:
+            raise AssertionError("never exited")
+        assert saved.is_file() and ((0, 0), N) in mapfile.load(saved).exits
+        saved.unlink()
+    finally:
+        node.close()
+    assert mapfile.load(saved).visited == node.state.tile_map.visited

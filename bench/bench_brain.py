@@ -2,13 +2,18 @@
 brain in one process), in the ideal world and in a less ideal one (slip 0.05 and a start pose
 jittered up to +-0.12 m and +-0.4 rad off the start tile's centre and heading, seeded), side by side
 in one run: exit time, tiles walked, the reference explorer's tiles (tests/reference_explorer.py:
-nearest frontier knowing only the walls of tiles visited; its best and worst tie-break order),
+nearest frontier knowing only the walls of tiles visited; with its default tie-break order, the
+fair reference, and its best and worst order per maze, which only hindsight can choose),
 simulated seconds per tile, RMS centre offset, collisions (and how many of them the robot made
 standing up where it was put, before the brain started), and the totals. Prints figures; never
 fails on a slow machine.
 
     .venv/bin/python bench/bench_brain.py [--set full|small] [--sizes 3 4 5 6 7 8] [--seeds 0 1 2] \\
-        [--loops 0 3] [--jobs 2] [--sensor-hz 50]
+        [--loops 0 3] [--jobs 2] [--sensor-hz 50] [--tile-graph]
+
+`--tile-graph`: no simulator, the brain's decisions walked on each maze's tile graph with perfect
+sensors (tests/tile_walker.py), against the reference explorer, and a second run with the map of
+the first; seconds for a set.
 
 Generated mazes (sim/mazegen.py; maze seed = run seed) start in a cell furthest from the exit;
 `--loops 0 3`: perfect, and braided with three walls knocked out. A run that does not leave the
@@ -32,7 +37,8 @@ from hexwire.sim.scenario import harness as scenario
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
-from reference_explorer import best_and_worst, side_of  # noqa: E402  (tests/, not a hexwire module)
+from reference_explorer import best_and_worst, explore, side_of  # noqa: E402  (tests/, not a hexwire module)
+from tile_walker import walk  # noqa: E402  (tests/: the brain's decisions on the tile graph)
 
 SETS = {"full": {"sizes": [3, 4, 5, 6, 7, 8], "seeds": [0, 1, 2], "loops": [0, 3]},
         "small": {"sizes": [3, 5, 8], "seeds": [0, 1], "loops": [0, 3]}}
@@ -72,9 +78,10 @@ def one_run(job) -> dict:
     timeout = 60.0 + 30.0 * maze.rows * maze.cols
     r = scenario.run(maze, seed=seed, timeout_s=timeout, sensor_hz=sensor_hz, **kw)
     best, worst = best_and_worst(maze, maze.start, side_of(maze.start_heading))
+    default = explore(maze, maze.start, side_of(maze.start_heading))
     s = r.summary
     return {"maze": label, "world": world, "seed": seed, "exited": bool(s["exited"]), "t": s["sim_time_s"],
-            "tiles": r.tiles_walked, "ref_best": best.tiles, "ref_worst": worst.tiles,
+            "tiles": r.tiles_walked, "ref": default.tiles, "ref_best": best.tiles, "ref_worst": worst.tiles,
             "shortest": maze.shortest_path_cells(), "rms": s["rms_center_offset_m"], "coll": s["collisions"],
             "coll0": r.collisions_at_start,
             "rtf": r.real_time_factor, "last": r.decisions[-1]["reason"] if r.decisions else ""}
@@ -84,14 +91,14 @@ def fmt(v, spec):
     return "-" if v is None else format(v, spec)
 
 
-HEAD = (f"{'maze':<16} {'world':<9} {'seed':>4} {'out':>4} {'t_exit s':>8} {'tiles':>5} {'ref b/w':>7} "
+HEAD = (f"{'maze':<16} {'world':<9} {'seed':>4} {'out':>4} {'t_exit s':>8} {'tiles':>5} {'ref':>4} {'ref b/w':>7} "
         f"{'short':>5} {'s/tile':>6} {'rms m':>6} {'coll':>4} {'at 0':>4} {'RTF':>5}")
 
 
 def row(r: dict) -> str:
     per_tile = r["t"] / r["tiles"] if r["exited"] and r["tiles"] else None
     return (f"{r['maze']:<16} {r['world']:<9} {r['seed']:>4} {('yes' if r['exited'] else 'NO'):>4} "
-            f"{fmt(r['t'] if r['exited'] else None, '8.1f')} {r['tiles']:>5} "
+            f"{fmt(r['t'] if r['exited'] else None, '8.1f')} {r['tiles']:>5} {r['ref']:>4} "
             f"{str(r['ref_best']) + '/' + str(r['ref_worst']):>7} {r['shortest']:>5} {fmt(per_tile, '6.2f')} "
             f"{r['rms']:>6.3f} {r['coll']:>4} {r['coll0']:>4} {r['rtf']:>5.1f}"
             + ("" if r["exited"] else f"  last: {r['last']}"))
@@ -107,6 +114,7 @@ def totals(results: list[dict]) -> None:
         out = [r for r in rs if r["exited"]]
         clean = [r for r in out if r["coll"] == 0]
         tiles = sum(r["tiles"] for r in out)
+        default = sum(r["ref"] for r in out)
         best = sum(r["ref_best"] for r in out)
         worst = sum(r["ref_worst"] for r in out)
         t = sum(r["t"] for r in out)
@@ -114,13 +122,40 @@ def totals(results: list[dict]) -> None:
               f"{sum(r['coll'] for r in rs)} collisions in all, {sum(r['coll0'] for r in rs)} of them standing up "
               f"(before the brain started), in {sum(1 for r in rs if r['coll0'])} runs")
         if out:
-            print(f"    tiles walked {tiles} vs the reference explorer's {best} (best order) / {worst} (worst order): "
+            print(f"    tiles walked {tiles} vs the reference explorer's {default} (its default order, ahead left right "
+                  f"back): {tiles / default:.2f}x; {best} (best order) / {worst} (worst order): "
                   f"{tiles / best:.2f}x / {tiles / worst:.2f}x; shortest paths {sum(r['shortest'] for r in out)}")
             print(f"    simulated time per tile walked {t / tiles:.2f} s ({t:.0f} s over {tiles} tiles); "
                   f"median per run {statistics.median(r['t'] / r['tiles'] for r in out if r['tiles']):.2f} s; "
                   f"median tiles/reference best {statistics.median(r['tiles'] / r['ref_best'] for r in out if r['ref_best']):.2f}")
             print(f"    median exit time {statistics.median(r['t'] for r in out):.1f} s, "
                   f"median RMS centre offset {statistics.median(r['rms'] for r in out):.3f} m")
+
+
+def tile_graph(sets) -> None:
+    """The brain's decisions walked on each maze's tile graph (tests/tile_walker.py: perfect sensors,
+    no simulator; seconds for the whole set), then a second run with the first run's map."""
+    head = f"{'maze':<16} {'tiles':>5} {'ref':>4} {'ref b/w':>7} {'short':>5} {'2nd':>4} {'turns':>5}"
+    print(head)
+    print("-" * len(head))
+    tot = {"tiles": 0, "ref": 0, "best": 0, "worst": 0, "short": 0, "second": 0}
+    for label, source, _seed in sets:
+        maze = _maze(source)
+        first = walk(maze)
+        second = walk(maze, first.tile_map)
+        heading = side_of(maze.start_heading)
+        best, worst = best_and_worst(maze, maze.start, heading)
+        row = {"tiles": first.tiles, "ref": explore(maze, maze.start, heading).tiles, "best": best.tiles,
+               "worst": worst.tiles, "short": maze.shortest_path_cells(), "second": second.tiles}
+        for k in tot:
+            tot[k] += row[k]
+        print(f"{label:<16} {row['tiles']:>5} {row['ref']:>4} {str(best.tiles) + '/' + str(worst.tiles):>7} "
+              f"{row['short']:>5} {row['second']:>4} {first.turns:>5}" + ("" if first.exited else "  NOT OUT"))
+    print()
+    print(f"tile graph: tiles walked {tot['tiles']} vs the reference explorer's {tot['ref']} (default order): "
+          f"{tot['tiles'] / tot['ref']:.2f}x; {tot['best']} (best order) / {tot['worst']} (worst order): "
+          f"{tot['tiles'] / tot['best']:.2f}x / {tot['tiles'] / tot['worst']:.2f}x; shortest paths {tot['short']}; "
+          f"second runs with the first run's map {tot['second']} ({tot['second'] / tot['short']:.3f}x the shortest)")
 
 
 def main(argv=None) -> int:
@@ -135,15 +170,21 @@ def main(argv=None) -> int:
     ap.add_argument("--jobs", type=int, default=1, metavar="N", help="runs side by side (processes; default 1)")
     ap.add_argument("--sensor-hz", type=float, default=scenario.SENSOR_HZ, metavar="HZ",
                     help="edge sensor poll rate (0: as fast as the bus allows)")
+    ap.add_argument("--tile-graph", action="store_true", help="no simulator: the brain's decisions on each "
+                    "maze's tile graph with perfect sensors (seconds), and a second run with the first run's map")
     args = ap.parse_args(argv)
     chosen = SETS[args.set]
     sizes, seeds, loops = (args.sizes or chosen["sizes"]), (args.seeds or chosen["seeds"]), \
         (args.loops or chosen["loops"])
+    if args.tile_graph:
+        tile_graph(list(mazes(sizes, seeds, loops, not args.no_shipped)))
+        return 0
 
     jobs = [(label, source, seed, world, args.sensor_hz)
             for label, source, seed in mazes(sizes, seeds, loops, not args.no_shipped) for world in args.worlds]
     print(f"slip+pose: slip {SLIP}, start pose within +-{JITTER_M} m and +-{JITTER_RAD} rad of the start tile's "
-          f"centre and heading; ref b/w: the reference explorer's tiles, best/worst tie-break order; "
+          f"centre and heading; ref: the reference explorer's tiles with its default tie-break order (ahead, left, "
+          f"right, back), ref b/w: with its best/worst order (chosen per maze, knowing the maze); "
           f"short: the shortest path's tiles; at 0: collisions standing up, before the brain started")
     print(HEAD)
     print("-" * len(HEAD))

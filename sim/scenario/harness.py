@@ -28,6 +28,15 @@ BOOT_S = 2.0          # the motor unit stands up before the start button is pres
 # about 225 Hz at 25 kHz SPI), whose cost is mostly repeated frames.
 SENSOR_HZ = 50.0
 PROGRESS_EVERY_S = 0.5
+# A move to another tile counts once the body centre is this far inside it: the gait sways the body
+# by a few centimetres, and on a tile boundary that would count a move back and forth.
+TILE_MARGIN_M = 0.1
+
+
+def _inside_by(maze, cell, x: float, y: float, margin: float) -> bool:
+    cx, cy = maze.cell_centre(*cell)
+    half = maze.tile / 2 - margin
+    return abs(x - cx) <= half and abs(y - cy) <= half
 
 
 @dataclass
@@ -59,7 +68,8 @@ def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.
     spi_hz: the edge's SPI clock (default: the edge's, within the units' cap). progress(simulated s,
     None), if given, about every PROGRESS_EVERY_S of simulated time. slip and start_pose: as the
     Simulator takes them (`--slip`, `--start-pose`). Result.tiles_walked counts the body centre's
-    moves from one tile of the maze to another, from the true pose (nothing the brain sees);
+    moves from one tile of the maze to another, from the true pose (nothing the brain sees), each
+    once the body is TILE_MARGIN_M inside the new tile (no flicker on a boundary);
     Result.collisions_at_start those the robot made standing up, before the brain was started.
     tile_map: a map saved by an earlier run from the same start (brain/mapfile.py `load`), which the
     brain starts from; save_map: a path the brain's map is written to at the end (atomically), as
@@ -114,7 +124,7 @@ def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.
                 elif out_name == "brain_decision":
                     result.decisions.append(msg)
         here = sim.maze.cell_at(sim.body.x, sim.body.y)
-        if here is not None and here != tile:
+        if here is not None and here != tile and _inside_by(sim.maze, here, sim.body.x, sim.body.y, TILE_MARGIN_M):
             if tile is not None:
                 result.tiles_walked += 1
             tile = here

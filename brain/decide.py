@@ -1,5 +1,10 @@
 """The decision rules at a tile centre: what the robot sees there, plus the tile map, gives one
-candidate decision. The core acts on a candidate only when three in a row agree (votes.py)."""
+candidate decision. The core acts on a candidate only when three in a row agree (votes.py).
+
+The LIDAR's corridor run is read as from the tile centre (`lidar_run`): a reading taken up to
+0.2 m along the corridor from it still gives the right count of tiles (further off, it matches no
+whole number of tiles and only the edge ahead is recorded), so `decide` may be called on the move
+near a tile centre too."""
 
 from __future__ import annotations
 

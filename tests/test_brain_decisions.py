@@ -1,29 +1,19 @@
 """Decision rules, the 3-vote filter, the tile map and the exploration, at tile level: what the robot
 would see at each tile centre of a real maze file, fed to the real decision code."""
 
-import math
-
 import pytest
 
 from hexwire.brain.decide import decide
 from hexwire.sim.mazegen import generate
-from hexwire.brain.perception import OPEN, UNKNOWN, WALL, Perception, Side
-from hexwire.brain.tilemap import E, N, S, W, TileMap, edge_key, neighbour, plan, relative
+from hexwire.brain.perception import OPEN, UNKNOWN, WALL
+from hexwire.brain.tilemap import E, N, S, W, TileMap, edge_key, plan, relative
 from hexwire.brain.votes import vote
 from hexwire.sim import maze as maze_mod
 from hexwire.sim.maze import MAZES_DIR
 
+from tile_walker import NOTHING, seen, walk
+
 MAZES = MAZES_DIR
-COMPASS = "nesw"                       # clockwise, as tilemap's N, E, S, W
-STEP = {"n": (-1, 0), "e": (0, 1), "s": (1, 0), "w": (0, -1)}
-
-
-def seen(left=WALL, ahead=WALL, right=WALL, lidar=0.3, obstacle=False):
-    side = lambda s: Side(s, 0.0 if s == WALL else None, 0.4 if s == WALL else None)
-    return Perception(side(left), side(right), ahead, lidar, 0.0, 0.0, obstacle)
-
-
-NOTHING = Perception(Side(OPEN, None, None), Side(OPEN, None, None), OPEN, None, None, None, False, True)
 
 
 # ---- the 3-vote filter ------------------------------------------------------------------------
@@ -137,58 +127,11 @@ def test_tile_map_edges_are_shared_and_immutable():
 
 # ---- exploration of whole mazes -----------------------------------------------------------------
 
-def _reach(mz, r, c, d):
-    """Cells beyond (r, c) in direction d before a wall; None when the line leaves the maze."""
-    k = 0
-    while not mz.has_wall(r, c, d):
-        r, c = r + STEP[d][0], c + STEP[d][1]
-        if not (0 <= r < mz.rows and 0 <= c < mz.cols):
-            return None
-        k += 1
-    return k
-
-
-def tile_view(mz, r, c, d):
-    """What the robot sees at the centre of cell (r, c) facing compass d: perfect sensors with the
-    IRs' 1.5 m range (a side IR reads 0.32 m to its own tile's wall, 1.12 m to the next one)."""
-    if not (0 <= r < mz.rows and 0 <= c < mz.cols):
-        return NOTHING
-    left, right = COMPASS[(COMPASS.index(d) - 1) % 4], COMPASS[(COMPASS.index(d) + 1) % 4]
-    ahead = _reach(mz, r, c, d)
-    lidar = None if ahead is None else 0.3 + 0.8 * ahead
-    sides = [_reach(mz, r, c, s) for s in (left, right)]
-    blank = lidar is None and all(k is None or 0.32 + 0.8 * k > 1.5 for k in sides)
-    state = lambda k: WALL if k == 0 else OPEN
-    v = seen(state(sides[0]), WALL if ahead == 0 else OPEN, state(sides[1]), lidar=lidar)
-    return Perception(v.left, v.right, v.ahead, v.lidar_m, v.heading_rad, v.offset_m, False, blank)
-
-
-def explore(text, limit=4000):
-    """Walk a maze tile by tile on the brain's decisions; return (exited, tiles walked, turns)."""
-    mz = maze_mod.parse(text)
-    compass = {0.0: "e", math.pi / 2: "n", math.pi: "w", -math.pi / 2: "s"}[mz.start_heading]
-    (r, c), d = mz.start, compass
-    m, tile, facing, outside, walked, turns = TileMap(), (0, 0), N, 0, 0, 0
-    for _ in range(limit):
-        view = tile_view(mz, r, c, d)
-        cand = decide(m, tile, facing, view, outside)
-        m = cand.tile_map
-        if cand.decision == "exited":
-            return not (0 <= r < mz.rows and 0 <= c < mz.cols), walked, turns
-        if cand.decision == "stop":
-            return False, walked, turns
-        if cand.decision == "go_forward":
-            inside = 0 <= r < mz.rows and 0 <= c < mz.cols
-            assert not (inside and mz.has_wall(r, c, d)), f"walked into a wall at {(r, c, d)}"
-            outside = outside + 1 if view.sees_nothing else 0
-            r, c = r + STEP[d][0], c + STEP[d][1]
-            tile = neighbour(tile, facing)
-            walked += 1
-        else:
-            facing = relative(facing, cand.turn)
-            d = COMPASS[(COMPASS.index(d) - cand.turn) % 4]
-            turns += 1
-    raise AssertionError("no exit within the step limit")
+def explore(text):
+    """Walk a maze tile by tile on the brain's decisions (tests/tile_walker.py); return (exited,
+    one-tile walks, quarter turns)."""
+    w = walk(maze_mod.parse(text))
+    return w.exited, w.steps, w.turns
 
 
 @pytest.mark.parametrize("name", sorted(p.name for p in MAZES.glob("*.maze")))

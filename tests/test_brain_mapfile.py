@@ -8,6 +8,7 @@ import pytest
 from hexwire.brain import mapfile
 from hexwire.brain.mapfile import MapFileError
 from hexwire.brain.tilemap import E, N, W, TileMap
+from hexwire.cli import main
 
 
 def sample() -> TileMap:
@@ -74,3 +75,13 @@ def test_a_missing_file_and_an_unwritable_place_are_named(tmp_path):
         mapfile.load(tmp_path / "nope.json")
     with pytest.raises(MapFileError, match="cannot write"):
         mapfile.save(tmp_path / "no" / "m.json", TileMap(), 0.8)
+
+
+def test_hexwire_brain_refuses_a_bad_map_before_it_starts(tmp_path, capsys):
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"format": "hexwire-map", "version": 1}')
+    assert main(["brain", "--map", str(bad), "--duration", "0.1"]) == 2
+    err = capsys.readouterr().err
+    assert f"hexwire brain: map file {bad}: not a hexwire map" in err
+    assert main(["brain", "--save-map", str(tmp_path / "no" / "m.json"), "--duration", "0.1"]) == 2
+    assert "--save-map" in capsys.readouterr().err

@@ -29,7 +29,7 @@ def lidar_run(seen: Perception, geo: Geometry) -> int | None:
     """How many edges ahead the LIDAR shows open before a wall, from a tile centre; None when the
     reading is not a whole number of tiles or the robot does not look along the corridor."""
     if seen.lidar_m is None or (seen.heading_rad is not None and abs(seen.heading_rad) > RUN_HEADING_RAD):
-        return None
+        return None     # yawed, the beam may end on a side wall
     k = round((seen.lidar_m - geo.lidar_at_centre_m) / geo.tile_m)
     if k < 0 or abs(seen.lidar_m - (geo.lidar_at_centre_m + k * geo.tile_m)) > RUN_TOLERANCE_M:
         return None
@@ -69,8 +69,9 @@ def observe(m: TileMap, tile: Tile, facing: int, seen: Perception, geo: Geometry
             m = m.with_edge(tile, d, is_open)
         elif name == "ahead" and m.edge(tile, d) is None:
             m = m.with_edge(tile, d, False)
-    if not seen.obstacle and ahead == OPEN:
-        if seen.lidar_m is None:
+    looks_along = seen.heading_rad is None or abs(seen.heading_rad) <= RUN_HEADING_RAD
+    if not seen.obstacle and ahead == OPEN and looks_along:
+        if seen.lidar_m is None:      # (yawed, the beam could leave through a gap off to one side)
             m = m.with_exit(tile, facing)
         else:
             k = lidar_run(seen, geo or _geometry())

@@ -3,6 +3,8 @@ on the tile graph of generated mazes against the reference explorer (tests/refer
 and on a second run with the map of the first (tests/tile_walker.py: the brain's decisions with
 perfect sensors, no simulator)."""
 
+from dataclasses import replace
+
 import pytest
 
 from hexwire.brain import mapfile
@@ -50,6 +52,14 @@ def test_no_lidar_reading_with_walls_beside_is_an_exit_straight_ahead():
     assert c.tile_map.exits == {((0, 0), N)}
     assert (c.decision, c.reason) == ("go_forward", "the way out is straight ahead")
     assert c.tile_map.exit_at((0, 3), N) and not c.tile_map.exit_at((0, -1), N) and not c.tile_map.exit_at((1, 1), N)
+
+
+def test_yawed_no_reading_and_a_far_reading_are_not_trusted():
+    yawed = lambda **kw: replace(seen(**kw), heading_rad=0.3)
+    c = decide(TileMap(), (0, 0), N, yawed(ahead=OPEN, lidar=None), 0)
+    assert c.tile_map.exits == frozenset() and c.tile_map.edge((0, 0), N) is True
+    c = decide(TileMap(), (0, 0), N, yawed(ahead=OPEN, lidar=0.3 + 0.8 * 3), 0)
+    assert c.tile_map.edge((0, 1), N) is None
 
 
 def test_a_wall_seen_across_an_exit_ray_forgets_it():

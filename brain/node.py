@@ -151,8 +151,9 @@ class BrainNode:
         self._stop.set()
 
     def write_map(self) -> bool:
-        """Write the brain's map to `save_map` (if given); a failure is logged, never raised."""
-        if self.save_map is None:
+        """Write the brain's map to `save_map` (if given and the map holds a visited tile: a brain
+        stopped before it explored leaves an earlier file alone); a failure is logged, never raised."""
+        if self.save_map is None or not self.state.tile_map.visited:
             return False
         try:
             mapfile.save(self.save_map, self.state.tile_map, self.state.geo.tile_m)

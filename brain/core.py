@@ -170,7 +170,8 @@ def _on_mode(s: BrainState, msg: dict, out: _Out) -> BrainState:
         return s
     # Entering auto: wherever the robot was carried, the old map no longer holds.
     fresh = BrainState(params=s.params, geo=s.geo, auto=True, busy=s.busy, now_ns=s.now_ns, seq=s.seq,
-                       tile_map=s.known_map or TileMap(), known_map=s.known_map, speed_mps=s.speed_mps, pid_offset=PidState(s.pid_offset.integral),
+                       tile_map=s.known_map or TileMap(), known_map=s.known_map,  # a --map holds at the start tile
+                       speed_mps=s.speed_mps, pid_offset=PidState(s.pid_offset.integral),
                        pid_heading=PidState(s.pid_heading.integral))
     return replace(fresh, phase="settle", since_ns=stamp)
 

@@ -122,8 +122,8 @@ def totals(results: list[dict]) -> None:
               f"{sum(r['coll'] for r in rs)} collisions in all, {sum(r['coll0'] for r in rs)} of them standing up "
               f"(before the brain started), in {sum(1 for r in rs if r['coll0'])} runs")
         if out:
-            print(f"    tiles walked {tiles} vs the reference explorer's {default} (its default order, ahead left right "
-                  f"back): {tiles / default:.2f}x; {best} (best order) / {worst} (worst order): "
+            print(f"    tiles walked {tiles} vs the reference explorer's {default} (its default order, "
+                  f"ahead left right back): {tiles / default:.2f}x; {best} (best order) / {worst} (worst order): "
                   f"{tiles / best:.2f}x / {tiles / worst:.2f}x; shortest paths {sum(r['shortest'] for r in out)}")
             print(f"    simulated time per tile walked {t / tiles:.2f} s ({t:.0f} s over {tiles} tiles); "
                   f"median per run {statistics.median(r['t'] / r['tiles'] for r in out if r['tiles']):.2f} s; "

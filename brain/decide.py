@@ -53,7 +53,8 @@ def _as_open(state: str) -> bool | None:
     return {OPEN: True, WALL: False, UNKNOWN: None}[state]
 
 
-def observe(m: TileMap, tile: Tile, facing: int, seen: Perception, geo: Geometry | None = None) -> tuple[TileMap, tuple]:
+def observe(m: TileMap, tile: Tile, facing: int, seen: Perception,
+            geo: Geometry | None = None) -> tuple[TileMap, tuple]:
     """Record what is seen at `tile` (left, ahead, right of `facing`) and mark the tile visited.
     An obstacle ahead counts as a wall there; an ahead edge that cannot be told even when looked
     at straight on is taken as a wall, so the robot does not come back to look at it forever.

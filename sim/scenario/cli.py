@@ -66,7 +66,8 @@ def run_scenario(args) -> int:
             result = harness.run(maze, seed=args.seed, params=p, timeout_s=args.timeout, sensor_hz=args.sensor_hz,
                                  on_message=recorder.on_message if recorder else None, firmware=args.firmware,
                                  progress=progress.tracker(b), tile_map=known, save_map=args.save_map, **world)
-    except (ValueError, RuntimeError) as exc:  # a bad seed; a missing or failing AVR image (FirmwareError, AvrFault); --save-map not writable (MapFileError)
+    # a bad seed; a missing or failing AVR image (FirmwareError, AvrFault); --save-map not writable (MapFileError)
+    except (ValueError, RuntimeError) as exc:
         return fail(args.command, str(exc))
     finally:
         if recorder:
@@ -78,7 +79,8 @@ def run_scenario(args) -> int:
         verdict = "left the maze" if s["exited"] else "did not leave the maze"
         print(f"{s['maze']} seed {s['seed']}, {s['firmware']} firmware: {verdict} in {s['sim_time_s']:.1f} s simulated, "
               f"{s['collisions']} collisions, path {s['path_length_m']:.2f} m "
-              f"(shortest {s['optimal_path_m']:.2f} m), {result.tiles_walked} tiles walked, real-time factor {result.real_time_factor:.1f}")
+              f"(shortest {s['optimal_path_m']:.2f} m), {result.tiles_walked} tiles walked, "
+              f"real-time factor {result.real_time_factor:.1f}")
         if result.decisions:
             last = result.decisions[-1]
             print(f"last decision: {last['decision']}: {last['reason']}")

@@ -20,10 +20,13 @@ from dataclasses import dataclass, field
 from hexwire import schemas
 
 from . import params as params_mod
+from .align import fore_aft_error, match_facings, nearest_wall_m, seen_openings
 from .decide import Candidate, decide
 from .perception import Geometry, Perception, perceive
 from .pid import ZERO, PidState, pid_step
 from .tilemap import NAMES, N, Tile, TileMap, neighbour, relative
+
+FACINGS = "nesw"
 from .votes import vote
 
 INPUTS = ("sensor_ranges", "motor_status", "mode", "params_brain")
@@ -50,13 +53,29 @@ class Advance:
 
 
 @dataclass(frozen=True)
+class Align:
+    stage: str               # settle -> square (-> request -> rotating -> settle) -> centre -> identify
+    since_ns: int
+    corrections: int = 0
+    rotation: float = 0.0
+    centre_rounds: int = 0
+
+
+@dataclass(frozen=True)
+class Prior:
+    tile_map: TileMap        # the map of the last auto run
+    tile: Tile               # where it last knew it stood
+    facing: int
+
+
+@dataclass(frozen=True)
 class BrainState:
     params: dict
     geo: Geometry
     auto: bool = False
     busy: bool = False
     now_ns: int | None = None
-    seq: tuple = (("brain_decision", 0), ("brain_regulation", 0), ("cmd_walk", 0))
+    seq: tuple = (("brain_decision", 0), ("brain_regulation", 0), ("cmd_servo_speed", 0), ("cmd_walk", 0))
     phase: str = "idle"      # idle, settle, observe, advance, turn, done
     since_ns: int = 0
     tile: Tile = (0, 0)
@@ -71,6 +90,10 @@ class BrainState:
     speed_mps: float | None = None
     pid_offset: PidState = PidState()
     pid_heading: PidState = PidState()
+    align: Align | None = None
+    prior: Prior | None = None
+    said: str = ""           # the last reason said while squaring up (said once, not every frame)
+    planned: Candidate | None = None   # a turn agreed on the move, made at the tile centre
 
 
 def replace(obj, **changes):
@@ -120,8 +143,11 @@ class _Out:
         return tuple(sorted(self.seq.items()))
 
 
-def _decision(out: _Out, s: BrainState, stamp: int, decision: str, reason: str, openings=None) -> None:
-    body = {"decision": decision, "reason": reason, "tile": list(s.tile), "facing": NAMES[s.facing],
+def _decision(out: _Out, s: BrainState, stamp: int, decision: str, reason: str, openings=None,
+              placed: bool = True) -> None:
+    """One brain_decision; placed False: the robot does not know its tile yet (null tile, facing)."""
+    body = {"decision": decision, "reason": reason, "tile": list(s.tile) if placed else None,
+            "facing": NAMES[s.facing] if placed else None,
             "openings": None if openings is None else dict(zip(("left", "ahead", "right"), openings))}
     out.add("brain_decision", stamp, body)
 
@@ -165,11 +191,16 @@ def _on_mode(s: BrainState, msg: dict, out: _Out) -> BrainState:
         s = replace(s, auto=False, phase="idle")
         _decision(out, s, stamp, "stop", "mode is manual: the console drives")
         return s
-    # Entering auto: wherever the robot was carried, the old map no longer holds.
+    # Entering auto: the robot may have been driven or carried anywhere. It squares up and centres
+    # first, then looks whether the walls it sees match the map where it last knew it stood.
+    prior = s.prior
+    if s.tile_map.visited:
+        prior = Prior(s.tile_map, s.tile, s.facing)
     fresh = BrainState(params=s.params, geo=s.geo, auto=True, busy=s.busy, now_ns=s.now_ns, seq=s.seq,
                        speed_mps=s.speed_mps, pid_offset=PidState(s.pid_offset.integral),
-                       pid_heading=PidState(s.pid_heading.integral))
-    return replace(fresh, phase="settle", since_ns=stamp)
+                       pid_heading=PidState(s.pid_heading.integral), prior=prior)
+    out.add("cmd_servo_speed", stamp, {"speed": s.params["motion"]["servo_speed"], "source": "brain"})
+    return replace(fresh, phase="align", since_ns=stamp, align=Align(stage="settle", since_ns=stamp))
 
 
 def _elapsed(s: BrainState, now: int) -> float:
@@ -211,6 +242,137 @@ def _settle(s, seen, now, dt, out):
     return s, STOP, NO_TERMS
 
 
+def _say(out: _Out, s: BrainState, now: int, decision: str, reason: str, openings=None) -> BrainState:
+    """Say a squaring-up reason once (the robot may stand on it for many frames)."""
+    if reason == s.said:
+        return s
+    _decision(out, s, now, decision, reason, openings, placed=False)
+    return replace(s, said=reason)
+
+
+def _align(s: BrainState, seen: Perception, now, dt, out):
+    """Square up to the walls, centre in the tile, find the map again (or start a new one)."""
+    a, motion = s.align, s.params["motion"]
+    waited = (now - a.since_ns) / NS
+    if a.stage == "settle":
+        if waited >= motion["settle_s"] and not s.busy:
+            a = replace(a, stage="square", since_ns=now)
+            return replace(s, align=a), STOP, NO_TERMS
+        return s, STOP, NO_TERMS
+    if a.stage in ("request", "rotating"):
+        return _align_rotate(s, a, now, waited)
+    if a.stage == "square":
+        return _square(s, seen, now, out)
+    if a.stage == "centre":
+        return _centre(s, seen, now, waited, out)
+    return _identify(s, seen, now, out)
+
+
+def _align_rotate(s: BrainState, a: Align, now: int, waited: float):
+    if a.stage == "request":
+        if s.busy:
+            return replace(s, align=replace(a, stage="rotating", since_ns=now)), STOP, NO_TERMS
+        if waited < s.params["motion"]["busy_timeout_s"]:
+            return s, (0.0, 0.0, a.rotation), NO_TERMS
+    elif s.busy:
+        return s, STOP, NO_TERMS
+    return replace(s, align=replace(a, stage="settle", since_ns=now)), STOP, NO_TERMS
+
+
+def _too_close(s: BrainState, seen: Perception) -> str | None:
+    near = nearest_wall_m(seen)
+    limit = s.params["motion"]["turn_clearance_m"]
+    if near is None:
+        return None
+    where, d = near
+    if where == "ahead":
+        d += s.geo.lidar_x_m            # the LIDAR sits ahead of the body centre
+    if d < limit:
+        return f"wall {d:.2f} m {where} of the body centre, closer than {limit:.2f} m: too close to turn"
+    return None
+
+
+def _square(s: BrainState, seen: Perception, now: int, out: _Out):
+    a, th, motion = s.align, s.params["thresholds"], s.params["motion"]
+    if seen.blank:
+        return _say(out, s, now, "stop", "cannot square up: nothing in sensor range (no wall within the "
+                                         "side IRs' or the LIDAR's range); not moving"), STOP, NO_TERMS
+    angle = seen.heading_rad
+    if angle is not None and abs(angle) > th["turn_tolerance_rad"] and a.corrections < motion["max_turn_corrections"] + 1:
+        close = _too_close(s, seen)
+        if close is not None:
+            return _say(out, s, now, "stop", f"cannot square up: {close}; not moving"), STOP, NO_TERMS
+        rotation = _cmd(-angle / math.pi)
+        if rotation != 0.0:
+            s = _say(out, s, now, "turn_left" if rotation > 0 else "turn_right",
+                     f"square up: {math.degrees(angle):.1f} deg off the walls beside, rotating {rotation:+.2f} pi rad")
+            a = replace(a, stage="request", since_ns=now, rotation=rotation, corrections=a.corrections + 1)
+            return replace(s, align=a), STOP, NO_TERMS
+    if angle is None:
+        s = _say(out, s, now, "stop", "square up: no wall pair beside gives an angle; taking the heading as "
+                                      "it stands (the regulator squares up on the way)")
+    return replace(s, align=replace(a, stage="centre", since_ns=now, centre_rounds=0)), STOP, NO_TERMS
+
+
+def _centre(s: BrainState, seen: Perception, now: int, waited: float, out: _Out):
+    """Step towards the tile centre: sideways on the IRs' offset, fore-aft on the LIDAR."""
+    a, motion = s.align, s.params["motion"]
+    tol, step = motion["centre_tolerance_m"], s.geo.max_step_m
+    lateral = seen.offset_m
+    fore = fore_aft_error(seen, s.geo)
+    err_y = 0.0 if lateral is None else -lateral
+    err_x = 0.0 if fore is None else fore
+    if (abs(err_x) <= tol and abs(err_y) <= tol) or waited >= motion["centre_timeout_s"]:
+        if waited >= motion["centre_timeout_s"]:
+            s = _say(out, s, now, "stop", f"centre: not within {tol:.2f} m after {motion['centre_timeout_s']:g} s "
+                                          f"(x {err_x:+.2f} m, y {err_y:+.2f} m); going on from here")
+        a = replace(a, stage="identify", since_ns=now)
+        return replace(s, align=a, votes=(), observe_frames=0), STOP, NO_TERMS
+    # one step covers most of the error; the IRs lag a step behind, so never a full one
+    x = max(-0.5, min(0.5, 0.8 * err_x / step)) if abs(err_x) > tol / 2 else 0.0
+    y = max(-0.5, min(0.5, 0.8 * err_y / step)) if abs(err_y) > tol / 2 else 0.0
+    x = math.copysign(max(abs(x), 0.1), x) if x else 0.0
+    y = math.copysign(max(abs(y), 0.1), y) if y else 0.0
+    return s, (x, y, 0.0), NO_TERMS
+
+
+def _identify(s: BrainState, seen: Perception, now: int, out: _Out):
+    """Three agreeing looks at the walls, then: the old map if they match it, else a new one."""
+    if s.votes and (now - s.vote_ns) / NS < s.params["motion"]["vote_interval_s"]:
+        return s, STOP, NO_TERMS
+    openings = seen_openings(seen)
+    votes, agreed = vote(s.votes, openings)
+    frames = s.observe_frames + 1
+    if not agreed:
+        if frames >= s.params["motion"]["max_observe_frames"]:
+            agreed = True
+        else:
+            return replace(s, votes=votes, vote_ns=now, observe_frames=frames), STOP, NO_TERMS
+    shown = ", ".join(f"{k} {'?' if v is None else ('open' if v else 'wall')}"
+                      for k, v in zip(("left", "ahead", "right"), openings))
+    p = s.prior
+    s = replace(s, align=None, phase="settle", since_ns=now, votes=(), observe_frames=0, said="")
+    if p is None:
+        s = replace(s, tile=(0, 0), facing=N, tile_map=TileMap())
+        _decision(out, s, now, "stop", f"squared up and centred ({shown}): a new map, this tile (0, 0) facing n",
+                  openings)
+        return s, STOP, NO_TERMS
+    facings = match_facings(p.tile_map, p.tile, openings, p.facing)
+    where = f"tile ({p.tile[0]}, {p.tile[1]})"
+    if facings and (facings[0] == p.facing or len(facings) == 1):
+        f = facings[0]
+        s = replace(s, tile=p.tile, facing=f, tile_map=p.tile_map, prior=None)
+        _decision(out, s, now, "stop", f"squared up and centred ({shown}): the walls match the map at {where} "
+                                       f"facing {FACINGS[f]}; keeping the map", openings)
+        return s, STOP, NO_TERMS
+    why = (f"they match {where} in {len(facings)} facings ({', '.join(FACINGS[f] for f in facings)}), not the "
+           f"last known {FACINGS[p.facing]}" if facings else f"they match the map at {where} in none of the 4 facings")
+    s = replace(s, tile=(0, 0), facing=N, tile_map=TileMap(), prior=None)
+    _decision(out, s, now, "stop", f"squared up and centred ({shown}): {why}; a new map, this tile (0, 0) "
+                                   "facing n", openings)
+    return s, STOP, NO_TERMS
+
+
 def _observe(s: BrainState, seen: Perception, now, dt, out):
     if s.votes and (now - s.vote_ns) / NS < s.params["motion"]["vote_interval_s"]:
         return s, STOP, NO_TERMS
@@ -229,16 +391,14 @@ def _observe(s: BrainState, seen: Perception, now, dt, out):
 def _commit(s: BrainState, cand: Candidate, seen: Perception, now: int, out: _Out):
     s = replace(s, tile_map=cand.tile_map)
     _decision(out, s, now, cand.decision, cand.reason, cand.openings)
-    if cand.decision in ("stop", "exited"):
-        return replace(s, phase="done", since_ns=now), STOP, NO_TERMS
     if cand.decision == "go_forward":
         outside = s.outside_tiles + 1 if seen.sees_nothing else 0
         s = replace(s, phase="advance", since_ns=now, outside_tiles=outside,
                     advance=Advance(goal_m=_goal(s, seen), last_lidar_m=seen.lidar_m),
-                    pid_offset=PidState(s.pid_offset.integral), pid_heading=PidState(s.pid_heading.integral))
+                    pid_offset=PidState(s.pid_offset.integral), pid_heading=PidState(s.pid_heading.integral),
+                    votes=())
         return s, STOP, NO_TERMS
-    turn = Turn(quarters=cand.turn, rotation=cand.turn * QUARTER, stage="request", since_ns=now)
-    return replace(s, phase="turn", since_ns=now, turn=turn), STOP, NO_TERMS
+    return _act(s, cand, now)
 
 
 def _goal(s: BrainState, seen: Perception) -> float:
@@ -253,6 +413,20 @@ def _goal(s: BrainState, seen: Perception) -> float:
     return min(1.5 * tile, max(0.5 * tile, goal))
 
 
+def _next_goal(s: BrainState, seen: Perception, remaining: float) -> float:
+    """Walking on through the centre `remaining` m ahead: the distance to the centre after it,
+    snapped to the LIDAR's wall ahead when it sees one, else one tile further."""
+    tile, centre = s.geo.tile_m, s.geo.lidar_at_centre_m
+    plain = remaining + tile
+    if seen.lidar_m is None:
+        return plain
+    beyond = round((seen.lidar_m - centre - remaining) / tile)   # tiles from that centre's tile to the wall
+    if beyond < 1:
+        return plain
+    goal = seen.lidar_m - (centre + tile * (beyond - 1))
+    return min(remaining + 1.5 * tile, max(remaining + 0.5 * tile, goal))
+
+
 def _advance(s: BrainState, seen: Perception, now, dt, out):
     a, motion, th = s.advance, s.params["motion"], s.params["thresholds"]
     speed = s.speed_mps if s.speed_mps is not None else motion["walk_speed_mps"]
@@ -265,24 +439,66 @@ def _advance(s: BrainState, seen: Perception, now, dt, out):
     a = replace(a, last_lidar_m=lidar)
 
     blocked = seen.obstacle or (lidar is not None and lidar < th["lidar_stop_m"])
-    arrived = a.travelled_m >= a.goal_m - motion["advance_lead_m"]
+    remaining = a.goal_m - a.travelled_m
+    arrived = remaining <= motion["advance_lead_m"]
     if blocked or arrived:
         tile = neighbour(s.tile, s.facing) if a.travelled_m >= s.geo.tile_m / 2 else s.tile
         new_speed = s.speed_mps
         if a.lidar_m > s.geo.tile_m / 2 and a.lidar_s > 0:
             measured = a.lidar_m / a.lidar_s
             new_speed = measured if s.speed_mps is None else (s.speed_mps + measured) / 2
-        s = replace(s, phase="settle", since_ns=now, advance=None, tile=tile, speed_mps=new_speed)
+        planned = s.planned
+        s = replace(s, phase="settle", since_ns=now, advance=None, tile=tile, speed_mps=new_speed, planned=None,
+                    votes=())
         if blocked:
             what = "obstacle under the nose" if seen.obstacle else f"wall {lidar:.2f} m ahead"
             _decision(out, s, now, "stop", f"{what} while walking: stopped to look again")
+        elif planned is not None:
+            return _act(s, planned, now)
         return s, STOP, NO_TERMS
+
+    if remaining <= motion["vote_window_m"] and s.planned is None:
+        s, a = _vote_on_the_move(replace(s, advance=a), seen, now, remaining, out)
 
     g_off, g_head = s.params["offset_pid"], s.params["heading_pid"]
     pid_off, t_off = pid_step(g_off, s.pid_offset, seen.offset_m, dt)
     pid_head, t_head = pid_step(g_head, s.pid_heading, seen.heading_rad, dt)
     s = replace(s, advance=a, pid_offset=pid_off, pid_heading=pid_head)
     return s, (motion["forward_x"], t_off.out, t_head.out), (t_off, t_head)
+
+
+def _vote_on_the_move(s: BrainState, seen: Perception, now: int, remaining: float, out: _Out):
+    """Near the next tile centre, a candidate per fresh reading; three agreeing decide there. Go on:
+    the walk runs on to the centre after it, without a stop. A turn (or the end): the robot walks
+    on to the centre and makes it there, with no second look."""
+    a = s.advance
+    if s.votes and (now - s.vote_ns) / NS < s.params["motion"]["vote_interval_s"]:
+        return s, a
+    ahead = neighbour(s.tile, s.facing)
+    cand = decide(s.tile_map, ahead, s.facing, seen, s.outside_tiles)
+    votes, agreed = vote(s.votes, cand.vote_key)
+    s = replace(s, votes=votes, vote_ns=now)
+    if not agreed:
+        return s, a
+    s = replace(s, votes=())
+    if cand.decision == "go_forward":
+        outside = s.outside_tiles + 1 if seen.sees_nothing else 0
+        s = replace(s, tile=ahead, tile_map=cand.tile_map, outside_tiles=outside)
+        _decision(out, s, now, cand.decision, f"{cand.reason} (on the move)", cand.openings)
+        a = Advance(goal_m=_next_goal(s, seen, remaining), last_lidar_m=seen.lidar_m,
+                    lidar_m=a.lidar_m, lidar_s=a.lidar_s)
+        return replace(s, advance=a), a
+    _decision(out, replace(s, tile=ahead), now, cand.decision, f"{cand.reason} (seen on the move; made at the centre)",
+              cand.openings)
+    return replace(s, tile_map=cand.tile_map, planned=cand), a
+
+
+def _act(s: BrainState, cand: Candidate, now: int):
+    """Carry out an agreed candidate that is not a walk on: a turn on the spot, or the end."""
+    if cand.decision in ("stop", "exited"):
+        return replace(s, phase="done", since_ns=now), STOP, NO_TERMS
+    turn = Turn(quarters=cand.turn, rotation=cand.turn * QUARTER, stage="request", since_ns=now)
+    return replace(s, phase="turn", since_ns=now, turn=turn), STOP, NO_TERMS
 
 
 def _turn(s: BrainState, seen: Perception, now, dt, out):
@@ -328,4 +544,4 @@ def _check_turn(s: BrainState, seen: Perception, now: int, out: _Out):
     return s, STOP, NO_TERMS
 
 
-_HANDLERS = {"settle": _settle, "observe": _observe, "advance": _advance, "turn": _turn, "done": _hold, "idle": _hold}
+_HANDLERS = {"align": _align, "settle": _settle, "observe": _observe, "advance": _advance, "turn": _turn, "done": _hold, "idle": _hold}

@@ -24,13 +24,15 @@ class Geometry:
     ir_half_fore_aft_m: float
     ir_half_lateral_m: float
     lidar_x_m: float
+    max_step_m: float = 0.08   # the gait's step for a unit walk command (motor.gait.max_step_translation)
 
     @classmethod
     def from_schemas(cls) -> "Geometry":
         r = schemas.robot()
         s = r["sensors"]
         return cls(tile_m=r["maze"]["tile_m"], ir_half_fore_aft_m=s["side_ir_fore_aft_m"] / 2,
-                   ir_half_lateral_m=s["side_ir_lateral_m"] / 2, lidar_x_m=s["lidar"]["x"])
+                   ir_half_lateral_m=s["side_ir_lateral_m"] / 2, lidar_x_m=s["lidar"]["x"],
+                   max_step_m=r["motor"]["gait"]["max_step_translation"])
 
     @property
     def lidar_at_centre_m(self) -> float:

@@ -59,7 +59,7 @@ RIGHTS: dict[str, list] = {
 # the `source` values each role's programs put in their commands
 ROLE_SOURCES = {"operator": ("console", "button", "cli"), "brain": ("brain",)}
 # who may put each of the edge's input keys under the secure config
-PUTTERS = {"cmd_walk": ("operator", "brain"), "cmd_neutral": ("operator",), "cmd_servo_speed": ("operator",),
+PUTTERS = {"cmd_walk": ("operator", "brain"), "cmd_neutral": ("operator",), "cmd_servo_speed": ("operator", "brain"),
            "mode_set": ("operator",), "cmd_stop": ("operator", "brain")}
 
 

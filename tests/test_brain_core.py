@@ -18,15 +18,30 @@ PUBLISHED = ("cmd_walk", "brain_decision", "brain_regulation")
 class Script:
     """Feeds the core like the edge would: a sensor frame every 50 ms, motor status on change."""
 
-    def __init__(self, p=None):
+    def __init__(self, p=None, squared=True, **motion):
         if p is None:       # the frame counts below assume these, whatever params.json says
             p = params.load()
-            p["motion"].update(settle_s=0.6, vote_interval_s=0.05, max_turn_corrections=2)
+            p["motion"].update(settle_s=0.6, vote_interval_s=0.05, max_turn_corrections=2, **motion)
             p["thresholds"].update(turn_tolerance_rad=0.12)
         self.state = initial_state(p)
         self.t = 0
         self.out = []
         self.feed([("mode", {"stamp_ns": 0, "seq": 0, "auto": True, "stopped": False, "reason": "test"})])
+        if squared:         # square up, centred and straight already, so the tests start at a tile centre
+            self.run_until("squared up")
+            self.out = []
+
+    def run_until(self, text, limit=200, **kw):
+        """Frames until a decision whose reason holds `text`; returns every output on the way."""
+        out = []
+        for _ in range(limit):
+            out += self.frame(**kw)
+            if any(n == "brain_decision" and text in m["reason"] for n, m in out):
+                return out
+        raise AssertionError(f"no decision saying {text!r} in {limit} frames: {self.reasons(out)}")
+
+    def reasons(self, out=None):
+        return [m["reason"] for n, m in (self.out if out is None else out) if n == "brain_decision"]
 
     def feed(self, inputs):
         self.state, out = step(self.state, inputs)
@@ -121,7 +136,7 @@ def test_turn_right_and_no_wall_to_measure():
 
 
 def test_walks_one_tile_on_the_lidar_and_regulates():
-    sc = Script()
+    sc = Script(vote_window_m=0.0)      # no decisions on the move: it stops at the next centre
     sc.run(15, lidar=1.9)
     assert sc.decisions() == ["go_forward"]
     lidar, walks = 1.9, []

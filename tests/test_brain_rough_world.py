@@ -20,7 +20,7 @@ pytestmark = pytest.mark.skipif(not (Path(__file__).resolve().parents[1] / "buil
                                 reason="firmware host libraries not built (make host-libs)")
 
 SLIP = 0.05
-SQUARE_UP = pytest.mark.xfail(strict=True, reason="issue 16: the brain does not square up yet")
+
 
 
 def maze_of(name: str):
@@ -38,8 +38,8 @@ CASES = [
     pytest.param("l-turn", None, 0, id="l-turn-slip"),
     pytest.param("corridor", (0.08, 0.08, 0.4), 0, id="corridor-slip-pose-0.08m-0.4rad"),
     pytest.param("t-junction", (-0.06, -0.06, -0.4), 0, id="t-junction-slip-pose-0.06m-0.4rad"),
-    pytest.param("corridor", (0.1, 0.1, 0.4), 0, id="corridor-slip-pose-0.1m-0.4rad", marks=SQUARE_UP),
-    pytest.param("l-turn", (0.0, -0.1, -0.4), 0, id="l-turn-slip-pose-0.1m-0.4rad", marks=SQUARE_UP),
+    pytest.param("corridor", (0.1, 0.1, 0.4), 0, id="corridor-slip-pose-0.1m-0.4rad"),
+    pytest.param("l-turn", (0.0, -0.1, -0.4), 0, id="l-turn-slip-pose-0.1m-0.4rad"),
 ]
 
 

@@ -21,6 +21,7 @@ from hexwire.sim.options import sim_options
 from hexwire.sim.simulator import Simulator
 
 BRAIN_INPUTS = ("sensor_ranges", "motor_status", "mode")
+EDGE_TAKES = ("cmd_walk", "cmd_servo_speed")   # the brain's outputs the edge takes
 BOOT_S = 2.0          # the motor unit stands up before the start button is pressed
 # Sensor polls per second. The IRs refresh every 50 ms and the brain is rate-independent, so 50 Hz
 # loses nothing and runs about twice as fast as the live default (0: as fast as the bus allows,
@@ -103,8 +104,8 @@ def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.
             for out_name, msg in brain_outs:
                 if on_message is not None:
                     on_message(out_name, msg)
-                if out_name == "cmd_walk":
-                    pending.append(Message("cmd_walk", msg))
+                if out_name in EDGE_TAKES:
+                    pending.append(Message(out_name, msg))
                 elif out_name == "brain_decision":
                     result.decisions.append(msg)
         here = sim.maze.cell_at(sim.body.x, sim.body.y)

@@ -1,6 +1,8 @@
 """Brain benchmark (issue 16's measure): each maze through `hexwire scenario` (simulator, edge logic,
 brain in one process), in the ideal world and in a less ideal one (slip 0.05 and a start pose
-jittered up to +-0.12 m and +-0.4 rad off the start tile's centre and heading, seeded), side by side
+jittered up to +-0.12 m and +-0.4 rad off the start tile's centre and heading, seeded; only poses the
+robot can stand up in are drawn: a draw that the simulator's start-pose check refuses, a foot on a
+wall at power-on or in the stand-up pose (sim/options.py check_start_pose), is drawn again), side by side
 in one run: exit time, tiles walked, the reference explorer's tiles (tests/reference_explorer.py:
 nearest frontier knowing only the walls of tiles visited; its best and worst tie-break order),
 simulated seconds per tile, RMS centre offset, collisions (and how many of them the robot made
@@ -27,6 +29,7 @@ from pathlib import Path
 
 from hexwire.sim.maze import MAZES_DIR, load, parse
 from hexwire.sim.mazegen import generate
+from hexwire.sim.options import OptionError, check_start_pose
 from hexwire.sim.scenario import harness as scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -58,11 +61,18 @@ def _maze(source: str):
 
 
 def jittered_pose(maze, label: str, seed: int) -> tuple[float, float, float]:
-    """The start tile's centre and heading, each moved by a seeded uniform draw within the jitter."""
+    """The start tile's centre and heading, each moved by a seeded uniform draw within the jitter;
+    drawn again (same generator) while the simulator would refuse the pose: a foot on a wall at
+    power-on or standing up, which no brain can help (sim/options.py check_start_pose)."""
     rng = random.Random(f"bench_brain {label} {seed}")
     x, y = maze.cell_centre(*maze.start)
-    return (x + rng.uniform(-JITTER_M, JITTER_M), y + rng.uniform(-JITTER_M, JITTER_M),
-            maze.start_heading + rng.uniform(-JITTER_RAD, JITTER_RAD))
+    while True:
+        pose = (x + rng.uniform(-JITTER_M, JITTER_M), y + rng.uniform(-JITTER_M, JITTER_M),
+                maze.start_heading + rng.uniform(-JITTER_RAD, JITTER_RAD))
+        try:
+            return check_start_pose(maze, pose)
+        except OptionError:
+            continue
 
 
 def one_run(job) -> dict:

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from hexwire import schemas
 
+from . import kinematics
 from .avr import elf_dir as avr_elf_dir
 from .geometry import point_segment_distance
 from .maze import Maze
@@ -20,6 +21,7 @@ from .maze import Maze
 FIRMWARES = ("host", "avr")   # host: the firmware's host build (build/host/*.so); avr: the ELFs under simavr
 DEFAULT_FIRMWARE = "host"
 ELF_UNITS = ("sensor", "motor")
+FOOT_MARGIN_M = 0.005   # a foot standing up this much beyond its radius from a wall: the body shifts a little
 MAX_SLIP = 0.5   # --slip F scales each motion by 1 +- F: below 0.5, a step never goes backwards in practice
 
 
@@ -79,9 +81,43 @@ def robot_radius_m() -> float:
     return max(math.hypot(float(px), float(py)) for px, py in schemas.robot()["body"]["footprint"])
 
 
+def feet_before_start() -> list[tuple[str, str, float, float]]:
+    """Where each foot is before the brain can move the robot, robot frame (x forward, y left,
+    metres): at power-on, every servo at the simulator's initial position (sim.ax12.initial_position:
+    the legs stretched out, up to 0.32 m from the body centre), and in the stand-up pose,
+    standup_radius out along each mount yaw from its joint (what the stand-up sweeps the feet to)."""
+    robot = schemas.robot()
+    pos = float(robot["sim"]["ax12"]["initial_position"])
+    out = []
+    for name, leg in zip(robot["legs"]["order"], kinematics.legs()):
+        fx, fy, _ = leg.foot(pos, pos, pos)
+        out.append((name, "at power-on", fx, fy))
+    radius = float(robot["legs"]["standup_radius"])
+    for name in robot["legs"]["order"]:
+        m = robot["legs"]["mounts"][name]
+        out.append((name, "standing up", m["x"] + radius * math.cos(m["yaw"]), m["y"] + radius * math.sin(m["yaw"])))
+    return out
+
+
+def _feet_clear(maze: Maze, x: float, y: float, heading: float, shown: str) -> None:
+    """OptionError when a foot, at power-on or in the stand-up pose, would touch a wall: a pose the
+    robot cannot stand up in without a collision before the brain starts."""
+    foot_r = float(schemas.robot()["sim"]["foot_radius"])
+    c, s = math.cos(heading), math.sin(heading)
+    for name, when, fx, fy in feet_before_start():
+        wx, wy = x + c * fx - s * fy, y + s * fx + c * fy
+        dist, seg = min((point_segment_distance(wx, wy, w), w) for w in maze.segments)
+        if dist <= foot_r + FOOT_MARGIN_M:
+            raise OptionError(f"--start-pose {shown}: the {name} foot {when} ({math.hypot(fx, fy):.3f} m from the body "
+                              f"centre) would touch the wall ({seg[0]:g}, {seg[1]:g})-({seg[2]:g}, {seg[3]:g}) (its "
+                              f"centre {dist:.3f} m from the wall's line; radius {foot_r:g} m, margin {FOOT_MARGIN_M:g} m): "
+                              "the robot cannot stand up there without a collision")
+
+
 def check_start_pose(maze: Maze, pose) -> tuple[float, float, float]:
-    """The start pose (x, y, heading) if the robot can stand there: inside the maze, not on a wall and
-    no closer than the robot's radius to one; else OptionError saying which. The heading is wrapped
+    """The start pose (x, y, heading) if the robot can stand there: inside the maze, not on a wall,
+    no closer than the robot's radius to one, and every foot clear of the walls at power-on and in
+    the stand-up pose (feet_before_start); else OptionError saying which. The heading is wrapped
     into [-pi, pi]."""
     try:
         x, y, heading = (float(v) for v in pose)
@@ -101,6 +137,7 @@ def check_start_pose(maze: Maze, pose) -> tuple[float, float, float]:
     if dist < radius:
         raise OptionError(f"--start-pose {shown}: ({x:g}, {y:g}) is {dist:.3f} m from the wall {wall}, closer "
                           f"than the robot's radius ({radius:.3f} m, its footprint)")
+    _feet_clear(maze, x, y, heading, shown)
     return x, y, math.atan2(math.sin(heading), math.cos(heading))
 
 

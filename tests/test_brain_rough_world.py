@@ -1,10 +1,8 @@
-"""Issue 16's less ideal world, today's outcome recorded honestly: the scenario with slip 0.05 and
-start poses off the start tile's centre and heading (within the bench's jitter, +-0.12 m and
-+-0.4 rad). The brain assumes it starts at a tile centre facing along the grid: yawed 0.4 rad and
-0.1 m towards the wall it is yawed to, its LIDAR meets that side wall within a tile, it takes the
-start tile for a dead end, turns around, sees the back wall and stops ("no way out"). Those cases
-are strict xfails: fixed, they XPASS and fail, and the mark goes. bench/bench_brain.py has the
-figures over many mazes."""
+"""Issue 16's less ideal world: the scenario with slip 0.05 and start poses off the start tile's
+centre and heading (within the bench's jitter, +-0.12 m and +-0.4 rad). Yawed 0.4 rad and 0.1 m
+towards the wall it is yawed to, the brain once took the start tile for a dead end (its LIDAR met
+the side wall); now it squares up and centres first (brain/core.py), and these run out without a
+collision. bench/bench_brain.py has the figures over many mazes."""
 
 from pathlib import Path
 
@@ -14,6 +12,7 @@ from test_reference_explorer import T_JUNCTION
 
 from hexwire.sim import Simulator
 from hexwire.sim.maze import MAZES_DIR, load, parse
+from hexwire.sim.simulator import SimError
 from hexwire.sim.scenario import harness as scenario
 
 pytestmark = pytest.mark.skipif(not (Path(__file__).resolve().parents[1] / "build" / "host" / "libmotor.so").is_file(),
@@ -58,8 +57,8 @@ def test_out_without_a_collision_with_slip_and_off_centre(name, offset, seed):
 
 
 @pytest.mark.parametrize("name, offset", [("corridor", (0.1, 0.1, 0.4)), ("l-turn", (0.0, -0.1, -0.4))])
-def test_the_xfail_poses_stand_up_clear_of_the_walls(name, offset):
-    """What the strict xfails above fail on is the brain: standing up there touches nothing (a
+def test_the_off_centre_poses_stand_up_clear_of_the_walls(name, offset):
+    """The off-centre poses above are the brain's to handle: standing up there touches nothing (a
     foot reaches 0.30 m from the centre, 0.12 m short of a wall at a corridor's centre; 0.12 m
     towards a wall, the feet are on it before the brain starts)."""
     maze = maze_of(name)
@@ -68,11 +67,14 @@ def test_the_xfail_poses_stand_up_clear_of_the_walls(name, offset):
     assert sim.scorer.collisions == 0 and sim.scorer.min_clearance > 0.01
 
 
-def test_standing_up_on_a_wall_is_counted_before_the_brain_starts():
+def test_a_pose_the_robot_cannot_stand_up_in_is_refused_with_the_reason():
+    """0.12 m towards a wall at a corridor's centre, the middle foot is on it at power-on (0.29 m
+    out): the simulator refuses the pose, saying which foot, instead of counting a collision that
+    no brain can help."""
     maze = maze_of("corridor")
-    r = scenario.run(maze, seed=0, timeout_s=scenario.BOOT_S + 0.5, slip=SLIP, start_pose=pose_off(maze, 0.0, 0.12, 0.0))
-    assert r.collisions_at_start >= 1 and r.summary["collisions"] >= r.collisions_at_start
-    clear = scenario.run(maze, seed=0, timeout_s=scenario.BOOT_S + 0.5, slip=SLIP)
+    with pytest.raises(SimError, match=r"the lm foot at power-on .* cannot stand up there without a collision"):
+        scenario.run(maze, seed=0, timeout_s=scenario.BOOT_S + 0.5, slip=SLIP, start_pose=pose_off(maze, 0.0, 0.12, 0.0))
+    clear = scenario.run(maze, seed=0, timeout_s=scenario.BOOT_S + 0.5, slip=SLIP, start_pose=pose_off(maze, 0.0, 0.08, 0.0))
     assert clear.collisions_at_start == 0
 
 

@@ -249,3 +249,150 @@ def test_obstacle_while_walking_stops_and_is_walked_around():
     out = sc.run(16, lidar=1.85, null=("fl", "bl"), down=0.03)
     dec = [m for n, m in out if n == "brain_decision"]
     assert dec[0]["decision"] == "turn_left" and dec[0]["reason"].startswith("obstacle under the nose, taken as a wall")
+
+
+# -- issue 16: Auto from any pose, decisions on the move ------------------------------------------
+
+BLIND = ("fl", "bl", "fr", "br")
+
+
+def _mode(sc, auto):
+    sc.t += 1 * MS
+    return sc.feed([("mode", {"stamp_ns": sc.t, "seq": 0, "auto": auto, "stopped": False, "reason": "test"})])
+
+
+def test_entering_auto_puts_the_servo_speed_of_the_params():
+    sc = Script(squared=False)
+    speeds = [m for n, m in sc.out if n == "cmd_servo_speed"]
+    assert speeds == [{"stamp_ns": 0, "seq": 0, "speed": params.load()["motion"]["servo_speed"], "source": "brain"}]
+    schemas.validate("cmd_servo_speed", speeds[0])
+
+
+def test_squares_up_to_the_walls_beside_first():
+    sc = Script(squared=False)
+    out = sc.run(14, psi=0.3)                           # settle 0.6 s, then measure
+    decisions = [m for n, m in out if n == "brain_decision"]
+    assert [d["decision"] for d in decisions] == ["turn_right"]
+    assert decisions[0]["reason"] == "square up: 17.2 deg off the walls beside, rotating -0.10 pi rad"
+    assert decisions[0]["tile"] is None and decisions[0]["facing"] is None   # not placed in a map yet
+    assert sc.walks(out)[-1] == (0.0, 0.0, -0.1)        # a strict rotation against the measured angle
+
+
+def test_nothing_in_range_says_why_and_does_not_move():
+    sc = Script(squared=False)
+    out = sc.run(60, null=BLIND, lidar=None)
+    assert sc.reasons(out) == ["cannot square up: nothing in sensor range (no wall within the side IRs' or the "
+                               "LIDAR's range); not moving"]           # said once, not every frame
+    assert set(sc.walks(out)) == {(0.0, 0.0, 0.0)}
+    assert sc.state.phase == "align"
+
+
+def test_a_wall_too_close_to_turn_says_why_and_does_not_move():
+    sc = Script(squared=False)
+    out = sc.run(40, psi=0.3, left_wall=0.12)
+    assert len(sc.reasons(out)) == 1 and sc.reasons(out)[0].startswith("cannot square up: wall 0.12 m left")
+    assert "too close to turn" in sc.reasons(out)[0] and sc.decisions(out) == ["stop"]
+    assert set(sc.walks(out)) == {(0.0, 0.0, 0.0)}
+
+
+def test_centres_sideways_on_the_irs_and_fore_aft_on_the_lidar():
+    sc = Script(squared=False)
+    sc.run(13, offset=0.1, lidar=1.0)    # 0.1 m left of the centre line, 0.1 m short of the centre
+    x, y, rot = sc.walks(sc.run(1, offset=0.1, lidar=1.0))[-1]
+    assert x < 0 and y < 0 and rot == 0.0  # backwards (the wall ahead is 0.1 m further than at a centre) and right
+    out = sc.run_until("squared up")      # centred now: it looks at the walls and starts its map
+    assert sc.reasons(out)[-1] == "squared up and centred (left wall, ahead open, right wall): a new map, this tile (0, 0) facing n"
+
+
+def test_keeps_its_map_when_the_walls_match_where_it_last_was():
+    sc = Script()
+    sc.run(15, lidar=1.9)
+    assert sc.decisions() == ["go_forward"]
+    _mode(sc, False)
+    assert sc.decisions() == ["go_forward", "stop"]
+    _mode(sc, True)
+    out = sc.run_until("squared up", lidar=1.9)
+    assert sc.reasons(out)[-1] == ("squared up and centred (left wall, ahead open, right wall): the walls match the "
+                                   "map at tile (0, 0) facing n; keeping the map")
+    assert sc.state.tile_map.visited == {(0, 0): 1} and sc.state.facing == 0
+
+
+def test_starts_a_new_map_and_says_so_when_the_walls_do_not_match():
+    sc = Script()
+    sc.run(15, lidar=1.9)
+    _mode(sc, False)
+    _mode(sc, True)
+    out = sc.run_until("squared up", lidar=1.9, null=("fl", "bl"))     # open on the left: not that tile
+    assert sc.reasons(out)[-1] == ("squared up and centred (left open, ahead open, right wall): they match the map at "
+                                   "tile (0, 0) in none of the 4 facings; a new map, this tile (0, 0) facing n")
+    assert sc.state.tile_map.visited == {}
+
+
+def _walk_on(sc, lidar, until, **kw):
+    walks, votes_before = [], []
+    while lidar > until:
+        lidar -= 0.005
+        votes_before.append(len(sc.state.votes))
+        out = sc.frame(lidar=round(lidar, 3), **kw)
+        walks += sc.walks(out)
+    return walks, votes_before
+
+
+def test_walks_on_through_a_straight_tile_centre_without_a_stop():
+    sc = Script()
+    sc.run(15, lidar=1.9)
+    sc.run(1, lidar=1.9)                                  # the first walk frame
+    walks, _ = _walk_on(sc, 1.9, 0.95)                   # past the next centre (lidar 1.1 there)
+    decisions = [m for n, m in sc.out if n == "brain_decision"]
+    assert [d["decision"] for d in decisions] == ["go_forward", "go_forward"]
+    assert decisions[1]["reason"] == "ahead is open to an unvisited tile (on the move)"
+    assert decisions[1]["tile"] == [0, 1]
+    assert all(x == 1.0 for x, _, _ in walks)             # never a stop
+    assert sc.state.phase == "advance" and sc.state.tile == (0, 1)
+    assert sc.state.advance.goal_m == pytest.approx(0.94, abs=0.01)   # on to the centre after, on the LIDAR
+
+
+def test_three_agreeing_votes_before_a_decision_on_the_move():
+    sc = Script()
+    sc.run(16, lidar=1.9)
+    lidar, trail = 1.9, []
+    while not any(d.endswith("(on the move)") for d in sc.reasons()):
+        lidar -= 0.005
+        a = sc.state.advance
+        trail.append((len(sc.state.votes), a.goal_m - a.travelled_m))
+        sc.frame(lidar=round(lidar, 3))
+    # votes 0 outside the window; then one, two (0.05 s apart, each frame fresh), and on the third the decision
+    assert [v for v, _ in trail[-3:]] == [0, 1, 2] and all(v == 0 for v, _ in trail[:-3])
+    window = sc.state.params["motion"]["vote_window_m"]
+    assert trail[-3][1] > window - 0.01 and trail[-2][1] <= window
+
+
+def test_disagreeing_looks_on_the_move_stop_it_at_the_centre_to_look_again():
+    sc = Script()
+    sc.run(16, lidar=1.9)
+    lidar, flip = 1.9, False
+    for _ in range(200):
+        lidar -= 0.005
+        flip = not flip                                   # the left pair flickers: open, wall, open...
+        sc.frame(lidar=round(lidar, 3), null=("fl", "bl") if flip else ())
+        if sc.state.phase != "advance":
+            break
+    assert sc.decisions() == ["go_forward"]               # nothing decided on the move
+    assert sc.state.phase == "settle" and sc.state.tile == (0, 1)
+
+
+def test_a_turn_seen_on_the_move_is_made_at_the_centre():
+    sc = Script()
+    sc.run(16, lidar=1.9)
+    lidar = 1.9
+    for _ in range(200):
+        lidar -= 0.005
+        near = lidar < 1.35                               # the next tile: open on the left, wall ahead
+        out = sc.frame(lidar=round(lidar - 0.8 if near else lidar, 3), null=("fl", "bl") if near else ())
+        if sc.state.phase != "advance":
+            break
+    decisions = [m for n, m in sc.out if n == "brain_decision"]
+    assert [d["decision"] for d in decisions] == ["go_forward", "turn_left"]
+    assert decisions[1]["reason"].endswith("(seen on the move; made at the centre)") and decisions[1]["tile"] == [0, 1]
+    assert sc.state.phase == "turn" and sc.state.tile == (0, 1)
+    assert sc.walks(sc.run(1, lidar=0.3, null=("fl", "bl"))) == [(0.0, 0.0, 0.5)]   # turning, with no second look

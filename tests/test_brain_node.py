@@ -88,12 +88,13 @@ def test_node_end_to_end(pair):
         r = readings(0.0, 0.0, lidar=1.9)
         r.update(stamp_ns=k * 50_000_000, seq=k)
         peer.put("hex/hex7/sensor/ranges", json.dumps(r))
-    assert wait_for(lambda: len(got["cmd_walk"]) >= 19 and got["brain_decision"])
+    assert wait_for(lambda: len(got["cmd_walk"]) >= 19 and len(got["brain_decision"]) >= 2)
     for name, msgs in got.items():
         for m in msgs:
             schemas.validate(name, m)
     assert all(m["source"] == "brain" for m in got["cmd_walk"])
-    assert got["brain_decision"][0]["decision"] == "go_forward"
+    assert got["brain_decision"][0]["reason"].startswith("squared up and centred")   # issue 16: first the square-up
+    assert got["brain_decision"][1]["decision"] == "go_forward"
     del subs
 
 

@@ -31,6 +31,8 @@ from .votes import vote
 
 INPUTS = ("sensor_ranges", "motor_status", "mode", "params_brain")
 QUARTER = 0.5          # walk rotation for a quarter turn: 0.5 * pi rad
+SEARCH_ROTATION = 0.1  # squaring up with no wall pair's angle: turn 0.1 * pi rad (18 deg) and look again
+SEARCH_STEPS = 5       # up to a quarter turn: a wall of the tile comes beside within max_wall_angle_rad
 NS = 1_000_000_000
 
 
@@ -59,6 +61,7 @@ class Align:
     corrections: int = 0
     rotation: float = 0.0
     centre_rounds: int = 0
+    searched: int = 0        # rotations made looking for a wall pair that gives an angle
 
 
 @dataclass(frozen=True)
@@ -309,8 +312,18 @@ def _square(s: BrainState, seen: Perception, now: int, out: _Out):
             a = replace(a, stage="request", since_ns=now, rotation=rotation, corrections=a.corrections + 1)
             return replace(s, align=a), STOP, NO_TERMS
     if angle is None:
-        s = _say(out, s, now, "stop", "square up: no wall pair beside gives an angle; taking the heading as "
-                                      "it stands (the regulator squares up on the way)")
+        sides = f"left {seen.left.state}, right {seen.right.state}"
+        if a.searched < SEARCH_STEPS and a.corrections == 0:
+            close = _too_close(s, seen)
+            if close is not None:
+                return _say(out, s, now, "stop", f"cannot square up: {close}; not moving"), STOP, NO_TERMS
+            s = _say(out, s, now, "turn_left", f"square up: no wall pair beside gives an angle ({sides}); rotating "
+                                               f"{SEARCH_ROTATION:+.2f} pi rad to look")
+            a = replace(a, stage="request", since_ns=now, rotation=SEARCH_ROTATION, searched=a.searched + 1)
+            return replace(s, align=a), STOP, NO_TERMS
+        s = _say(out, s, now, "stop", f"square up: no wall pair beside gives an angle ({sides}) after "
+                                      f"{a.searched} looks; taking the heading as it stands (the regulator squares "
+                                      "up on the way)")
     return replace(s, align=replace(a, stage="centre", since_ns=now, centre_rounds=0)), STOP, NO_TERMS
 
 

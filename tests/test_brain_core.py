@@ -278,6 +278,17 @@ def test_squares_up_to_the_walls_beside_first():
     assert sc.walks(out)[-1] == (0.0, 0.0, -0.1)        # a strict rotation against the measured angle
 
 
+def test_no_wall_pair_beside_turns_to_look_then_goes_on_as_it_stands():
+    sc = Script(squared=False)
+    out = sc.run(14, null=BLIND, lidar=1.1)              # a wall ahead only
+    assert sc.reasons(out) == ["square up: no wall pair beside gives an angle (left open, right open); rotating "
+                               "+0.10 pi rad to look"]
+    assert sc.walks(out)[-1] == (0.0, 0.0, 0.1)
+    out = sc.run_until("after 5 looks", limit=800, null=BLIND, lidar=1.1)
+    assert sc.reasons(out)[-1] == ("square up: no wall pair beside gives an angle (left open, right open) after 5 "
+                                   "looks; taking the heading as it stands (the regulator squares up on the way)")
+
+
 def test_nothing_in_range_says_why_and_does_not_move():
     sc = Script(squared=False)
     out = sc.run(60, null=BLIND, lidar=None)

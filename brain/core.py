@@ -202,8 +202,10 @@ def _on_mode(s: BrainState, msg: dict, out: _Out) -> BrainState:
     prior = s.prior
     if s.tile_map.visited:
         prior = Prior(s.tile_map, s.tile, s.facing)
+    elif prior is None and s.known_map is not None:
+        prior = Prior(s.known_map, (0, 0), N)  # a saved map (--map) holds if the walls match at its start tile
     fresh = BrainState(params=s.params, geo=s.geo, auto=True, busy=s.busy, now_ns=s.now_ns, seq=s.seq,
-                       tile_map=s.known_map or TileMap(), known_map=s.known_map,  # a --map holds at the start tile
+                       tile_map=TileMap(), known_map=s.known_map,
                        speed_mps=s.speed_mps, pid_offset=PidState(s.pid_offset.integral),
                        pid_heading=PidState(s.pid_heading.integral), prior=prior)
     out.add("cmd_servo_speed", stamp, {"speed": s.params["motion"]["servo_speed"], "source": "brain"})

@@ -22,7 +22,7 @@ from . import core, mapfile
 
 log = logging.getLogger("hexwire.brain")
 SUBSCRIBED = ("sensor_ranges", "motor_status", "mode")
-PUBLISHED = ("cmd_walk", "brain_decision", "brain_regulation", "brain_stats")
+PUBLISHED = ("cmd_walk", "cmd_servo_speed", "brain_decision", "brain_regulation", "brain_stats")
 STATS_EVERY_S = 1.0
 INBOX_LIMIT = 10_000  # inputs waiting for the loop; beyond it a flood is dropped and counted
 

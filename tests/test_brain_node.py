@@ -12,7 +12,7 @@ import zenoh
 from hexwire import schemas
 from hexwire.brain import initial_state, mapfile, params
 from hexwire.brain.node import BrainNode
-from hexwire.brain.tilemap import N, TileMap
+from hexwire.brain.tilemap import E, N, W, TileMap
 from test_brain_perception import readings
 
 
@@ -125,20 +125,26 @@ def test_hostile_payloads_on_every_input_are_refused_counted_and_the_node_serves
 
 
 def test_the_node_writes_its_map_when_the_robot_exits_and_when_it_closes(tmp_path):
-    known = TileMap().with_visit((0, 0)).with_edge((0, 0), N, True).with_exit((0, 0), N)
+    known = (TileMap().with_visit((0, 0)).with_edge((0, 0), N, True).with_edge((0, 0), E, False)
+             .with_edge((0, 0), W, False).with_exit((0, 0), N))
     saved = tmp_path / "m.json"
     node = BrainNode(initial_state(tile_map=known), zenoh.open(conf(listen=[f"tcp/127.0.0.1:{free_port()}"])), "hex7",
                      "t2", save_map=saved)
     try:
         node._step([("mode", {"stamp_ns": 0, "seq": 0, "auto": True, "stopped": False, "reason": "test"})])
-        assert node.state.tile_map == known                   # Auto starts from the map it was given
+        assert node.state.known_map == known                   # Auto starts from the map it was given
+        corridor = {"ir_down": 0.1, "ir_fl": 0.3, "ir_bl": 0.3, "ir_fr": 0.3, "ir_br": 0.3, "lidar": 3.0}
         blank = {"ir_down": None, "ir_fl": None, "ir_bl": None, "ir_fr": None, "ir_br": None, "lidar": None}
-        for k in range(1, 400):                                # nothing in range: out of the maze
-            outs = node._step([("sensor_ranges", {"stamp_ns": k * 50_000_000, "seq": k, **blank})])
-            if any(n == "brain_decision" and m["decision"] == "exited" for n, m in outs):
+        decisions = []
+        for k in range(1, 1200):                               # squared up in a corridor, then out of the maze
+            outs = node._step([("sensor_ranges", {"stamp_ns": k * 50_000_000, "seq": k,
+                                                  **(corridor if k < 100 else blank)})])
+            decisions += [m for n, m in outs if n == "brain_decision"]
+            if any(m["decision"] == "exited" for m in decisions):
                 break
         else:
-            raise AssertionError("never exited")
+            raise AssertionError(f"never exited: {[(m['decision'], m['reason']) for m in decisions]}")
+        assert "keeping the map" in decisions[0]["reason"], decisions[0]   # the walls match the given map
         assert saved.is_file() and ((0, 0), N) in mapfile.load(saved).exits
         saved.unlink()
     finally:

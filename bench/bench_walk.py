@@ -3,9 +3,11 @@ to the walk frame's last byte on the motor bus, the old schedule beside the new 
 
 The real processes on a private loopback zenoh hub (HEXWIRE_ZENOH_PORT, the hub this process's
 session): `hexwire sim` (its virtual SPI bus, paced in real time) and `hexwire edge --bus sim` at
---spi-hz (default 25 kHz), started once per schedule: the default (old: a command that comes
-while a poll runs waits for the step's motor and sensor transactions) and `--preempt` (new: it
-goes out before the next transaction). Each schedule gets --commands walk commands (source
+--spi-hz (default 25 kHz), started once per schedule: old (`--poll-schedule bus-ceiling
+--no-preempt`, the edge before issue 17: the sensor polled as fast as the bus allows, and a
+command that comes while a poll runs waits for the step's motor and sensor transactions) and new
+(the default: the units schedule of robot.json, and the command goes out before the next
+transaction). Each schedule gets --commands walk commands (source
 console, manual mode), each one different from the one before, put after a random pause of
 0..--gap-ms once the previous one reached the bus, so they come at every phase of the poll cycle.
 
@@ -42,7 +44,8 @@ from hexwire.sim.maze import MAZES_DIR
 HEXWIRE = [sys.executable, "-m", "hexwire.cli"]
 MAZE = MAZES_DIR / "corridor.maze"
 TARGET_P99_MS = 10.0
-OLD, NEW = "old (default)", "new (--preempt)"  # the two schedules, as printed
+OLD, NEW = "old", "new (default)"  # the two schedules, as printed
+FLAGS = {OLD: ["--poll-schedule", "bus-ceiling", "--no-preempt"], NEW: []}
 
 
 
@@ -144,10 +147,10 @@ def main() -> int:
                 if time.monotonic() > end or sim.poll() is not None:
                     raise SystemExit(f"bench_walk: no simulator sockets; see {sim.log_path}")
                 time.sleep(0.05)
-            for name, flags in ((OLD, []), (NEW, ["--preempt"])):
+            for name, flags in FLAGS.items():
                 edge = start(HEXWIRE + ["edge", "--bus", "sim", "--spi-dir", spi, "--robot", args.robot,
                                          "--spi-hz", str(args.spi_hz), "--no-button", "--node-id", "bench-walk"] + flags,
-                              spi, "edge-" + ("new" if flags else "old"))
+                              spi, "edge-" + ("new" if name == NEW else "old"))
                 try:
                     end = time.monotonic() + 30
                     while watch.frames < 20:
@@ -165,6 +168,8 @@ def main() -> int:
     walk_ms = (1 + len(to_v2(walk_frame(0.5, 0.0, 0.0, False))) + 1) * 8 / args.spi_hz * 1000
     print(f"zenoh cmd/walk put -> walk frame's last byte on the motor bus, {args.spi_hz / 1000:g} kHz, "
           f"{args.commands} commands per schedule (the walk transaction itself: {walk_ms:.2f} ms of bus)")
+    for name, flags in FLAGS.items():
+        print(f"  {name}: hexwire edge {' '.join(flags) or '(no flags: robot.json edge, poll_schedule units, preempt on)'}")
     print(f"  {'schedule':<20} {'n':>5} {'lost':>5} {'min':>7} {'median':>7} {'p90':>7} {'p99':>7} {'max':>7}  (ms)   sensor/ranges")
     for name, (lat, lost, hz) in results.items():
         print(f"  {name:<20} {len(lat):>5} {lost:>5} {min(lat):7.2f} {statistics.median(lat):7.2f} "

@@ -18,7 +18,7 @@ from hexwire.tlsconfig import TlsFileError, prepare
 from hexwire.usage import fail
 from hexwire.zsession import open_session
 
-from .config import EdgeConfig
+from .config import EdgeConfig, poll_schedules
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -41,10 +41,15 @@ def register(sub) -> None:
     e.add_argument("--protocol", choices=("v2", "2016"), help="frame form: v2 (CRC-16, negotiated with each unit; "
                    "the default) or 2016 (the 2016 frames, for units without v2 firmware)")
     e.add_argument("--deadman-ms", type=int, metavar="N", help="stop when no walk command came for N ms while moving (default 500)")
-    e.add_argument("--sensor-hz", type=float, metavar="HZ", help="sensor poll rate (default 0 = as fast as the bus allows)")
+    e.add_argument("--poll-schedule", choices=tuple(poll_schedules()), help="the poll rates of both units, "
+                   "robot.json edge.poll_schedules: units (the default: as often as the units have something new) "
+                   "or bus-ceiling (the sensor as fast as the bus allows, the schedule before issue 17)")
+    e.add_argument("--sensor-hz", type=float, metavar="HZ", help="sensor poll rate (default: the poll schedule's; "
+                   "0 = as fast as the bus allows)")
     e.add_argument("--node-id", metavar="ID", help="id in the liveliness token hex/<r>/alive/edge/<id> (default: the zenoh session id)")
-    e.add_argument("--preempt", action="store_true", help="a command that comes while a poll runs goes out before "
-                   "the next transaction (default: it waits for the step's motor and sensor transactions)")
+    e.add_argument("--preempt", action=argparse.BooleanOptionalAction, default=None, help="a command that comes "
+                   "while a poll runs goes out before the next transaction (the default, robot.json edge.preempt); "
+                   "--no-preempt: it waits for the step's motor and sensor transactions")
     e.add_argument("--no-button", action="store_true", help="do not watch the start button on GPIO pin 37")
     e.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (default: run until SIGINT/SIGTERM)")
     e.add_argument("--record", metavar="DIR", help="record every message the edge sends and takes to MCAP files in "
@@ -83,7 +88,7 @@ def run_edge(args) -> int:
     try:
         cfg = EdgeConfig.defaults(robot=args.robot, spi_hz=args.spi_hz, deadman_ms=args.deadman_ms,
                                   sensor_hz=args.sensor_hz, protocol=args.protocol, source_roles=secure or None,
-                                  preempt=True if args.preempt else None)
+                                  preempt=args.preempt, poll_schedule=args.poll_schedule)
         buses = open_buses(args.bus, cfg.spi_hz, args.spi_dir)
     except (ValueError, BusError) as exc:
         return fail(args.command, str(exc))

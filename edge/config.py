@@ -30,16 +30,18 @@ class EdgeConfig:
     # under the secure config (zenoh access control on): a command's source must be one that a
     # role allowed to put its key may claim (hexwire/roles.py), else it is refused (source_role)
     source_roles: bool = False
-    # a command that comes while a poll runs goes out before the next transaction (`hexwire edge
-    # --preempt`). Off by default for now: splitting every sensor poll costs about 5 % of the
-    # sensor rate, and p99 is 14.5 ms, not yet the 10 ms of issue 17 (bench/bench_walk.py)
+    # a command that comes while a poll runs goes out before the next transaction (robot.json
+    # edge.preempt, on; `hexwire edge --no-preempt` for the old way, bench/bench_walk.py)
     preempt: bool = False
+    # the poll rates above come from robot.json edge.poll_schedules[poll_schedule]
+    poll_schedule: str = "units"
 
     @classmethod
     def defaults(cls, **overrides) -> "EdgeConfig":
         e = schemas.robot()["edge"]
         proto = schemas.load("messages.json")["protocol"]
         base = {f.name: e[f.name] for f in fields(cls) if f.name in e}
+        base.update(poll_rates(overrides.pop("poll_schedule", None) or e["poll_schedule"]))
         base.update(robot=schemas.load("keys.json")["default_robot"], spi_hz=proto["default_spi_hz"],
                     slave_stale_ms=proto["slave_stale_ms"])
         cfg = cls(**base)
@@ -79,6 +81,19 @@ class EdgeConfig:
             raise ValueError(f"protocol {self.protocol!r}: must be one of {', '.join(PROTOCOLS)}")
         if self.stats_period_ms <= 0:
             raise ValueError(f"stats_period_ms {self.stats_period_ms}: must be positive")
+
+
+def poll_schedules() -> dict[str, dict[str, float]]:
+    """robot.json edge.poll_schedules: each schedule's poll rates in Hz, by name."""
+    return {k: v for k, v in schemas.robot()["edge"]["poll_schedules"].items() if not k.startswith("$")}
+
+
+def poll_rates(name: str) -> dict:
+    """The poll rates of schedule `name` and the name, as EdgeConfig fields."""
+    schedules = poll_schedules()
+    if name not in schedules:
+        raise ValueError(f"poll schedule {name!r}: robot.json edge.poll_schedules has {', '.join(schedules)}")
+    return {**schedules[name], "poll_schedule": name}
 
 
 def spi_caps() -> dict[str, int]:

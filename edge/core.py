@@ -106,6 +106,7 @@ class EdgeCore:
         self.refusals = Refusals()
         self._logged: set = set()
         self._seq: Counter = Counter()
+        self._keys: dict[tuple, str] = {}      # (schema name, key parts...) -> key
         self._due: dict[str, int] = {k: 0 for k in MOTOR_POLLS + SENSOR_POLLS}
         self._poll_failures: Counter = Counter()
         self._polls: Counter = Counter()       # successful polls per unit in the stats window
@@ -120,7 +121,10 @@ class EdgeCore:
 
     # ---- outputs -----------------------------------------------------------------------------
     def _publish(self, name: str, body: dict, now_ns: int, **key_parts: str) -> list:
-        key = schemas.key(name, self.cfg.robot, **key_parts)
+        cached = (name, *key_parts.values())
+        key = self._keys.get(cached)
+        if key is None:
+            key = self._keys[cached] = schemas.key(name, self.cfg.robot, **key_parts)
         msg = {"stamp_ns": max(0, now_ns), "seq": self._seq[key], **body}
         try:
             schemas.validate(name, msg)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 from hexwire.frame import encode_message
 from hexwire.payload import decode
 
@@ -14,7 +16,10 @@ def parse(schema_name: str, payload: bytes | str | dict) -> dict:
     return decode(schema_name, payload)
 
 
+@lru_cache(maxsize=512)
 def walk_frame(x: float, y: float, rotation: float, auto: bool) -> bytes:
+    """The walk frame (2016 form). Cached: the core asks for the frame of the walk in force on
+    every step (is it moving? is it sent?), and a commander repeats the same few walks."""
     return encode_message("walk", {"x": x, "y": y, "rotation": rotation, "auto": int(auto)})
 
 
@@ -53,5 +58,5 @@ def motor_debug(v: dict) -> dict:
 
 
 def spi_frame(fr: RawFrame) -> dict:
-    return {"unit": fr.unit, "direction": fr.direction, "bytes": " ".join(f"{b:02X}" for b in fr.data),
+    return {"unit": fr.unit, "direction": fr.direction, "bytes": fr.data.hex(" ").upper(),
             "message": fr.message, "error": fr.error}

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Callable
 
 from hexwire.frame import PROTOCOL, RAW_BYTES, Decoder, Frame, FrameError, by_id, encode_frame, to_v2
@@ -50,7 +51,18 @@ class Job:
 
     @classmethod
     def request(cls, kind: str, reply_id: int) -> "Job":
-        return cls(kind, encode_frame(DATA_REQUEST, bytes([reply_id])), reply_id)
+        return _request(kind, reply_id)
+
+
+@lru_cache(maxsize=64)
+def _request(kind: str, reply_id: int) -> Job:
+    """A data request is the same few frames over and over: made once each (a Job is frozen)."""
+    return Job(kind, encode_frame(DATA_REQUEST, bytes([reply_id])), reply_id)
+
+
+@lru_cache(maxsize=1024)
+def _v2(frame: bytes) -> bytes:
+    return to_v2(frame)
 
 
 @dataclass
@@ -92,6 +104,7 @@ class LinkStats:
     errors: Counter = field(default_factory=Counter)
 
 
+@lru_cache(maxsize=256)
 def reply_head_len(reply_id: int, v2: bool) -> int:
     """Reply bytes to clock in the first transfer: the whole frame when its length is fixed,
     otherwise up to its length byte (v2: the start byte before the frame, the CRC after it)."""
@@ -163,7 +176,7 @@ class Link:
         return RawFrame(self.unit, direction, bytes(data), message, error, 0)
 
     def _attempt(self, job: Job, res: Result, between: Callable[[], None] | None = None) -> None:
-        frame = to_v2(job.frame) if self.v2 else job.frame
+        frame = _v2(job.frame) if self.v2 else job.frame
         head = reply_head_len(job.reply_id, self.v2) if job.reply_id is not None else 0
         split = between is not None and head > 0
         mosi = bytes([GARBAGE]) + frame + bytes(1 + (0 if split else head))

@@ -12,6 +12,7 @@ sockets between them, so transfers happen in lockstep with the firmware."""
 
 from __future__ import annotations
 
+import math
 import os
 import selectors
 import socket
@@ -27,6 +28,10 @@ from .simulator import MAX_TRANSFER, UNITS, SimError, Simulator
 
 HEADER = struct.Struct(">IH")
 SLICE_NS = 5_000_000  # at most this much simulated time between two looks at the sockets
+# the least simulated time worth a step when the simulator has caught up with the paced target:
+# without it an idle bus makes the loop spin on steps of microseconds (a busy bus hid that: each
+# transfer puts the simulator ahead of the target until its answer is due)
+MIN_STEP_NS = 1_000_000
 
 
 LAG_WARN_S = 0.5  # behind the paced target by more than this (real seconds): say so
@@ -84,22 +89,31 @@ class SpiServer:
         target = self.target_ns()
         sim = self.sim
         self._note_lag((target - sim.t_ns) * 1e-9 / self.rate)
-        if sim.t_ns < target:
+        if target - sim.t_ns >= MIN_STEP_NS:
             sim.advance_to_ns(min(target, sim.t_ns + SLICE_NS))
             wait = 0.0
-        else:
-            wait = max_wait_s
+        else:  # caught up: sleep until a step's worth is due (a request wakes it, and starts on the paced clock)
+            wait = min(max_wait_s, (MIN_STEP_NS - (target - sim.t_ns)) / (self.rate * 1e9))
         self._flush_due()
         pending = [c for c in self._conns if c.out]
+        timeout = wait
         if pending:
             soonest = min(c.due_ns for c in pending)
             wait = min(wait, max(0.0, (soonest - self.target_ns()) / (self.rate * 1e9)))
-        for key, _ in self.sel.select(timeout=wait):
+            # epoll counts whole milliseconds and rounds a timeout up: an answer would go out up to
+            # 1 ms late. Wait the whole milliseconds there, the rest below on a precise sleep
+            timeout = math.floor(wait * 1000) / 1000
+        events = self.sel.select(timeout=timeout)
+        for key, _ in events:
             kind, obj = key.data
             if kind == "listen":
                 self._accept(key.fileobj, obj)
             else:
                 self._read(obj)
+        if pending and not events:
+            rest = (soonest - self.target_ns()) / (self.rate * 1e9)
+            if 0 < rest <= wait:
+                time.sleep(rest)
         self._flush_due()
 
     def _note_lag(self, lag_s: float) -> None:

@@ -197,7 +197,8 @@ def test_servo_speed_and_neutral_reach_the_motor_unit_and_neutral_stops():
 
 
 def test_sensor_polls_as_fast_as_the_bus_allows_and_motor_status_at_its_rate():
-    e = Edge()
+    e = Edge(poll_schedule="bus-ceiling")  # the schedule before issue 17, kept for comparison
+    assert e.cfg.sensor_hz == 0
     e.run(3.2)
     s = e.stats()
     sensor_poll_s = (1 + 5 + 1 + 12) * 8 / e.cfg.spi_hz  # one sensor_data transaction at 25 kHz, v2 form
@@ -206,6 +207,22 @@ def test_sensor_polls_as_fast_as_the_bus_allows_and_motor_status_at_its_rate():
     assert s["poll_hz"]["motor"] == pytest.approx(e.cfg.busy_hz + e.cfg.servo_status_hz + e.cfg.debug_hz, abs=1)
     assert len(e.published("edge_stats")) == 3
     assert len(e.published("motor_status")) == pytest.approx(3.2 * e.cfg.busy_hz, abs=2)
+
+
+def test_the_default_schedule_polls_as_often_as_the_units_deliver():
+    e = Edge()
+    rates = schemas.robot()["edge"]["poll_schedules"]["units"]
+    assert e.cfg.poll_schedule == "units" and e.cfg.sensor_hz == rates["sensor_hz"] > 0
+    e.run(3.2)
+    s = e.stats()
+    assert s["poll_hz"]["sensor"] == pytest.approx(rates["sensor_hz"] + rates["corridor_hz"], abs=1)
+    assert s["poll_hz"]["motor"] == pytest.approx(rates["busy_hz"] + rates["servo_status_hz"] + rates["debug_hz"], abs=1)
+    assert len(e.published("sensor_ranges")) == pytest.approx(3.2 * rates["sensor_hz"], abs=2)
+
+
+def test_an_unknown_schedule_is_refused():
+    with pytest.raises(ValueError, match="poll schedule 'fast'"):
+        EdgeConfig.defaults(poll_schedule="fast")
 
 
 def test_a_configured_sensor_rate_is_kept():
@@ -226,7 +243,7 @@ def test_debug_text_is_drained_at_once():
 @pytest.mark.parametrize("protocol", ["v2", "2016"])
 def test_faults_end_to_end_nothing_wrong_published_nothing_retryable_lost(protocol):
     rng = random.Random(6)
-    e = Edge(protocol=protocol)
+    e = Edge(protocol=protocol, poll_schedule="bus-ceiling")  # as many transfers as the bus takes: many faults
     reply_type = 4 if protocol == "2016" else 8  # MISO index of a reply's type byte
     kinds = [Fault("refuse"), Fault("spi_off"), Fault("spi_off", off_byte=0xFF), Fault("flip_miso", index=-1, bit=3),
              Fault("flip_miso", index=reply_type, bit=0), Fault("flip_mosi", index=2, bit=5), Fault("noise_before", noise=b"\x87\x04")]

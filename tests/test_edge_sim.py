@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from hexwire import schemas
+from hexwire.edge.config import EdgeConfig
 from hexwire.edge.messages import walk_frame
 from hexwire.frame import to_v2
 from hexwire.zsession import open_session
@@ -85,15 +86,17 @@ def robot(request, tmp_path_factory):
     assert procs[1].returncode == 0 and "Traceback" not in edge_log, edge_log  # SIGTERM: a clean stop
 
 
-def test_sensor_ranges_arrive_at_the_bus_rate_and_match_the_maze(robot):
+def test_sensor_ranges_arrive_at_the_promised_rate_and_match_the_maze(robot):
     t0 = time.monotonic()
     time.sleep(1.5)
     got = [m for _, m in robot.of("sensor/ranges", since=t0 + 0.25, until=t0 + 1.25)]
     bus_limit = schemas.load("messages.json")["protocol"]["default_spi_hz"] / (SENSOR_POLL_BYTES[robot.protocol] * 8)
+    promised = EdgeConfig.defaults().sensor_hz  # robot.json edge.poll_schedules[poll_schedule]
+    assert 0 < promised < bus_limit
     # under simavr the simulator needs about a third of a core to keep real time: on a busy machine
     # it falls behind (and says so), and the rate with it
-    floor = 0.25 if robot.firmware == "avr" else 0.5
-    assert floor * bus_limit < len(got) <= bus_limit, f"{len(got)} sensor frames/s, the bus allows {bus_limit:.0f}"
+    floor = 0.5 if robot.firmware == "avr" else 0.9
+    assert floor * promised <= len(got) <= promised + 1, f"{len(got)} sensor frames/s, the edge promises {promised:g}"
     r = schemas.robot()
     tile = r["maze"]["tile_m"]
     side = tile / 2 - abs(r["sensors"]["ir"]["fl"]["y"])        # start cell centre to its north/south walls

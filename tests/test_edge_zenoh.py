@@ -83,13 +83,13 @@ def set_mode(watcher, auto):
     watcher.wait_for("mode", lambda m: m["auto"] is auto, since=since)
 
 
-def test_sensor_ranges_arrive_at_the_rate_the_bus_allows_and_carry_the_unit_values(edge):
+def test_sensor_ranges_arrive_at_the_promised_rate_and_carry_the_unit_values(edge):
     node, watcher, motor, _ = edge
     t0 = time.monotonic()
     time.sleep(1.0)
     got = watcher.of("sensor/ranges", since=t0)
-    bus_limit = node.runner.cfg.spi_hz / (19 * 8)  # one 19-byte sensor transaction per poll (v2 form)
-    assert 0.5 * bus_limit < len(got) <= bus_limit
+    promised = node.runner.cfg.sensor_hz  # robot.json edge.poll_schedules[poll_schedule]
+    assert 0.9 * promised <= len(got) <= promised + 1
     assert all(m["ir_fl"] == 0.33 and m["ir_br"] is None and m["lidar"] == 3.85 for _, m in got)
     seqs = [m["seq"] for _, m in got]
     assert seqs == sorted(seqs)
@@ -106,7 +106,9 @@ def test_stats_once_a_second_and_the_edge_token(edge):
     node, watcher, motor, _ = edge
     stats = watcher.wait_for("edge/stats", since=time.monotonic())[1]
     schemas.validate("edge_stats", stats)
-    assert stats["poll_hz"]["sensor"] > 100 and 0 < stats["bus_use"]["motor"] < 0.2
+    cfg = node.runner.cfg
+    assert stats["poll_hz"]["sensor"] == pytest.approx(cfg.sensor_hz + cfg.corridor_hz, abs=2)
+    assert 0 < stats["bus_use"]["motor"] < 0.2
     times = [t for t, _ in watcher.of("edge/stats")]
     assert all(0.8 < b - a < 1.3 for a, b in zip(times, times[1:]))
     assert ("hex/hex1/alive/edge/test-edge", zenoh.SampleKind.PUT) in watcher.alive

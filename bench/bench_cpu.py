@@ -217,7 +217,12 @@ def main() -> int:
     ap.add_argument("--top", type=int, default=10, help="functions per profile (default 10)")
     ap.add_argument("--maze", type=Path, default=MAZE, help=f"maze (default {MAZE.name})")
     ap.add_argument("--robot", default="hex1")
+    ap.add_argument("--new-flags", default="", metavar="FLAGS", help="extra `hexwire edge` flags for the new "
+                    "schedule, to try a variant (e.g. \"--sensor-hz 25\")")
     args = ap.parse_args()
+    global SCHEDULES
+    if args.new_flags:
+        SCHEDULES = (SCHEDULES[0], ("new", f"live default with {args.new_flags}", args.new_flags.split()))
 
     from hexwire.zsession import open_session  # noqa: PLC0415 - after HEXWIRE_ZENOH_PORT is set
 

@@ -223,15 +223,7 @@ class Link:
             data += self._xfer(bytes(data[start + 1] + crc))
         if expected.multi and len(data) >= start + 2:
             data = data[:start + 2 + data[start + 1] + crc]
-        dec, out = Decoder(v2_only=self.v2), None
-        for b in data:
-            out = dec.feed(b)
-            if out is not None:
-                break
-        if isinstance(out, Frame) and out.to_bytes() != bytes(data):
-            out = FrameError("trailing_bytes", "reply frame shorter than the bytes read")
-        if out is None:
-            out = FrameError("truncated", f"reply ended after {len(data)} bytes")
+        out, vals = _decode_reply(bytes(data), self.v2)
         if isinstance(out, FrameError):
             res.frames.append(self._frame("miso", data, None, str(out)))
             res.cause = {"header_parity": "reply_parity", "payload_parity": "reply_parity", "crc": "reply_crc",
@@ -242,11 +234,31 @@ class Link:
             res.frames.append(self._frame("miso", data, out.message.name, f"expected {expected.name}"))
             res.cause, res.detail = "wrong_reply", f"{self.unit} answered {job.kind} with {out.message.name}"
             return
-        try:
-            vals = values(out)
-        except FieldError as exc:
-            res.frames.append(self._frame("miso", data, out.message.name, str(exc)))
-            res.cause, res.detail = "reply_bad", f"{self.unit} reply: {exc}"
+        if isinstance(vals, FieldError):
+            res.frames.append(self._frame("miso", data, out.message.name, str(vals)))
+            res.cause, res.detail = "reply_bad", f"{self.unit} reply: {vals}"
             return
         res.frames.append(self._frame("miso", data, out.message.name, None))
-        res.ok, res.reply, res.values = True, out, vals
+        res.ok, res.reply, res.values = True, out, dict(vals)
+
+
+@lru_cache(maxsize=256)
+def _decode_reply(data: bytes, v2: bool) -> tuple[Frame | FrameError, dict | FieldError | None]:
+    """A reply's frame (or what is wrong with it) and its values (or the field that is wrong): a pure
+    function of the bytes, kept for the bytes seen lately, because a unit polled faster than its
+    data changes gives the same reply again and again (the IRs refresh every 50 ms)."""
+    dec, out = Decoder(v2_only=v2), None
+    for b in data:
+        out = dec.feed(b)
+        if out is not None:
+            break
+    if isinstance(out, Frame) and out.to_bytes() != data:
+        out = FrameError("trailing_bytes", "reply frame shorter than the bytes read")
+    if out is None:
+        out = FrameError("truncated", f"reply ended after {len(data)} bytes")
+    if isinstance(out, FrameError):
+        return out, None
+    try:
+        return out, values(out)
+    except FieldError as exc:
+        return out, exc

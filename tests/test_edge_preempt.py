@@ -36,8 +36,8 @@ class Tap:
 
 
 class Rig:
-    def __init__(self, preempt: bool):
-        self.cfg = EdgeConfig.defaults(preempt=preempt)
+    def __init__(self, preempt: bool, poll_schedule: str | None = None):
+        self.cfg = EdgeConfig.defaults(preempt=preempt, poll_schedule=poll_schedule)
         self.clock = ManualClock()
         self.wire: dict[str, list] = {"motor": [], "sensor": []}
         buses = scripted_buses(self.clock, self.cfg.spi_hz)
@@ -75,10 +75,11 @@ def transaction_ns(mosi_len: int, hz: int) -> int:
     return mosi_len * 8 * 1_000_000_000 // hz
 
 
-def waits(preempt: bool, n: int = 120) -> list[tuple[int, int]]:
+def waits(preempt: bool, n: int = 120, poll_schedule: str | None = "bus-ceiling") -> list[tuple[int, int]]:
     """For each command (random phases against the poll cycle): (its wait, from arrival to its
-    walk frame's end; the bound, the rest of the transaction under way at arrival + the walk's)."""
-    rig = Rig(preempt)
+    walk frame's end; the bound, the rest of the transfer under way at arrival + the walk's).
+    On the bus-ceiling schedule by default: a bus always busy, the hardest case for pre-emption."""
+    rig = Rig(preempt, poll_schedule)
     rig.run(0.3)  # negotiated, polling
     rng = random.Random(17)
     hz = rig.cfg.spi_hz
@@ -104,13 +105,31 @@ def test_a_command_waits_for_at_most_the_transaction_under_way():
     assert sum(w for w, _ in new) < sum(w for w, _ in old)
 
 
+def test_on_the_default_schedule_a_command_waits_for_at_most_one_motor_transaction():
+    # the bus is idle most of the time: most commands wait for nothing; the worst is the longest
+    # motor poll (servo_status: garbage, request, ACK slot and a 25-byte reply) under way, then the walk
+    hz = EdgeConfig.defaults().spi_hz
+    walk_ns = transaction_ns(1 + len(to_v2(walk_frame(0.5, 0.0, 0.0, False))) + 1, hz)
+    new = waits(preempt=True, poll_schedule=None)
+    assert max(w for w, _ in new) <= transaction_ns(32, hz) + walk_ns
+    assert sorted(w for w, _ in new)[len(new) // 2] <= walk_ns + transaction_ns(12, hz)
+
+
 def test_a_stream_of_commands_does_not_starve_the_sensor():
-    rig = Rig(preempt=True)
+    rig = Rig(preempt=True, poll_schedule="bus-ceiling")
     rig.run(0.3)
     n0 = len(rig.ranges())
     # a new walk every 2 ms for 1 s: every step could pre-empt
     rig.run(1.0, at=[(0.002 * i, walk(round(0.1 + 0.01 * (i % 80), 2), i)) for i in range(500)])
     assert len(rig.ranges()) - n0 >= 20 * 1.0 * 2  # well above the 20 Hz floor: at least every other slot
+
+
+def test_a_stream_of_commands_leaves_the_default_schedule_its_sensor_rate():
+    rig = Rig(preempt=True)
+    rig.run(0.3)
+    n0 = len(rig.ranges())
+    rig.run(1.0, at=[(0.002 * i, walk(round(0.1 + 0.01 * (i % 80), 2), i)) for i in range(500)])
+    assert len(rig.ranges()) - n0 >= 0.9 * rig.cfg.sensor_hz  # robot.json's promise, above the 20 Hz floor
 
 
 def test_without_commands_the_bytes_are_those_of_the_old_schedule():

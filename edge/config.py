@@ -48,7 +48,12 @@ class EdgeConfig:
         return cfg.with_(**overrides)
 
     def with_(self, **overrides) -> "EdgeConfig":
-        cfg = replace(self, **{k: v for k, v in overrides.items() if v is not None})
+        """A copy with the given settings (None: keep); a poll_schedule brings its rates, unless a
+        rate is given too."""
+        overrides = {k: v for k, v in overrides.items() if v is not None}
+        if "poll_schedule" in overrides:
+            overrides = {**poll_rates(overrides["poll_schedule"]), **overrides}
+        cfg = replace(self, **overrides)
         cfg.check()
         return cfg
 

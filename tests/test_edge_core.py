@@ -225,6 +225,14 @@ def test_an_unknown_schedule_is_refused():
         EdgeConfig.defaults(poll_schedule="fast")
 
 
+def test_a_schedule_brings_its_rates_unless_a_rate_is_given():
+    ceiling = schemas.robot()["edge"]["poll_schedules"]["bus-ceiling"]
+    assert EdgeConfig.defaults(poll_schedule="bus-ceiling").sensor_hz == ceiling["sensor_hz"] == 0
+    assert EdgeConfig.defaults().with_(poll_schedule="bus-ceiling").sensor_hz == 0
+    assert EdgeConfig.defaults(poll_schedule="bus-ceiling", sensor_hz=50).sensor_hz == 50  # the scenario harness's way
+    assert EdgeConfig.defaults(sensor_hz=50).poll_schedule == schemas.robot()["edge"]["poll_schedule"]
+
+
 def test_a_configured_sensor_rate_is_kept():
     e = Edge(sensor_hz=40)
     e.run(2.1)

@@ -249,16 +249,20 @@ def run_rig(tmp: Path, protocol: str, seconds: float, rate: float, seed: int) ->
 def report(proxy: FlipProxy, watch: FirmwareWatch, samples: list, rc: int, edge_log: str) -> dict:
     true_stream = {u: b"".join(t[2] for t in proxy.log[u]) for u in SOCKETS}
     true_ranges = []
-    for mosi, _, miso, _ in proxy.log["sensor"]:
+    log = proxy.log["sensor"]
+    for i, (mosi, _, miso, _) in enumerate(log):
         try:
             end = _frame_end(mosi)
             req = decode(mosi[:end])
         except Exception:
             continue
-        if req.payload != b"\x24" or miso[end] not in (0x0F, 0xEA, 0xDA):
+        if req.payload != b"\x24" or len(miso) <= end or miso[end] not in (0x0F, 0xEA, 0xDA):
             continue
+        reply = miso[end + 1:]
+        if not reply and i + 1 < len(log):  # pre-emption (the default): the reply is the next transfer
+            reply = log[i + 1][2]
         dec = Decoder()
-        for b in miso[end + 1:]:
+        for b in reply:
             out = dec.feed(b)
             if out is not None:
                 if isinstance(out, Frame):

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Callable
 
 from hexwire.frame import PROTOCOL, RAW_BYTES, Decoder, Frame, FrameError, by_id, encode_frame, to_v2
@@ -50,7 +51,18 @@ class Job:
 
     @classmethod
     def request(cls, kind: str, reply_id: int) -> "Job":
-        return cls(kind, encode_frame(DATA_REQUEST, bytes([reply_id])), reply_id)
+        return _request(kind, reply_id)
+
+
+@lru_cache(maxsize=64)
+def _request(kind: str, reply_id: int) -> Job:
+    """A data request is the same few frames over and over: made once each (a Job is frozen)."""
+    return Job(kind, encode_frame(DATA_REQUEST, bytes([reply_id])), reply_id)
+
+
+@lru_cache(maxsize=1024)
+def _v2(frame: bytes) -> bytes:
+    return to_v2(frame)
 
 
 @dataclass
@@ -92,6 +104,7 @@ class LinkStats:
     errors: Counter = field(default_factory=Counter)
 
 
+@lru_cache(maxsize=256)
 def reply_head_len(reply_id: int, v2: bool) -> int:
     """Reply bytes to clock in the first transfer: the whole frame when its length is fixed,
     otherwise up to its length byte (v2: the start byte before the frame, the CRC after it)."""
@@ -163,7 +176,7 @@ class Link:
         return RawFrame(self.unit, direction, bytes(data), message, error, 0)
 
     def _attempt(self, job: Job, res: Result, between: Callable[[], None] | None = None) -> None:
-        frame = to_v2(job.frame) if self.v2 else job.frame
+        frame = _v2(job.frame) if self.v2 else job.frame
         head = reply_head_len(job.reply_id, self.v2) if job.reply_id is not None else 0
         split = between is not None and head > 0
         mosi = bytes([GARBAGE]) + frame + bytes(1 + (0 if split else head))
@@ -210,15 +223,7 @@ class Link:
             data += self._xfer(bytes(data[start + 1] + crc))
         if expected.multi and len(data) >= start + 2:
             data = data[:start + 2 + data[start + 1] + crc]
-        dec, out = Decoder(v2_only=self.v2), None
-        for b in data:
-            out = dec.feed(b)
-            if out is not None:
-                break
-        if isinstance(out, Frame) and out.to_bytes() != bytes(data):
-            out = FrameError("trailing_bytes", "reply frame shorter than the bytes read")
-        if out is None:
-            out = FrameError("truncated", f"reply ended after {len(data)} bytes")
+        out, vals = _decode_reply(bytes(data), self.v2)
         if isinstance(out, FrameError):
             res.frames.append(self._frame("miso", data, None, str(out)))
             res.cause = {"header_parity": "reply_parity", "payload_parity": "reply_parity", "crc": "reply_crc",
@@ -229,11 +234,31 @@ class Link:
             res.frames.append(self._frame("miso", data, out.message.name, f"expected {expected.name}"))
             res.cause, res.detail = "wrong_reply", f"{self.unit} answered {job.kind} with {out.message.name}"
             return
-        try:
-            vals = values(out)
-        except FieldError as exc:
-            res.frames.append(self._frame("miso", data, out.message.name, str(exc)))
-            res.cause, res.detail = "reply_bad", f"{self.unit} reply: {exc}"
+        if isinstance(vals, FieldError):
+            res.frames.append(self._frame("miso", data, out.message.name, str(vals)))
+            res.cause, res.detail = "reply_bad", f"{self.unit} reply: {vals}"
             return
         res.frames.append(self._frame("miso", data, out.message.name, None))
-        res.ok, res.reply, res.values = True, out, vals
+        res.ok, res.reply, res.values = True, out, dict(vals)
+
+
+@lru_cache(maxsize=256)
+def _decode_reply(data: bytes, v2: bool) -> tuple[Frame | FrameError, dict | FieldError | None]:
+    """A reply's frame (or what is wrong with it) and its values (or the field that is wrong): a pure
+    function of the bytes, kept for the bytes seen lately, because a unit polled faster than its
+    data changes gives the same reply again and again (the IRs refresh every 50 ms)."""
+    dec, out = Decoder(v2_only=v2), None
+    for b in data:
+        out = dec.feed(b)
+        if out is not None:
+            break
+    if isinstance(out, Frame) and out.to_bytes() != data:
+        out = FrameError("trailing_bytes", "reply frame shorter than the bytes read")
+    if out is None:
+        out = FrameError("truncated", f"reply ended after {len(data)} bytes")
+    if isinstance(out, FrameError):
+        return out, None
+    try:
+        return out, values(out)
+    except FieldError as exc:
+        return out, exc

@@ -24,10 +24,9 @@ from hexwire.sim.simulator import Simulator
 BRAIN_INPUTS = ("sensor_ranges", "motor_status", "mode")
 EDGE_TAKES = ("cmd_walk", "cmd_servo_speed")   # the brain's outputs the edge takes
 BOOT_S = 2.0          # the motor unit stands up before the start button is pressed
-# Sensor polls per second. The IRs refresh every 50 ms and the brain is rate-independent, so 50 Hz
-# loses nothing and runs about twice as fast as the live default (0: as fast as the bus allows,
-# about 225 Hz at 25 kHz SPI), whose cost is mostly repeated frames.
-SENSOR_HZ = 50.0
+# Sensor polls per second: the live edge's default schedule (robot.json edge.poll_schedules), so a
+# scenario sees what the live brain sees.
+SENSOR_HZ = EdgeConfig.defaults().sensor_hz
 PROGRESS_EVERY_S = 0.5
 # A move to another tile counts once the body centre is this far inside it: the gait sways the body
 # by a few centimetres, and on a tile boundary that would count a move back and forth.
@@ -63,8 +62,8 @@ def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.
         progress=None, slip: float = 0.0, start_pose: tuple[float, float, float] | None = None,
         tile_map: TileMap | None = None, save_map=None) -> Result:
     """Run until the robot has left the maze, the brain has given up, or timeout_s of simulated
-    time. sensor_hz: the edge's sensor poll rate (0: as fast as the bus allows, the live
-    default). `on_message(name, msg)`, if given, sees every message published on the way.
+    time. sensor_hz: the edge's sensor poll rate (default: the live edge's schedule; 0: as fast as
+    the bus allows). `on_message(name, msg)`, if given, sees every message published on the way.
     firmware: "host" (the host build) or "avr" (the ELFs under simavr); the summary's "firmware".
     spi_hz: the edge's SPI clock (default: the edge's, within the units' cap). progress(simulated s,
     None), if given, about every PROGRESS_EVERY_S of simulated time. slip and start_pose: as the

@@ -28,9 +28,9 @@ def register(sub) -> None:
     add_world_arguments(s)
     s.add_argument("--params", metavar="FILE", help="brain parameter file (default: brain/params.json)")
     s.add_argument("--timeout", type=float, default=900.0, metavar="S", help="give up after S simulated seconds (default 900)")
-    s.add_argument("--sensor-hz", type=float, default=50.0, metavar="HZ",
-                   help="the edge's sensor poll rate (default 50: the IRs refresh at 20 Hz; 0 = as fast as the "
-                   "bus allows, the live default, about half the speed)")
+    s.add_argument("--sensor-hz", type=float, default=harness.SENSOR_HZ, metavar="HZ",
+                   help=f"the edge's sensor poll rate (default {harness.SENSOR_HZ:g}, the live edge's schedule; "
+                   "0 = as fast as the bus allows)")
     s.add_argument("--map", metavar="FILE", help="start from the map an earlier run from the same start saved "
                    "(--save-map): the robot goes straight to the exit it knows")
     s.add_argument("--save-map", metavar="FILE", help="write the brain's map to FILE at the end of the run "

@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 from hexwire import schemas
+from hexwire.brain import replay
 from hexwire.record.mcap_log import McapLog
 from hexwire.record.recording import load
 
@@ -77,7 +78,8 @@ def test_the_folder_s_recordings_are_listed(served):
     assert set(by) == {"corridor.mcap", "tampered.mcap", "notes.mcap", "truncated.mcap"}
     c = by["corridor.mcap"]
     assert c["size"] == CORRIDOR.stat().st_size and c["robot"] == "hex1" and c["maze"] == "corridor"
-    assert 31 < c["duration_s"] < 33
+    golden = load(str(CORRIDOR))
+    assert abs(c["duration_s"] - (golden.records[-1].log_time_ns - golden.records[0].log_time_ns) / 1e9) < 0.1
     assert "error" in by["notes.mcap"] and "error" in by["truncated.mcap"]
 
 
@@ -87,7 +89,8 @@ def test_a_golden_loads_bounded_with_zero_divergences_and_is_cached(served):
     first = time.monotonic() - t0
     assert status == 200, doc
     assert doc["robot"] == "hex1" and doc["maze_name"] == "corridor" and doc["maze"]["segments"]
-    assert doc["divergence_count"] == 0 and doc["divergences"] == [] and doc["compared"] > 2000
+    outputs = sum(1 for r in load(str(CORRIDOR)).records if replay.is_brain_output(r))
+    assert doc["divergence_count"] == 0 and doc["divergences"] == [] and doc["compared"] == outputs > 500
     for kind in ("sensor_ranges", "sim_truth", "brain_regulation", "brain_decision", "cmd_walk"):
         assert 0 < len(doc["series"][kind]) <= doc["max_samples"], kind
     for kind in ("brain_regulation", "brain_decision", "cmd_walk"):
@@ -188,8 +191,8 @@ def test_replay_in_the_browser_plays_scrubs_and_marks_divergences(page, served, 
     assert pose1 != pose0 and abs(pose1[0] - pose0[0]) + abs(pose1[1] - pose0[1]) > 0.1, (pose0, pose1)
     page.screenshot(out / "replay-playing.png")
     page.click("#replay-play")  # pause
-    page.js("(() => { const s = document.getElementById('replay-scrub'); s.value = '25'; s.dispatchEvent(new Event('input')); })()")
-    assert abs(page.js("window.hexwireReplay.clock") - 25) < 0.01
+    page.js("(() => { const s = document.getElementById('replay-scrub'); s.value = '5'; s.dispatchEvent(new Event('input')); })()")
+    assert abs(page.js("window.hexwireReplay.clock") - 5) < 0.01
     pose2 = page.js("window.hexwireReplay.pose")
     assert pose2 != pose1
     assert page.js("hexwireCharts.charts.ranges.cols[0].length") > 100

@@ -19,6 +19,7 @@ from hexwire.ops.tune import loop as tune_loop
 from hexwire.ops.tune import model as tune_model
 from hexwire.ops.tune import plot as tune_plot
 from hexwire.record.mcap_log import McapLog
+from hexwire.sim.scenario import harness as scenario
 from hexwire.zsession import open_session
 from zenoh_helpers import use_private_hub
 
@@ -101,9 +102,9 @@ def test_model_cli_on_the_golden_corridor(tmp_path, capsys):
     out = tmp_path / "corridor-model.json"
     assert main(["tune", "model", str(ROOT / "recordings/corridor.mcap"), "--out", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "sample time 20.0 ms" in text and "R^2" in text and "RMS residual" in text
+    assert f"sample time {1000 / scenario.SENSOR_HZ:.1f} ms" in text and "R^2" in text and "RMS residual" in text
     m = tune_model.load(str(out))
-    assert m.y_gain > 0 and m.rotation_gain > 0 and m.samples > 1000
+    assert m.y_gain > 0 and m.rotation_gain > 0 and m.samples > 200  # the corridor walked: 14 s at 25 Hz
 
 
 def test_analyse_passes_the_default_gains(model, model_file, capsys):

@@ -141,6 +141,8 @@ def run(args: argparse.Namespace) -> int:
                 stop.reason = "the robot left the maze"
             elif end_ns is not None and sim.t_ns >= end_ns:
                 stop.reason = "duration"
+        if publisher is not None:  # the last pose, with how the run ended (exited), before the loop's period comes round
+            publisher.put(schemas.canonical_json(schemas.validate("sim_truth", sim.truth(seq))))
         summary = sim.summary()
         if fault:
             summary["fault"] = fault

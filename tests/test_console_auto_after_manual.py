@@ -45,8 +45,8 @@ def test_auto_after_driving_and_turning_by_hand_leaves_the_training_maze_without
         wait_for(lambda: watcher.modes and watcher.modes[-1][1]["auto"], timeout=10, what="auto mode")
         began = time.monotonic()
         try:
-            wait_for(lambda: watcher.truth[-1][1]["exited"] or watcher.truth[-1][1]["collisions"], timeout=EXIT_TIMEOUT_S,
-                     interval=0.2, what="the robot out of the maze")
+            wait_for(lambda: watcher.truth[-1][1]["exited"] or watcher.truth[-1][1]["collisions"]
+                     or live.proc.poll() is not None, timeout=EXIT_TIMEOUT_S, interval=0.2, what="the robot out of the maze")
         finally:
             browser.screenshot(tmp_path / "auto-exited.png")
         end = watcher.truth[-1][1]

@@ -35,7 +35,7 @@ import threading
 import time
 from pathlib import Path
 
-from children import free_port, start
+from children import free_port, start, stop
 
 from hexwire import schemas
 from hexwire.sim.maze import MAZES_DIR
@@ -118,14 +118,6 @@ class Hub:
             time.sleep(0.02)
 
 
-def _stop(p: subprocess.Popen) -> None:
-    if p.poll() is None:
-        p.terminate()
-    try:
-        p.wait(15)
-    except subprocess.TimeoutExpired:
-        p.kill()
-        p.wait()
 
 
 def _wait(what: str, ready, procs: dict, timeout_s: float = 40.0) -> None:
@@ -175,7 +167,7 @@ def measure(session, hub: Hub, flags: list[str], args, tmp: Path) -> dict:
     finally:
         for name in ("brain", "edge", "recorder", "sim"):
             if name in procs:
-                _stop(procs[name])
+                stop(procs[name])
     sim_s = (s1["truth_ns"] - s0["truth_ns"]) / 1e9
     counts = s1["counts"] - s0["counts"]
     with hub.lock:
@@ -255,7 +247,7 @@ def report(results: dict, args) -> None:
     for name, label, flags in SCHEDULES:
         print(f"  {name}: {label} ({' '.join(flags) or 'no flags'})"
               + ("; the robot left the maze during it" if results[name]["exited"] else ""))
-    print(f"\n  CPU seconds per simulated second (= share of one core)")
+    print("\n  CPU seconds per simulated second (= share of one core)")
     print(f"  {'process':<24} {'old':>8} {'new':>8} {'new/old':>8}")
     for p in PROCS:
         o, n = old["cpu"][p], new["cpu"][p]
@@ -263,7 +255,7 @@ def report(results: dict, args) -> None:
     o, n = old["cpu"]["edge"] + old["cpu"]["brain"], new["cpu"]["edge"] + new["cpu"]["brain"]
     print(f"  {'edge + brain':<24} {o:8.4f} {n:8.4f} {n / o if o else float('nan'):8.2f}   "
           f"(target <= {TARGET_SHARE:g}: {'met' if n <= TARGET_SHARE else 'MISSED'})")
-    print(f"\n  work per simulated second")
+    print("\n  work per simulated second")
     print(f"  {'':<24} {'old':>8} {'new':>8}")
     for unit in ("sensor", "motor"):
         print(f"  {'polls, ' + unit + ' unit':<24} {old['poll_hz'][unit]:8.1f} {new['poll_hz'][unit]:8.1f}")

@@ -27,14 +27,13 @@ import json
 import os
 import random
 import statistics
-import subprocess
 import sys
 import tempfile
 import threading
 import time
 from pathlib import Path
 
-from children import free_port, start
+from children import free_port, start, stop
 
 from hexwire import schemas
 from hexwire.edge.messages import walk_frame
@@ -50,13 +49,6 @@ FLAGS = {OLD: ["--poll-schedule", "bus-ceiling", "--no-preempt"], NEW: []}
 
 
 
-def _stop(p: subprocess.Popen) -> None:
-    p.terminate()
-    try:
-        p.wait(15)
-    except subprocess.TimeoutExpired:
-        p.kill()
-        p.wait()
 
 
 class Watch:
@@ -160,10 +152,10 @@ def main() -> int:
                     time.sleep(6.0)  # boot, servo scan and stand-up
                     results[name] = run(session, watch, args.robot, args.commands, args.gap_ms, rng)
                 finally:
-                    _stop(edge)
+                    stop(edge)
                 time.sleep(1.0)
         finally:
-            _stop(sim)
+            stop(sim)
             session.close()
     walk_ms = (1 + len(to_v2(walk_frame(0.5, 0.0, 0.0, False))) + 1) * 8 / args.spi_hz * 1000
     print(f"zenoh cmd/walk put -> walk frame's last byte on the motor bus, {args.spi_hz / 1000:g} kHz, "

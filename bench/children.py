@@ -1,5 +1,6 @@
-"""What the live benchmarks share to run the stack as real processes: a free loopback port, and
-children whose output goes to a log file (a pipe nobody reads would stall a child once full)."""
+"""What the live benchmarks share to run the stack as real processes: a free loopback port,
+children whose output goes to a log file (a pipe nobody reads would stall a child once full), and
+their stop."""
 
 from __future__ import annotations
 
@@ -21,3 +22,14 @@ def start(argv: list[str], log_dir: str, name: str) -> subprocess.Popen:
         p = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)
     p.log_path = path
     return p
+
+
+def stop(p: subprocess.Popen) -> None:
+    """SIGTERM, then SIGKILL after 15 s."""
+    if p.poll() is None:
+        p.terminate()
+    try:
+        p.wait(15)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        p.wait()

@@ -36,8 +36,8 @@ class SpidevBus:
         try:
             import spidev  # noqa: PLC0415 - optional: only the Pi has it
         except ImportError:
-            raise BusError(f"--bus spidev needs the Python module 'spidev', which is not installed "
-                           f"(on the Pi: .venv/bin/pip install spidev)") from None
+            raise BusError("--bus spidev needs the Python module 'spidev', which is not installed "
+                           "(on the Pi: .venv/bin/pip install spidev)") from None
         if not os.path.exists(path):
             raise BusError(f"SPI device {path} does not exist (enable SPI on the Pi: dtparam=spi=on, and for "
                            f"bus 1 dtoverlay=spi1-1cs in /boot/firmware/config.txt)")

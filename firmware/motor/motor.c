@@ -32,12 +32,13 @@ static struct {
     int8_t rotation_cmd;
     float rotation_left;
     uint8_t step_in_flight, rotation_stop;
+    uint8_t stance_owed;       /* a strict rotation ended off the standard stance (rotation_done) */
     uint8_t planning;          /* a step toward plan_next is being planned, a probe per loop */
     state_t plan_next;
     gait_planner_t planner;
     vec2_t standup[LEGS];
     uint16_t steps, speed_cmd;
-    uint32_t boot_ms, last_walk_ms, last_health_ms, last_publish_ms;
+    uint32_t boot_ms, last_walk_ms, last_health_ms, last_publish_ms, now_ms, rotation_end_ms;
     float odo[3];
 } g;
 
@@ -72,12 +73,14 @@ void motor_init(void)
     g.rotation_cmd = 0;
     g.rotation_left = 0.0f;
     g.step_in_flight = g.rotation_stop = 0;
+    g.stance_owed = 0;
     g.planning = 0;
     g.plan_next = ST_READY;
     g.steps = 0;
     g.speed_cmd = HW_SERVO_SPEED_DEFAULT;
     g.odo[0] = g.odo[1] = g.odo[2] = 0.0f;
     g.boot_ms = g.last_walk_ms = g.last_health_ms = g.last_publish_ms = hal_millis();
+    g.now_ms = g.rotation_end_ms = g.boot_ms;
     spi_link_init();
     spi_link_take(&g.mb);
     publish();
@@ -312,20 +315,36 @@ static uint8_t plan_cancelled(uint32_t now_ms)
     return 1;
 }
 
+/* A strict rotation is done when its last step is down: busy clears at once and the feet stay
+ * where that step left them (all down, inside their regions), so the walk that usually follows
+ * starts from there without first returning both tripods to neutral (two reposition steps, about
+ * 0.7 s at servo speed 511). Standing with zero walks for HW_MOTOR_ROTATION_STANCE_MS after it,
+ * the unit takes the standard stance then (ready). */
+static void rotation_done(void)
+{
+    g.busy = 0;
+    g.state = ST_READY;
+    g.stance_owed = 1;
+    g.rotation_end_ms = g.now_ms;
+}
+
+/* The rest of the turn in equal steps of at most HW_GAIT_STRICT_ROTATION_STEP: the fewest steps
+ * (a quarter turn in 4 at 0.4 rad), each re-divided after a step the regions cut short. */
 static void rotate_next(void)
 {
-    float want = g.rotation_left;
+    float want = g.rotation_left, left = fabsf(want);
+    uint8_t n;
     body_motion_t r;
-    if (fabsf(want) <= HW_GAIT_STRICT_ROTATION_TOLERANCE || g.rotation_steps >= HW_GAIT_STRICT_ROTATION_MAX_STEPS) {
+    if (left <= HW_GAIT_STRICT_ROTATION_TOLERANCE || g.rotation_steps >= HW_GAIT_STRICT_ROTATION_MAX_STEPS) {
         if (g.rotation_steps >= HW_GAIT_STRICT_ROTATION_MAX_STEPS)
             debug_log_push(&g.log, "rotation: step limit");
-        begin_stance(ST_READY);
+        rotation_done();
         return;
     }
-    if (want > HW_GAIT_STRICT_ROTATION_STEP)
-        want = HW_GAIT_STRICT_ROTATION_STEP;
-    if (want < -HW_GAIT_STRICT_ROTATION_STEP)
-        want = -HW_GAIT_STRICT_ROTATION_STEP;
+    n = (uint8_t)(left / HW_GAIT_STRICT_ROTATION_STEP);
+    if ((float)n * HW_GAIT_STRICT_ROTATION_STEP < left)
+        n++;
+    want /= (float)n;
     r.x = r.y = 0.0f;
     r.rot = want;
     g.rotation_steps++;
@@ -338,6 +357,7 @@ static void ready(uint32_t now_ms)
     uint8_t auto_;
     if (g.pending_neutral) {
         g.pending_neutral = 0;
+        g.stance_owed = 0;
         begin_stance(ST_READY);
         return;
     }
@@ -345,6 +365,7 @@ static void ready(uint32_t now_ms)
     if (auto_ && x == 0 && y == 0 && rot != 0) {
         if (g.rotation_armed || rot != g.rotation_cmd) {
             g.rotation_armed = 0;
+            g.stance_owed = 0;
             g.rotation_cmd = rot;
             g.rotation_left = (float)rot / 100.0f * PI_F;
             g.rotation_steps = 0;
@@ -356,8 +377,14 @@ static void ready(uint32_t now_ms)
         return;
     }
     g.rotation_armed = 1;
-    if (x == 0 && y == 0 && rot == 0)
+    if (x == 0 && y == 0 && rot == 0) {
+        if (g.stance_owed && (uint32_t)(now_ms - g.rotation_end_ms) >= HW_MOTOR_ROTATION_STANCE_MS) {
+            g.stance_owed = 0;
+            begin_stance(ST_READY);
+        }
         return;
+    }
+    g.stance_owed = 0;
     step_toward(gait_request_from_command(x, y, rot), ST_STEP);
 }
 
@@ -413,6 +440,10 @@ static void advance(uint32_t now_ms)
             standup_pose(standup_heights[g.standup_index++]);
             break;
         }
+        /* the stance's reposition steps are gait steps on a standing body: at the walking speed,
+         * not the stand-up poses' (2.2 s at 100 against about 0.7 s at 511) */
+        servos_set_speed(&g.servos, g.speed_cmd);
+        motion_request_speed(&g.motion);
         begin_stance(ST_STANDUP);
         break;
     case ST_STANCE:
@@ -474,6 +505,7 @@ void motor_poll(void)
 {
     uint32_t now_us = hal_micros(), now_ms = hal_millis();
     uint8_t seq;
+    g.now_ms = now_ms;
     spi_link_set_time(now_ms);
     take_mailbox(now_ms);
     if (!ready_for_commands())

@@ -276,9 +276,9 @@ static void test_zero_command_stands_still(void **state)
 
 static void test_strict_rotation_runs_in_full_with_busy_set(void **state)
 {
-    float odo[3];
+    float odo[3], feet[18], off = 0.0f;
     uint8_t reply[4];
-    int t, busy_seen = 0;
+    int t, leg, busy_seen = 0;
     (void)state;
     rig_boot();
     assert_true(rig_run_until_state("ready", 3000));
@@ -296,11 +296,22 @@ static void test_strict_rotation_runs_in_full_with_busy_set(void **state)
     }
     assert_true(busy_seen);
     assert_false(motor_busy_rotating());
+    assert_string_equal(motor_state_name(), "ready"); /* busy clears with the last step down */
     motor_odometry(odo);
     assert_true(fabsf(odo[2] - 0.40f * PI_F) <= HW_GAIT_STRICT_ROTATION_TOLERANCE);
-    rig_run_ms(1500);
+    motor_foot_targets(feet);
+    for (leg = 0; leg < 6; leg++) {
+        assert_true(feet[3 * leg + 2] == HW_GROUNDED_HEIGHT);
+        off = fmaxf(off, hypotf(feet[3 * leg] - leg_neutral((uint8_t)leg).x, feet[3 * leg + 1] - leg_neutral((uint8_t)leg).y));
+    }
+    assert_true(off > 0.01f); /* where the last rotation step left them, not yet the stance */
+    rig_run_ms(HW_MOTOR_ROTATION_STANCE_MS + 1500); /* standing: the standard stance after a while */
     motor_odometry(odo);
     assert_true(fabsf(odo[2] - 0.40f * PI_F) <= HW_GAIT_STRICT_ROTATION_TOLERANCE);
+    assert_string_equal(motor_state_name(), "ready");
+    motor_foot_targets(feet);
+    for (leg = 0; leg < 6; leg++)
+        assert_true(hypotf(feet[3 * leg] - leg_neutral((uint8_t)leg).x, feet[3 * leg + 1] - leg_neutral((uint8_t)leg).y) <= 0.001f);
     /* a different command re-arms it: clockwise now */
     assert_true(rig_walk(0, 0, -20, 1));
     rig_run_ms(50);
@@ -342,9 +353,12 @@ static void test_a_strict_rotation_ends_on_a_manual_stop_only(void **state)
     motor_odometry(after);
     assert_true(after[2] == odo[2]); /* and it stays where it stopped */
 
-    /* no frame at all after the turn (2016's way), past the deadman: it turns in full */
+    /* no frame at all after the turn (2016's way), past the deadman: it turns in full. The servos
+     * at the AX-12's speed (default 200), so that the half turn outlasts the deadman (with the
+     * rig's instant servos it is over within the deadman) */
     rig_boot();
     assert_true(rig_run_until_state("ready", 3000));
+    rig.ax12_speed = 1;
     assert_true(rig_walk(0, 0, 100, 1));
     for (t = 0; t < 10000 && (t < 100 || motor_busy_rotating()); t += 10)
         rig_run_ms(10);

@@ -361,10 +361,13 @@ uint8_t motion_poll(motion_t *m, uint32_t now_us, uint32_t now_ms)
         (void)servos_start(s, JOB_SWEEP);
         return 0;
     }
-    /* a sweep has finished */
+    /* a sweep has finished. Within a sub-step the goals stand still and a servo closes on its
+     * goal, so one found within the threshold stays there: the sweeps after the sub-step's first
+     * (which reads all 18) read only the servos still short of it, and the sub-step ends within
+     * a READ (about 0.25 ms at 1 Mbaud) of its last servo arriving, not of a whole sweep (4.5 ms) */
     if (!servos_within(s, m->threshold)) {
         if ((uint32_t)(now_ms - m->substep_from_ms) < m->timeout_ms) {
-            (void)servos_start(s, JOB_SWEEP);
+            (void)servos_start_sweep_of(s, servos_short_of(s, m->threshold));
             return 0;
         }
         if (m->substep_timeouts != 0xFFFFu)

@@ -23,6 +23,7 @@ void servos_init(servos_t *s)
         s->voltage[i] = 0;
     }
     s->answering = s->swept = s->sweeping = s->duplicated = s->error_any = 0;
+    s->mask = ALL_SERVOS;
     s->last_error_id = s->last_error_flags = 0;
     s->rx_timeouts = s->rx_bad = 0;
 }
@@ -50,6 +51,25 @@ uint8_t servos_start(servos_t *s, servo_job_t job)
     s->tries = 0;
     s->waiting_gap = 0;
     s->sweeping = 0;
+    s->mask = ALL_SERVOS;
+    return 1;
+}
+
+/* the first ID at or after index i that the job reads (SERVOS when none is left) */
+static uint8_t next_in_mask(const servos_t *s, uint8_t i)
+{
+    while (i < SERVOS && !((s->mask >> i) & 1ul))
+        i++;
+    return i;
+}
+
+uint8_t servos_start_sweep_of(servos_t *s, uint32_t mask)
+{
+    mask &= ALL_SERVOS;
+    if (!mask || !servos_start(s, JOB_SWEEP))
+        return 0;
+    s->mask = mask;
+    s->index = next_in_mask(s, 0);
     return 1;
 }
 
@@ -139,10 +159,10 @@ static uint8_t poll_reads(servos_t *s, ax12_bus_result_t r, uint32_t now_us)
     s->tries++;
     if (!scan || s->tries >= HW_MOTOR_SCAN_TRIES || r == BUS_OK) {
         s->tries = 0;
-        s->index++;
+        s->index = next_in_mask(s, (uint8_t)(s->index + 1u));
     }
     if (s->index >= SERVOS) {
-        s->swept = s->sweeping;
+        s->swept = (s->swept & ~s->mask) | s->sweeping;
         return done(s);
     }
     (void)start_read(s, scan, now_us);
@@ -198,17 +218,23 @@ uint8_t servos_poll(servos_t *s, uint32_t now_us, uint32_t now_ms)
     }
 }
 
-uint8_t servos_within(const servos_t *s, uint16_t threshold)
+uint32_t servos_short_of(const servos_t *s, uint16_t threshold)
 {
     uint8_t i;
+    uint32_t out = 0;
     for (i = 0; i < SERVOS; i++) {
         uint16_t g = s->goal[i], p = s->present[i];
         if (!(s->swept & (1ul << i)))
             continue;
         if ((g > p ? g - p : p - g) > threshold)
-            return 0;
+            out |= 1ul << i;
     }
-    return 1;
+    return out;
+}
+
+uint8_t servos_within(const servos_t *s, uint16_t threshold)
+{
+    return (uint8_t)(servos_short_of(s, threshold) == 0u);
 }
 
 void servos_status(const servos_t *s, hw_msg_servo_status_t *out)

@@ -7,7 +7,8 @@
  *              answers, and who answers garbled (the mark of two servos sharing an ID)
  *   goals      one SYNC_WRITE of all 18 goal positions, so every leg starts moving together
  *   sweep      READ of present position .. temperature (8 bytes from 0x24) of every ID, 1..18,
- *              none skipped
+ *              none skipped; or of the IDs of a mask only (servos_start_sweep_of: a sub-step's
+ *              further sweeps read only the servos the last one found short of their goals)
  *   speed      broadcast write of the moving speed
  * Servo i is ID i+1; masks have bit i for ID i+1. */
 #ifndef SERVOS_H
@@ -34,6 +35,7 @@ typedef struct {
     uint32_t answering;      /* answered their last READ */
     uint32_t swept;          /* answered during the last complete sweep or scan */
     uint32_t sweeping;       /* answered so far in the sweep under way */
+    uint32_t mask;           /* the IDs the scan or sweep under way reads */
     uint32_t duplicated;     /* garbled replies in the boot scan */
     uint32_t error_any;
     uint8_t last_error_id, last_error_flags;
@@ -51,6 +53,11 @@ uint8_t servos_idle(const servos_t *s);
 void servos_set_speed(servos_t *s, uint16_t speed);
 /* 1 when every servo that answered the last sweep stands within threshold units of its goal */
 uint8_t servos_within(const servos_t *s, uint16_t threshold);
+/* the servos that answered the last sweep and stand further than threshold units from their goals */
+uint32_t servos_short_of(const servos_t *s, uint16_t threshold);
+/* a sweep of the IDs in mask only (bit i: ID i+1); a servo of the mask that does not answer leaves
+ * the swept set, the others keep what the last sweep read. 0 if a job is running or mask is empty */
+uint8_t servos_start_sweep_of(servos_t *s, uint32_t mask);
 void servos_status(const servos_t *s, hw_msg_servo_status_t *out);
 
 #endif

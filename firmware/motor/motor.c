@@ -10,9 +10,13 @@
 #include "motion.h"
 #include "servos.h"
 #include "spi_link.h"
+#include "swing.h"
 
 #define PI_F 3.14159265358979f
 #define AT_NEUTRAL_M 0.001f
+
+/* the planner ahead of a walk step: idle, planning the next step, done with a step, done without */
+enum { AHEAD_NONE = 0, AHEAD_PLANNING, AHEAD_STEP, AHEAD_NOTHING };
 
 typedef enum { ST_BOOT, ST_CONFIGURE, ST_SCAN, ST_STANDUP, ST_STANCE, ST_READY, ST_STEP, ST_ROTATE } state_t;
 
@@ -34,6 +38,8 @@ static struct {
     uint8_t step_in_flight, rotation_stop;
     uint8_t stance_owed;       /* a strict rotation ended off the standard stance (rotation_done) */
     uint8_t planning;          /* a step toward plan_next is being planned, a probe per loop */
+    uint8_t ahead;             /* the next step planned while this one is under way (AHEAD_*) */
+    int8_t step_cmd[3];        /* the walk command of the step under way (x, y, rot) */
     state_t plan_next;
     gait_planner_t planner;
     vec2_t standup[LEGS];
@@ -75,6 +81,8 @@ void motor_init(void)
     g.step_in_flight = g.rotation_stop = 0;
     g.stance_owed = 0;
     g.planning = 0;
+    g.ahead = AHEAD_NONE;
+    g.step_cmd[0] = g.step_cmd[1] = g.step_cmd[2] = 0;
     g.plan_next = ST_READY;
     g.steps = 0;
     g.speed_cmd = HW_SERVO_SPEED_DEFAULT;
@@ -144,6 +152,7 @@ static void command(uint32_t now_ms, int8_t *x, int8_t *y, int8_t *rot, uint8_t 
 
 static void start_step(const step_plan_t *p, state_t next)
 {
+    g.ahead = AHEAD_NONE;
     g.step_in_flight = 1;
     motion_start_step(&g.motion, p);
     g.state = next;
@@ -249,6 +258,7 @@ static void step_toward(body_motion_t request, state_t next)
 {
     vec2_t feet[LEGS];
     motion_feet2(&g.motion, feet);
+    g.ahead = AHEAD_NONE;
     gait_planner_begin(&g.planner, &g.regions, feet, request, g.last_raised);
     g.planning = 1;
     g.plan_next = next;
@@ -330,6 +340,62 @@ static void rotation_done(void)
 
 /* The rest of the turn in equal steps of at most HW_GAIT_STRICT_ROTATION_STEP: the fewest steps
  * (a quarter turn in 4 at 0.4 rad), each re-divided after a step the regions cut short. */
+/* While a walk step is under way the planner is free: it plans the next step, a probe per loop,
+ * for the same command from where this step will leave the feet (its last sub-step's feet, as
+ * motion commands them), so that the next step starts as soon as this one is down instead of
+ * after its planning (about 24 loops, 24 ms in the simulator and on the chip). The plan is the
+ * one planning then would give (the same inputs), taken only if the command is the same and the
+ * feet are where it assumed (no stop, no refused IK); otherwise it is planned then as before. */
+static void ahead_poll(void)
+{
+    uint8_t r;
+    if (g.ahead == AHEAD_NONE) {
+        foot3_t f[LEGS];
+        vec2_t feet[LEGS];
+        uint8_t leg;
+        if (g.motion.kind != MOVE_STEP || g.motion.cut || g.motion.stop)
+            return;
+        (void)swing_substep(&g.motion.plan, SWING_SUBSTEPS - 1u, f);
+        for (leg = 0; leg < LEGS; leg++)
+            feet[leg] = vec2(f[leg].x, f[leg].y);
+        gait_planner_begin(&g.planner, &g.regions, feet,
+                           gait_request_from_command(g.step_cmd[0], g.step_cmd[1], g.step_cmd[2]), g.motion.plan.raised);
+        g.ahead = AHEAD_PLANNING;
+        return; /* the feet are this loop's work */
+    }
+    if (g.ahead != AHEAD_PLANNING)
+        return;
+    r = gait_planner_poll(&g.planner);
+    if (r != GAIT_PLANNING)
+        g.ahead = r ? AHEAD_STEP : AHEAD_NOTHING;
+}
+
+/* the step planned ahead for walk command (x, y, rot), finished or still being planned; 1 when
+ * taken */
+static uint8_t ahead_take(int8_t x, int8_t y, int8_t rot)
+{
+    vec2_t feet[LEGS];
+    uint8_t leg, ahead = g.ahead;
+    g.ahead = AHEAD_NONE;
+    if ((ahead != AHEAD_STEP && ahead != AHEAD_PLANNING) || x != g.step_cmd[0] || y != g.step_cmd[1] ||
+        rot != g.step_cmd[2] || g.last_raised != g.motion.plan.raised)
+        return 0;
+    motion_feet2(&g.motion, feet);
+    for (leg = 0; leg < LEGS; leg++)
+        if (!(feet[leg].x == g.planner.feet[leg].x && feet[leg].y == g.planner.feet[leg].y))
+            return 0;
+    if (ahead == AHEAD_STEP) {
+        g.blocked_reported = 0;
+        start_step(&g.planner.plan, ST_STEP);
+        return 1;
+    }
+    g.planning = 1;
+    g.plan_next = ST_STEP;
+    g.state = ST_STEP;
+    plan_poll();
+    return 1;
+}
+
 static void rotate_next(void)
 {
     float want = g.rotation_left, left = fabsf(want);
@@ -385,6 +451,11 @@ static void ready(uint32_t now_ms)
         return;
     }
     g.stance_owed = 0;
+    if (ahead_take(x, y, rot))
+        return;
+    g.step_cmd[0] = x;
+    g.step_cmd[1] = y;
+    g.step_cmd[2] = rot;
     step_toward(gait_request_from_command(x, y, rot), ST_STEP);
 }
 
@@ -463,6 +534,7 @@ static void advance(uint32_t now_ms)
     case ST_STEP:
         if (!idle) {
             stop_on_zero_command(now_ms);
+            ahead_poll();
             break;
         }
         account_step();

@@ -339,27 +339,49 @@ static void rotation_done(void)
 }
 
 /* The rest of the turn in equal steps of at most HW_GAIT_STRICT_ROTATION_STEP: the fewest steps
- * (a quarter turn in 4 at 0.4 rad), each re-divided after a step the regions cut short. */
-/* While a walk step is under way the planner is free: it plans the next step, a probe per loop,
- * for the same command from where this step will leave the feet (its last sub-step's feet, as
- * motion commands them), so that the next step starts as soon as this one is down instead of
- * after its planning (about 24 loops, 24 ms in the simulator and on the chip). The plan is the
- * one planning then would give (the same inputs), taken only if the command is the same and the
- * feet are where it assumed (no stop, no refused IK); otherwise it is planned then as before. */
+ * (a quarter turn in 4 at 0.4 rad), each re-divided after a step the regions cut short. 0 when the
+ * turn is done (within the tolerance, or at the step limit). */
+static uint8_t rotation_request(body_motion_t *r)
+{
+    float want = g.rotation_left, left = fabsf(want);
+    uint8_t n;
+    if (left <= HW_GAIT_STRICT_ROTATION_TOLERANCE || g.rotation_steps >= HW_GAIT_STRICT_ROTATION_MAX_STEPS)
+        return 0;
+    n = (uint8_t)(left / HW_GAIT_STRICT_ROTATION_STEP);
+    if ((float)n * HW_GAIT_STRICT_ROTATION_STEP < left)
+        n++;
+    r->x = r->y = 0.0f;
+    r->rot = want / (float)n;
+    return 1;
+}
+
+/* While a walk or rotation step is under way the planner is free: it plans the next step, a probe
+ * per loop, for the same command (a walk) or the rest of the turn (a strict rotation) from where
+ * this step will leave the feet (its last sub-step's feet, as motion commands them), so that the
+ * next step starts as soon as this one is down instead of after its planning (about 24 loops,
+ * 24 ms in the simulator and on the chip). The plan is the one planning then would give (the same
+ * inputs), taken only if the request is the same and the feet are where it assumed (no stop, no
+ * refused IK); otherwise it is planned then as before. */
 static void ahead_poll(void)
 {
     uint8_t r;
     if (g.ahead == AHEAD_NONE) {
         foot3_t f[LEGS];
         vec2_t feet[LEGS];
+        body_motion_t req;
         uint8_t leg;
-        if (g.motion.kind != MOVE_STEP || g.motion.cut || g.motion.stop)
+        if (g.motion.kind != MOVE_STEP || g.motion.cut || g.motion.stop || g.rotation_stop)
             return;
+        if (g.state == ST_ROTATE) {
+            if (!rotation_request(&req))
+                return;
+        } else {
+            req = gait_request_from_command(g.step_cmd[0], g.step_cmd[1], g.step_cmd[2]);
+        }
         (void)swing_substep(&g.motion.plan, SWING_SUBSTEPS - 1u, f);
         for (leg = 0; leg < LEGS; leg++)
             feet[leg] = vec2(f[leg].x, f[leg].y);
-        gait_planner_begin(&g.planner, &g.regions, feet,
-                           gait_request_from_command(g.step_cmd[0], g.step_cmd[1], g.step_cmd[2]), g.motion.plan.raised);
+        gait_planner_begin(&g.planner, &g.regions, feet, req, g.motion.plan.raised);
         g.ahead = AHEAD_PLANNING;
         return; /* the feet are this loop's work */
     }
@@ -370,50 +392,47 @@ static void ahead_poll(void)
         g.ahead = r ? AHEAD_STEP : AHEAD_NOTHING;
 }
 
-/* the step planned ahead for walk command (x, y, rot), finished or still being planned; 1 when
+/* the step planned ahead for request, finished or still being planned, toward state next; 1 when
  * taken */
-static uint8_t ahead_take(int8_t x, int8_t y, int8_t rot)
+static uint8_t ahead_take(body_motion_t req, state_t next)
 {
     vec2_t feet[LEGS];
     uint8_t leg, ahead = g.ahead;
+    const gait_planner_t *p = &g.planner;
     g.ahead = AHEAD_NONE;
-    if ((ahead != AHEAD_STEP && ahead != AHEAD_PLANNING) || x != g.step_cmd[0] || y != g.step_cmd[1] ||
-        rot != g.step_cmd[2] || g.last_raised != g.motion.plan.raised)
+    if ((ahead != AHEAD_STEP && ahead != AHEAD_PLANNING) || p->last_raised != g.last_raised ||
+        !(p->request.x == req.x && p->request.y == req.y && p->request.rot == req.rot))
         return 0;
     motion_feet2(&g.motion, feet);
     for (leg = 0; leg < LEGS; leg++)
-        if (!(feet[leg].x == g.planner.feet[leg].x && feet[leg].y == g.planner.feet[leg].y))
+        if (!(feet[leg].x == p->feet[leg].x && feet[leg].y == p->feet[leg].y))
             return 0;
     if (ahead == AHEAD_STEP) {
         g.blocked_reported = 0;
-        start_step(&g.planner.plan, ST_STEP);
+        start_step(&g.planner.plan, next);
+        if (next == ST_ROTATE)
+            g.rotation_left -= g.motion.plan.body.rot;
         return 1;
     }
     g.planning = 1;
-    g.plan_next = ST_STEP;
-    g.state = ST_STEP;
+    g.plan_next = next;
+    g.state = next;
     plan_poll();
     return 1;
 }
 
 static void rotate_next(void)
 {
-    float want = g.rotation_left, left = fabsf(want);
-    uint8_t n;
     body_motion_t r;
-    if (left <= HW_GAIT_STRICT_ROTATION_TOLERANCE || g.rotation_steps >= HW_GAIT_STRICT_ROTATION_MAX_STEPS) {
+    if (!rotation_request(&r)) {
         if (g.rotation_steps >= HW_GAIT_STRICT_ROTATION_MAX_STEPS)
             debug_log_push(&g.log, "rotation: step limit");
         rotation_done();
         return;
     }
-    n = (uint8_t)(left / HW_GAIT_STRICT_ROTATION_STEP);
-    if ((float)n * HW_GAIT_STRICT_ROTATION_STEP < left)
-        n++;
-    want /= (float)n;
-    r.x = r.y = 0.0f;
-    r.rot = want;
     g.rotation_steps++;
+    if (ahead_take(r, ST_ROTATE))
+        return;
     step_toward(r, ST_ROTATE);
 }
 
@@ -451,11 +470,11 @@ static void ready(uint32_t now_ms)
         return;
     }
     g.stance_owed = 0;
-    if (ahead_take(x, y, rot))
-        return;
     g.step_cmd[0] = x;
     g.step_cmd[1] = y;
     g.step_cmd[2] = rot;
+    if (ahead_take(gait_request_from_command(x, y, rot), ST_STEP))
+        return;
     step_toward(gait_request_from_command(x, y, rot), ST_STEP);
 }
 
@@ -547,6 +566,7 @@ static void advance(uint32_t now_ms)
                 g.rotation_stop = 1; /* held: a later auto-form zero (a keep-alive) does not undo it */
                 motion_stop(&g.motion);
             }
+            ahead_poll();
             break;
         }
         account_step();

@@ -14,6 +14,7 @@ void motion_init(motion_t *m, servos_t *servos, debug_log_t *log)
     m->substep = m->sweeping = m->speed_dirty = m->obstacle = 0;
     m->stop = m->cut = 0;
     m->preparing = m->solved = 0;
+    m->next_on = 0;
     m->ik.valid = 0;
     m->ik.ahead_for = 0xFF;
     m->carried = 0.0f;
@@ -213,15 +214,26 @@ static uint8_t lift_on(const motion_t *m)
     return (uint8_t)(m->obstacle && m->kind == MOVE_STEP);
 }
 
-/* while the servos are busy with a step's sub-step: the next sub-step's goals, a leg at a time */
+void motion_expect_next(motion_t *m, const step_plan_t *plan)
+{
+    m->next = *plan;
+    m->next_on = 1;
+}
+
+/* while the servos are busy with a step's sub-step: the next sub-step's goals, a leg at a time
+ * (after the last one, the first of the step expected next) */
 static void solve_ahead(motion_t *m)
 {
     uint8_t next = (uint8_t)(m->substep + 1u);
-    if (m->kind != MOVE_STEP || m->sweeping == 2 || m->stop || next >= SWING_SUBSTEPS)
+    if (m->kind != MOVE_STEP || m->sweeping == 2 || m->stop || next > SWING_SUBSTEPS ||
+        (next == SWING_SUBSTEPS && (!m->next_on || m->cut)))
         return;
     if (m->ik.ahead_for != next) {
         foot3_t feet[LEGS];
-        (void)swing_substep(&m->plan, next, feet);
+        if (next < SWING_SUBSTEPS)
+            (void)swing_substep(&m->plan, next, feet);
+        else
+            (void)swing_substep(&m->next, 0, feet);
         ik_begin(&m->ik, feet, lift_on(m));
         m->ik.ahead_for = next;
         return; /* the feet are this loop's work */
@@ -287,6 +299,7 @@ void motion_start_pose(motion_t *m, const foot3_t pose[LEGS])
 void motion_start_step(motion_t *m, const step_plan_t *plan)
 {
     m->plan = *plan;
+    m->next_on = 0;
     m->kind = MOVE_STEP;
     m->substep = 0;
     m->preparing = 0;

@@ -45,6 +45,8 @@ typedef struct {
     uint16_t threshold;
     uint32_t substep_from_ms, timeout_ms;
     step_plan_t plan;          /* the step under way; after it, what it did */
+    step_plan_t next;          /* the step expected after it (motion_expect_next), if next_on */
+    uint8_t next_on;
     foot3_t pose[LEGS];
     foot3_t feet[LEGS];        /* the last commanded foot targets */
     uint16_t ik_failures, substep_timeouts;
@@ -60,6 +62,9 @@ uint8_t motion_poll(motion_t *m, uint32_t now_us, uint32_t now_ms);
 /* ends the step under way at the next sub-step boundary with all feet down (nothing for a pose);
  * a step whose first sub-step has not begun is dropped (carried 0) */
 void motion_stop(motion_t *m);
+/* the step likely to be started when this one ends: while the servos carry out its last
+ * sub-step, the first sub-step of that one is solved, and taken if it is the step started */
+void motion_expect_next(motion_t *m, const step_plan_t *plan);
 /* writes the moving speed before the next sub-step */
 void motion_request_speed(motion_t *m);
 /* the horizontal positions of the last commanded feet */

@@ -388,8 +388,11 @@ static void ahead_poll(void)
     if (g.ahead != AHEAD_PLANNING)
         return;
     r = gait_planner_poll(&g.planner);
-    if (r != GAIT_PLANNING)
-        g.ahead = r ? AHEAD_STEP : AHEAD_NOTHING;
+    if (r == GAIT_PLANNING)
+        return;
+    g.ahead = r ? AHEAD_STEP : AHEAD_NOTHING;
+    if (r)
+        motion_expect_next(&g.motion, &g.planner.plan);
 }
 
 /* the step planned ahead for request, finished or still being planned, toward state next; 1 when

@@ -79,7 +79,7 @@ static uint8_t send_broadcast_write(servos_t *s, uint8_t addr, const uint8_t *da
     return ax12_bus_send(&s->bus, s->pkt, len, now_us);
 }
 
-#define CONFIGURE_STEPS 4u
+#define CONFIGURE_STEPS 5u
 
 /* configure step i: 1 when sent, 0 to retry */
 static uint8_t configure_step(servos_t *s, uint8_t i, uint32_t now_us)
@@ -90,12 +90,15 @@ static uint8_t configure_step(servos_t *s, uint8_t i, uint32_t now_us)
         d[0] = HW_AX12_STATUS_RETURN_READ_ONLY;
         return send_broadcast_write(s, HW_AX12_ADDR_STATUS_RETURN_LEVEL, d, 1, now_us);
     case 1:
+        d[0] = (uint8_t)(HW_MOTOR_RETURN_DELAY_US / 2u);  /* 2 us a unit */
+        return send_broadcast_write(s, HW_AX12_ADDR_RETURN_DELAY, d, 1, now_us);
+    case 2:
         d[0] = 0;  /* CW limit 0, low byte first */
         d[1] = 0;
         d[2] = (uint8_t)(HW_AX12_POSITION_MAX & 0xFFu);  /* CCW limit 1023 = FF 03 */
         d[3] = (uint8_t)(HW_AX12_POSITION_MAX >> 8);
         return send_broadcast_write(s, HW_AX12_ADDR_CW_ANGLE_LIMIT, d, 4, now_us);
-    case 2:
+    case 3:
         d[0] = HW_COMPLIANCE_MARGIN;
         d[1] = HW_COMPLIANCE_MARGIN;
         d[2] = HW_COMPLIANCE_SLOPE;

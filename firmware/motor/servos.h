@@ -1,7 +1,7 @@
 /* The 18 AX-12 servos as the motor unit sees them, and the bus jobs that keep that picture up to
  * date, one job at a time, advanced by servos_poll() (never blocking):
  *   configure  broadcast writes, HW_MOTOR_INIT_GAP_MS apart: status return level 1 (reply to READ
- *              only) at 0x10, angle limits 0..1023 at 0x06 (00 00 FF 03, low byte first),
+ *              only) at 0x10, return delay HW_MOTOR_RETURN_DELAY_US at 0x05, angle limits 0..1023 at 0x06 (00 00 FF 03, low byte first),
  *              compliance margins and slopes at 0x1A..0x1D, moving speed at 0x20
  *   scan       READ of IDs 1..18 (HW_MOTOR_SCAN_TRIES each), listening out the whole window: who
  *              answers, and who answers garbled (the mark of two servos sharing an ID)

@@ -77,6 +77,7 @@ static void instruction(const uint8_t *pk, size_t n)
         for (i = 1; i < np; i++) {
             uint8_t a = (uint8_t)(addr + i - 1), v = par[i];
             if (a == 0x10) rig.status_return_level = v;
+            if (a == 0x05) rig.return_delay = v;
             if (a == 0x06 || a == 0x07) rig.cw_limit[a - 0x06] = v;
             if (a == 0x08 || a == 0x09) rig.ccw_limit[a - 0x08] = v;
             if (a >= 0x1A && a <= 0x1D) rig.compliance[a - 0x1A] = v;

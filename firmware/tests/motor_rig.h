@@ -13,7 +13,7 @@ typedef struct {
     uint8_t duplicated[RIG_SERVOS + 1];  /* by ID: a second servo answers too (a second packet) */
     uint8_t corrupt_checksum;            /* every reply gets a wrong checksum */
     uint16_t goal[RIG_SERVOS + 1], position[RIG_SERVOS + 1], speed[RIG_SERVOS + 1];
-    uint8_t status_return_level, cw_limit[2], ccw_limit[2], compliance[4];
+    uint8_t status_return_level, return_delay, cw_limit[2], ccw_limit[2], compliance[4];
     uint16_t units_per_ms;               /* how fast positions follow goals */
     uint8_t ax12_speed;                  /* 1: at the moving speed written to them instead, as an
                                             AX-12 (0.111 rpm per unit, 0 = full speed, 59 rpm) */

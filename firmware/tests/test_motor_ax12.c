@@ -388,7 +388,7 @@ static void test_configure_writes_the_right_addresses_low_byte_first(void **stat
 {
     static servos_t s;
     uint8_t log[256], expect[32];
-    const uint8_t level = 1, limits[] = {0x00, 0x00, 0xFF, 0x03}, compliance[] = {1, 1, 32, 32};
+    const uint8_t level = 1, delay = HW_MOTOR_RETURN_DELAY_US / 2u, limits[] = {0x00, 0x00, 0xFF, 0x03}, compliance[] = {1, 1, 32, 32};
     const uint8_t speed[] = {0xC8, 0x00};
     size_t n, pos = 0, k;
     (void)state;
@@ -397,6 +397,9 @@ static void test_configure_writes_the_right_addresses_low_byte_first(void **stat
     n = run_job(&s, JOB_CONFIGURE, log, sizeof log);
     k = ax12_write(expect, sizeof expect, 0xFE, 0x10, &level, 1);
     assert_memory_equal(log + pos, expect, k);
+    pos += k;
+    k = ax12_write(expect, sizeof expect, 0xFE, 0x05, &delay, 1);
+    assert_memory_equal(log + pos, expect, k);  /* the return delay, 2 us a unit */
     pos += k;
     k = ax12_write(expect, sizeof expect, 0xFE, 0x06, limits, 4);
     assert_memory_equal(log + pos, expect, k);  /* CCW limit 1023 as FF 03, not 2016's 03 FF */

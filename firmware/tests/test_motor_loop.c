@@ -34,6 +34,7 @@ static void test_boot_configures_scans_and_stands_at_neutral(void **state)
     rig_boot();
     assert_true(rig_run_until_state("ready", 3000));
     assert_int_equal(rig.status_return_level, 1);
+    assert_int_equal(rig.return_delay, HW_MOTOR_RETURN_DELAY_US / 2u);
     assert_int_equal(rig.ccw_limit[0], 0xFF);
     assert_int_equal(rig.ccw_limit[1], 0x03);
     for (id = 1; id <= RIG_SERVOS; id++)

@@ -1,6 +1,14 @@
 #include "swing.h"
 
 #define CARRY_END (HW_GAIT_LIFT_SUBSTEPS + HW_GAIT_CARRY_SUBSTEPS)
+/* The carry also takes the last lift sub-step and the first lower one (when there are two or more
+ * of each): the raised feet are off the ground there (rising from the first lift sub-step's
+ * height, coming down to the last lower one's), and the joints that lift (femur, tibia) and those
+ * that carry (mostly the coxae) move together instead of one after the other. The first lift
+ * sub-step and the last lower one stay vertical: the feet leave and meet the ground in place. */
+#define CARRY_FROM (HW_GAIT_LIFT_SUBSTEPS >= 2u ? HW_GAIT_LIFT_SUBSTEPS - 1u : HW_GAIT_LIFT_SUBSTEPS)
+#define CARRY_TO (HW_GAIT_LOWER_SUBSTEPS >= 2u ? CARRY_END : CARRY_END - 1u)  /* the last carrying */
+#define CARRY_SHARES (CARRY_TO - CARRY_FROM + 1u)
 
 static vec2_t lerp(vec2_t a, vec2_t b, float f)
 {
@@ -9,10 +17,10 @@ static vec2_t lerp(vec2_t a, vec2_t b, float f)
 
 float swing_carried(uint8_t k)
 {
-    if (k < HW_GAIT_LIFT_SUBSTEPS)
+    if (k < CARRY_FROM)
         return 0.0f;
-    if (k < CARRY_END)
-        return (float)(k - HW_GAIT_LIFT_SUBSTEPS + 1u) / (float)HW_GAIT_CARRY_SUBSTEPS;
+    if (k < CARRY_TO)
+        return (float)(k - CARRY_FROM + 1u) / (float)CARRY_SHARES;
     return 1.0f;
 }
 

@@ -1,6 +1,8 @@
-/* A planned step as smooth sub-steps, pure: lift (the swing tripod rises in place), carry (it
- * moves to its targets at HW_GAIT_SWING_LIFT_HEIGHT while the grounded tripod pushes the body
- * in lock-step), lower (it comes down on its targets). Every foot moves on the straight segment
+/* A planned step as smooth sub-steps, pure: lift (the swing tripod rises), carry (it moves to
+ * its targets at HW_GAIT_SWING_LIFT_HEIGHT while the grounded tripod pushes the body in
+ * lock-step), lower (it comes down on its targets). The carry's shares also go with the last lift
+ * sub-step and the first lower one, the feet off the ground there; the first lift sub-step rises
+ * in place and the last lower one comes down in place. Every foot moves on the straight segment
  * between its start and target, so the leg regions hold at every sub-step. */
 #ifndef SWING_H
 #define SWING_H
@@ -15,7 +17,8 @@ typedef enum { PHASE_LIFT = 0, PHASE_CARRY, PHASE_LOWER } swing_phase_t;
 /* the feet at the end of sub-step k (0 .. SWING_SUBSTEPS-1); returns its phase */
 swing_phase_t swing_substep(const step_plan_t *plan, uint8_t k, foot3_t out[LEGS]);
 
-/* share of the carry done at the end of sub-step k: 0 while lifting, 1 once lowering */
+/* share of the carry done at the end of sub-step k: 0 after the first lift sub-step, 1 after the
+ * first lower one (from the carry's first sub-step when there is one lift or lower sub-step) */
 float swing_carried(uint8_t k);
 
 /* A stop after sub-step k: the step ends where sub-step k left the feet. Every foot keeps its

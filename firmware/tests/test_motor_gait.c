@@ -213,9 +213,12 @@ static void test_a_step_cut_at_any_substep_sets_the_feet_down_in_place(void **st
 {
     uint8_t k;
     (void)state;
-    assert_true(swing_carried(HW_GAIT_LIFT_SUBSTEPS - 1u) == 0.0f);
-    assert_true(swing_carried(HW_GAIT_LIFT_SUBSTEPS) == 1.0f / (float)HW_GAIT_CARRY_SUBSTEPS);
-    assert_true(swing_carried(HW_GAIT_LIFT_SUBSTEPS + HW_GAIT_CARRY_SUBSTEPS - 1u) == 1.0f);
+    /* the carry's shares go with the last lift sub-step, the carry sub-steps and the first lower
+     * one (2 lift and 2 lower sub-steps): the first lift sub-step only rises */
+    assert_true(swing_carried(HW_GAIT_LIFT_SUBSTEPS - 2u) == 0.0f);
+    assert_true(swing_carried(HW_GAIT_LIFT_SUBSTEPS - 1u) == 1.0f / (float)(HW_GAIT_CARRY_SUBSTEPS + 2u));
+    assert_true(swing_carried(HW_GAIT_LIFT_SUBSTEPS + HW_GAIT_CARRY_SUBSTEPS - 1u) < 1.0f);
+    assert_true(swing_carried(HW_GAIT_LIFT_SUBSTEPS + HW_GAIT_CARRY_SUBSTEPS) == 1.0f);
     for (k = 0; k < SWING_SUBSTEPS; k++) {
         step_plan_t p;
         setup(NULL);

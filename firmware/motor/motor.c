@@ -15,7 +15,8 @@
 #define PI_F 3.14159265358979f
 #define AT_NEUTRAL_M 0.001f
 
-/* the planner ahead of a walk step: idle, planning the next step, done with a step, done without */
+/* the planner ahead of a walk or strict-rotation step (ahead_poll): idle, planning the next step,
+ * done with a step, done without one */
 enum { AHEAD_NONE = 0, AHEAD_PLANNING, AHEAD_STEP, AHEAD_NOTHING };
 
 typedef enum { ST_BOOT, ST_CONFIGURE, ST_SCAN, ST_STANDUP, ST_STANCE, ST_READY, ST_STEP, ST_ROTATE } state_t;

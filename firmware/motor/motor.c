@@ -10,9 +10,14 @@
 #include "motion.h"
 #include "servos.h"
 #include "spi_link.h"
+#include "swing.h"
 
 #define PI_F 3.14159265358979f
 #define AT_NEUTRAL_M 0.001f
+
+/* the planner ahead of a walk or strict-rotation step (ahead_poll): idle, planning the next step,
+ * done with a step, done without one */
+enum { AHEAD_NONE = 0, AHEAD_PLANNING, AHEAD_STEP, AHEAD_NOTHING };
 
 typedef enum { ST_BOOT, ST_CONFIGURE, ST_SCAN, ST_STANDUP, ST_STANCE, ST_READY, ST_STEP, ST_ROTATE } state_t;
 
@@ -32,12 +37,15 @@ static struct {
     int8_t rotation_cmd;
     float rotation_left;
     uint8_t step_in_flight, rotation_stop;
+    uint8_t stance_owed;       /* a strict rotation ended off the standard stance (rotation_done) */
     uint8_t planning;          /* a step toward plan_next is being planned, a probe per loop */
+    uint8_t ahead;             /* the next step planned while this one is under way (AHEAD_*) */
+    int8_t step_cmd[3];        /* the walk command of the step under way (x, y, rot) */
     state_t plan_next;
     gait_planner_t planner;
     vec2_t standup[LEGS];
     uint16_t steps, speed_cmd;
-    uint32_t boot_ms, last_walk_ms, last_health_ms, last_publish_ms;
+    uint32_t boot_ms, last_walk_ms, last_health_ms, last_publish_ms, now_ms, rotation_end_ms;
     float odo[3];
 } g;
 
@@ -72,12 +80,16 @@ void motor_init(void)
     g.rotation_cmd = 0;
     g.rotation_left = 0.0f;
     g.step_in_flight = g.rotation_stop = 0;
+    g.stance_owed = 0;
     g.planning = 0;
+    g.ahead = AHEAD_NONE;
+    g.step_cmd[0] = g.step_cmd[1] = g.step_cmd[2] = 0;
     g.plan_next = ST_READY;
     g.steps = 0;
     g.speed_cmd = HW_SERVO_SPEED_DEFAULT;
     g.odo[0] = g.odo[1] = g.odo[2] = 0.0f;
     g.boot_ms = g.last_walk_ms = g.last_health_ms = g.last_publish_ms = hal_millis();
+    g.now_ms = g.rotation_end_ms = g.boot_ms;
     spi_link_init();
     spi_link_take(&g.mb);
     publish();
@@ -141,6 +153,7 @@ static void command(uint32_t now_ms, int8_t *x, int8_t *y, int8_t *rot, uint8_t 
 
 static void start_step(const step_plan_t *p, state_t next)
 {
+    g.ahead = AHEAD_NONE;
     g.step_in_flight = 1;
     motion_start_step(&g.motion, p);
     g.state = next;
@@ -246,6 +259,7 @@ static void step_toward(body_motion_t request, state_t next)
 {
     vec2_t feet[LEGS];
     motion_feet2(&g.motion, feet);
+    g.ahead = AHEAD_NONE;
     gait_planner_begin(&g.planner, &g.regions, feet, request, g.last_raised);
     g.planning = 1;
     g.plan_next = next;
@@ -312,23 +326,117 @@ static uint8_t plan_cancelled(uint32_t now_ms)
     return 1;
 }
 
+/* A strict rotation is done when its last step is down: busy clears at once and the feet stay
+ * where that step left them (all down, inside their regions), so the walk that usually follows
+ * starts from there without first returning both tripods to neutral (two reposition steps, about
+ * 0.7 s at servo speed 511). Standing with zero walks for HW_MOTOR_ROTATION_STANCE_MS after it,
+ * the unit takes the standard stance then (ready). */
+static void rotation_done(void)
+{
+    g.busy = 0;
+    g.state = ST_READY;
+    g.stance_owed = 1;
+    g.rotation_end_ms = g.now_ms;
+}
+
+/* The rest of the turn in equal steps of at most HW_GAIT_STRICT_ROTATION_STEP: the fewest steps
+ * (a quarter turn in 4 at 0.4 rad), each re-divided after a step the regions cut short. 0 when the
+ * turn is done (within the tolerance, or at the step limit). */
+static uint8_t rotation_request(body_motion_t *r)
+{
+    float want = g.rotation_left, left = fabsf(want);
+    uint8_t n;
+    if (left <= HW_GAIT_STRICT_ROTATION_TOLERANCE || g.rotation_steps >= HW_GAIT_STRICT_ROTATION_MAX_STEPS)
+        return 0;
+    n = (uint8_t)(left / HW_GAIT_STRICT_ROTATION_STEP);
+    if ((float)n * HW_GAIT_STRICT_ROTATION_STEP < left)
+        n++;
+    r->x = r->y = 0.0f;
+    r->rot = want / (float)n;
+    return 1;
+}
+
+/* While a walk or rotation step is under way the planner is free: it plans the next step, a probe
+ * per loop, for the same command (a walk) or the rest of the turn (a strict rotation) from where
+ * this step will leave the feet (its last sub-step's feet, as motion commands them), so that the
+ * next step starts as soon as this one is down instead of after its planning (about 24 loops,
+ * 24 ms in the simulator and on the chip). The plan is the one planning then would give (the same
+ * inputs), taken only if the request is the same and the feet are where it assumed (no stop, no
+ * refused IK); otherwise it is planned then as before. */
+static void ahead_poll(void)
+{
+    uint8_t r;
+    if (g.ahead == AHEAD_NONE) {
+        foot3_t f[LEGS];
+        vec2_t feet[LEGS];
+        body_motion_t req;
+        uint8_t leg;
+        if (g.motion.kind != MOVE_STEP || g.motion.cut || g.motion.stop || g.rotation_stop)
+            return;
+        if (g.state == ST_ROTATE) {
+            if (!rotation_request(&req))
+                return;
+        } else {
+            req = gait_request_from_command(g.step_cmd[0], g.step_cmd[1], g.step_cmd[2]);
+        }
+        (void)swing_substep(&g.motion.plan, SWING_SUBSTEPS - 1u, f);
+        for (leg = 0; leg < LEGS; leg++)
+            feet[leg] = vec2(f[leg].x, f[leg].y);
+        gait_planner_begin(&g.planner, &g.regions, feet, req, g.motion.plan.raised);
+        g.ahead = AHEAD_PLANNING;
+        return; /* the feet are this loop's work */
+    }
+    if (g.ahead != AHEAD_PLANNING)
+        return;
+    r = gait_planner_poll(&g.planner);
+    if (r == GAIT_PLANNING)
+        return;
+    g.ahead = r ? AHEAD_STEP : AHEAD_NOTHING;
+    if (r)
+        motion_expect_next(&g.motion, &g.planner.plan);
+}
+
+/* the step planned ahead for request, finished or still being planned, toward state next; 1 when
+ * taken */
+static uint8_t ahead_take(body_motion_t req, state_t next)
+{
+    vec2_t feet[LEGS];
+    uint8_t leg, ahead = g.ahead;
+    const gait_planner_t *p = &g.planner;
+    g.ahead = AHEAD_NONE;
+    if ((ahead != AHEAD_STEP && ahead != AHEAD_PLANNING) || p->last_raised != g.last_raised ||
+        !(p->request.x == req.x && p->request.y == req.y && p->request.rot == req.rot))
+        return 0;
+    motion_feet2(&g.motion, feet);
+    for (leg = 0; leg < LEGS; leg++)
+        if (!(feet[leg].x == p->feet[leg].x && feet[leg].y == p->feet[leg].y))
+            return 0;
+    if (ahead == AHEAD_STEP) {
+        g.blocked_reported = 0;
+        start_step(&g.planner.plan, next);
+        if (next == ST_ROTATE)
+            g.rotation_left -= g.motion.plan.body.rot;
+        return 1;
+    }
+    g.planning = 1;
+    g.plan_next = next;
+    g.state = next;
+    plan_poll();
+    return 1;
+}
+
 static void rotate_next(void)
 {
-    float want = g.rotation_left;
     body_motion_t r;
-    if (fabsf(want) <= HW_GAIT_STRICT_ROTATION_TOLERANCE || g.rotation_steps >= HW_GAIT_STRICT_ROTATION_MAX_STEPS) {
+    if (!rotation_request(&r)) {
         if (g.rotation_steps >= HW_GAIT_STRICT_ROTATION_MAX_STEPS)
             debug_log_push(&g.log, "rotation: step limit");
-        begin_stance(ST_READY);
+        rotation_done();
         return;
     }
-    if (want > HW_GAIT_STRICT_ROTATION_STEP)
-        want = HW_GAIT_STRICT_ROTATION_STEP;
-    if (want < -HW_GAIT_STRICT_ROTATION_STEP)
-        want = -HW_GAIT_STRICT_ROTATION_STEP;
-    r.x = r.y = 0.0f;
-    r.rot = want;
     g.rotation_steps++;
+    if (ahead_take(r, ST_ROTATE))
+        return;
     step_toward(r, ST_ROTATE);
 }
 
@@ -338,6 +446,7 @@ static void ready(uint32_t now_ms)
     uint8_t auto_;
     if (g.pending_neutral) {
         g.pending_neutral = 0;
+        g.stance_owed = 0;
         begin_stance(ST_READY);
         return;
     }
@@ -345,6 +454,7 @@ static void ready(uint32_t now_ms)
     if (auto_ && x == 0 && y == 0 && rot != 0) {
         if (g.rotation_armed || rot != g.rotation_cmd) {
             g.rotation_armed = 0;
+            g.stance_owed = 0;
             g.rotation_cmd = rot;
             g.rotation_left = (float)rot / 100.0f * PI_F;
             g.rotation_steps = 0;
@@ -356,7 +466,18 @@ static void ready(uint32_t now_ms)
         return;
     }
     g.rotation_armed = 1;
-    if (x == 0 && y == 0 && rot == 0)
+    if (x == 0 && y == 0 && rot == 0) {
+        if (g.stance_owed && (uint32_t)(now_ms - g.rotation_end_ms) >= HW_MOTOR_ROTATION_STANCE_MS) {
+            g.stance_owed = 0;
+            begin_stance(ST_READY);
+        }
+        return;
+    }
+    g.stance_owed = 0;
+    g.step_cmd[0] = x;
+    g.step_cmd[1] = y;
+    g.step_cmd[2] = rot;
+    if (ahead_take(gait_request_from_command(x, y, rot), ST_STEP))
         return;
     step_toward(gait_request_from_command(x, y, rot), ST_STEP);
 }
@@ -413,6 +534,10 @@ static void advance(uint32_t now_ms)
             standup_pose(standup_heights[g.standup_index++]);
             break;
         }
+        /* the stance's reposition steps are gait steps on a standing body: at the walking speed,
+         * not the stand-up poses' (2.2 s at 100 against about 0.7 s at 511) */
+        servos_set_speed(&g.servos, g.speed_cmd);
+        motion_request_speed(&g.motion);
         begin_stance(ST_STANDUP);
         break;
     case ST_STANCE:
@@ -432,6 +557,7 @@ static void advance(uint32_t now_ms)
     case ST_STEP:
         if (!idle) {
             stop_on_zero_command(now_ms);
+            ahead_poll();
             break;
         }
         account_step();
@@ -444,6 +570,7 @@ static void advance(uint32_t now_ms)
                 g.rotation_stop = 1; /* held: a later auto-form zero (a keep-alive) does not undo it */
                 motion_stop(&g.motion);
             }
+            ahead_poll();
             break;
         }
         account_step();
@@ -474,6 +601,7 @@ void motor_poll(void)
 {
     uint32_t now_us = hal_micros(), now_ms = hal_millis();
     uint8_t seq;
+    g.now_ms = now_ms;
     spi_link_set_time(now_ms);
     take_mailbox(now_ms);
     if (!ready_for_commands())

@@ -23,6 +23,7 @@ void servos_init(servos_t *s)
         s->voltage[i] = 0;
     }
     s->answering = s->swept = s->sweeping = s->duplicated = s->error_any = 0;
+    s->mask = ALL_SERVOS;
     s->last_error_id = s->last_error_flags = 0;
     s->rx_timeouts = s->rx_bad = 0;
 }
@@ -50,6 +51,25 @@ uint8_t servos_start(servos_t *s, servo_job_t job)
     s->tries = 0;
     s->waiting_gap = 0;
     s->sweeping = 0;
+    s->mask = ALL_SERVOS;
+    return 1;
+}
+
+/* the first ID at or after index i that the job reads (SERVOS when none is left) */
+static uint8_t next_in_mask(const servos_t *s, uint8_t i)
+{
+    while (i < SERVOS && !((s->mask >> i) & 1ul))
+        i++;
+    return i;
+}
+
+uint8_t servos_start_sweep_of(servos_t *s, uint32_t mask)
+{
+    mask &= ALL_SERVOS;
+    if (!mask || !servos_start(s, JOB_SWEEP))
+        return 0;
+    s->mask = mask;
+    s->index = next_in_mask(s, 0);
     return 1;
 }
 
@@ -59,7 +79,7 @@ static uint8_t send_broadcast_write(servos_t *s, uint8_t addr, const uint8_t *da
     return ax12_bus_send(&s->bus, s->pkt, len, now_us);
 }
 
-#define CONFIGURE_STEPS 4u
+#define CONFIGURE_STEPS 5u
 
 /* configure step i: 1 when sent, 0 to retry */
 static uint8_t configure_step(servos_t *s, uint8_t i, uint32_t now_us)
@@ -70,12 +90,15 @@ static uint8_t configure_step(servos_t *s, uint8_t i, uint32_t now_us)
         d[0] = HW_AX12_STATUS_RETURN_READ_ONLY;
         return send_broadcast_write(s, HW_AX12_ADDR_STATUS_RETURN_LEVEL, d, 1, now_us);
     case 1:
+        d[0] = (uint8_t)(HW_MOTOR_RETURN_DELAY_US / 2u);  /* 2 us a unit */
+        return send_broadcast_write(s, HW_AX12_ADDR_RETURN_DELAY, d, 1, now_us);
+    case 2:
         d[0] = 0;  /* CW limit 0, low byte first */
         d[1] = 0;
         d[2] = (uint8_t)(HW_AX12_POSITION_MAX & 0xFFu);  /* CCW limit 1023 = FF 03 */
         d[3] = (uint8_t)(HW_AX12_POSITION_MAX >> 8);
         return send_broadcast_write(s, HW_AX12_ADDR_CW_ANGLE_LIMIT, d, 4, now_us);
-    case 2:
+    case 3:
         d[0] = HW_COMPLIANCE_MARGIN;
         d[1] = HW_COMPLIANCE_MARGIN;
         d[2] = HW_COMPLIANCE_SLOPE;
@@ -139,10 +162,10 @@ static uint8_t poll_reads(servos_t *s, ax12_bus_result_t r, uint32_t now_us)
     s->tries++;
     if (!scan || s->tries >= HW_MOTOR_SCAN_TRIES || r == BUS_OK) {
         s->tries = 0;
-        s->index++;
+        s->index = next_in_mask(s, (uint8_t)(s->index + 1u));
     }
     if (s->index >= SERVOS) {
-        s->swept = s->sweeping;
+        s->swept = (s->swept & ~s->mask) | s->sweeping;
         return done(s);
     }
     (void)start_read(s, scan, now_us);
@@ -198,17 +221,23 @@ uint8_t servos_poll(servos_t *s, uint32_t now_us, uint32_t now_ms)
     }
 }
 
-uint8_t servos_within(const servos_t *s, uint16_t threshold)
+uint32_t servos_short_of(const servos_t *s, uint16_t threshold)
 {
     uint8_t i;
+    uint32_t out = 0;
     for (i = 0; i < SERVOS; i++) {
         uint16_t g = s->goal[i], p = s->present[i];
         if (!(s->swept & (1ul << i)))
             continue;
         if ((g > p ? g - p : p - g) > threshold)
-            return 0;
+            out |= 1ul << i;
     }
-    return 1;
+    return out;
+}
+
+uint8_t servos_within(const servos_t *s, uint16_t threshold)
+{
+    return (uint8_t)(servos_short_of(s, threshold) == 0u);
 }
 
 void servos_status(const servos_t *s, hw_msg_servo_status_t *out)

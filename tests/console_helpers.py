@@ -9,6 +9,8 @@ import queue
 import socket
 import time
 
+import zenoh
+
 from hexwire import schemas
 from hexwire.ops.console.cli import maze_view
 from hexwire.ops.console.server import Console, ConsoleServer
@@ -42,10 +44,11 @@ class Robotside:
         return lambda s: self.got[name].put(json.loads(s.payload.to_bytes()))
 
     def put(self, name: str, msg: dict) -> None:
-        self.session.put(schemas.key(name, self.robot), schemas.canonical_json(msg))
+        self.put_raw(name, schemas.canonical_json(msg))
 
     def put_raw(self, name: str, payload: bytes) -> None:
-        self.session.put(schemas.key(name, self.robot), payload)
+        # BLOCK: a flood from the test must reach the console whole (zenoh's default drops when its queue is full)
+        self.session.put(schemas.key(name, self.robot), payload, congestion_control=zenoh.CongestionControl.BLOCK)
 
     def next(self, name: str, timeout: float = 5.0) -> dict:
         try:

@@ -435,7 +435,7 @@ def hostile(name: str) -> list[tuple[str, bytes, str]]:
         ("array", b"[1, 2, 3]", "schema"),
         ("number", b"42", "schema"),
         ("NaN", b'{"stamp_ns":1,"seq":0,"decision":"x","reason":NaN}', "non_finite"),
-        ("NaN in a valid message", text.replace(json.dumps(good["seq"]), "NaN", 1).encode(), "non_finite"),
+        ("NaN in a valid message", json.dumps({**good, "seq": "@NaN@"}).replace('"@NaN@"', "NaN").encode(), "non_finite"),
         ("Infinity", b'{"stamp_ns": Infinity, "seq": 0}', "non_finite"),
         ("-Infinity", b'{"stamp_ns": 1, "seq": -Infinity}', "non_finite"),
         ("1e400", b'{"stamp_ns": 1e400, "seq": 0}', "non_finite"),

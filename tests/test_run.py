@@ -191,7 +191,8 @@ def stopped_run(tmp_path_factory):
             assert post(port, {"kind": "mode", "auto": True}) == 200
             t_auto, _ = watcher.wait_for("mode", lambda m: m["auto"], timeout=10)
             start = watcher.wait_for("sim/truth", since=t_auto)[1]
-            wait_for(lambda: abs(watcher.of("sim/truth")[-1][1]["x"] - start["x"]) > 0.05, timeout=40,
+            # past the square-up's small centring moves: the brain walks on down the corridor
+            wait_for(lambda: abs(watcher.of("sim/truth")[-1][1]["x"] - start["x"]) > 0.25, timeout=40,
                      what="the brain walking the robot down the corridor")
             seen["brain_walking"] = [m for _, m in watcher.of("cmd/walk", since=time.monotonic() - 0.5)]
             seen["walk"] = stop_and_watch(watcher, port, {"x": 1.0})

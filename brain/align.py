@@ -11,8 +11,8 @@ when Auto starts from wherever the robot stands (pure functions of one Perceptio
 
 from __future__ import annotations
 
-from .perception import OPEN, WALL, Geometry, Perception
-from .tilemap import TileMap, Tile, relative
+from .perception import Geometry, Perception
+from .tilemap import Tile, TileMap, relative
 
 MIN_MATCHED = 2           # edges that must agree to take the old map for the robot's
 LIDAR_TILES = 3           # fore-aft centring trusts the LIDAR up to this many tiles ahead
@@ -37,13 +37,6 @@ def nearest_wall_m(seen: Perception) -> tuple[str, float] | None:
         return None
     d, name = min(near)
     return name, d
-
-
-def seen_openings(seen: Perception) -> tuple:
-    """(left, ahead, right): True open, False wall, None not told."""
-    as_open = {OPEN: True, WALL: False}
-    ahead = WALL if seen.obstacle else seen.ahead
-    return tuple(as_open.get(state) for state in (seen.left.state, ahead, seen.right.state))
 
 
 def match_facings(m: TileMap, tile: Tile, openings: tuple, first: int) -> list[int]:

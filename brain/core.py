@@ -20,13 +20,11 @@ from dataclasses import dataclass, field
 from hexwire import schemas
 
 from . import params as params_mod
-from .align import fore_aft_error, match_facings, nearest_wall_m, seen_openings
+from .align import fore_aft_error, match_facings, nearest_wall_m
 from .decide import Candidate, decide
-from .perception import Geometry, Perception, perceive
+from .perception import Geometry, Perception, perceive, seen_openings
 from .pid import ZERO, PidState, pid_step
 from .tilemap import NAMES, N, Tile, TileMap, neighbour, relative
-
-FACINGS = "nesw"
 from .votes import vote
 
 INPUTS = ("sensor_ranges", "motor_status", "mode", "params_brain")
@@ -382,10 +380,10 @@ def _identify(s: BrainState, seen: Perception, now: int, out: _Out):
         f = facings[0]
         s = replace(s, tile=p.tile, facing=f, tile_map=p.tile_map, prior=None)
         _decision(out, s, now, "stop", f"squared up and centred ({shown}): the walls match the map at {where} "
-                                       f"facing {FACINGS[f]}; keeping the map", openings)
+                                       f"facing {NAMES[f]}; keeping the map", openings)
         return s, STOP, NO_TERMS
-    why = (f"they match {where} in {len(facings)} facings ({', '.join(FACINGS[f] for f in facings)}), not the "
-           f"last known {FACINGS[p.facing]}" if facings else f"they match the map at {where} in none of the 4 facings")
+    why = (f"they match {where} in {len(facings)} facings ({', '.join(NAMES[f] for f in facings)}), not the "
+           f"last known {NAMES[p.facing]}" if facings else f"they match the map at {where} in none of the 4 facings")
     s = replace(s, tile=(0, 0), facing=N, tile_map=TileMap(), prior=None)
     _decision(out, s, now, "stop", f"squared up and centred ({shown}): {why}; a new map, this tile (0, 0) "
                                    "facing n", openings)
@@ -420,21 +418,9 @@ def _commit(s: BrainState, cand: Candidate, seen: Perception, now: int, out: _Ou
     return _act(s, cand, now)
 
 
-def _goal(s: BrainState, seen: Perception) -> float:
-    """Distance to the next tile centre: snapped to the LIDAR's wall ahead, else one tile."""
-    tile, centre = s.geo.tile_m, s.geo.lidar_at_centre_m
-    if seen.lidar_m is None:
-        return tile
-    walls_ahead = round((seen.lidar_m - centre) / tile)
-    if walls_ahead < 1:
-        return tile
-    goal = seen.lidar_m - (centre + tile * (walls_ahead - 1))
-    return min(1.5 * tile, max(0.5 * tile, goal))
-
-
-def _next_goal(s: BrainState, seen: Perception, remaining: float) -> float:
-    """Walking on through the centre `remaining` m ahead: the distance to the centre after it,
-    snapped to the LIDAR's wall ahead when it sees one, else one tile further."""
+def _goal(s: BrainState, seen: Perception, remaining: float = 0.0) -> float:
+    """The distance to the next tile centre after the one `remaining` m ahead (0: the robot stands
+    at a centre), snapped to the LIDAR's wall ahead when it sees one, else one tile further."""
     tile, centre = s.geo.tile_m, s.geo.lidar_at_centre_m
     plain = remaining + tile
     if seen.lidar_m is None:
@@ -504,7 +490,7 @@ def _vote_on_the_move(s: BrainState, seen: Perception, now: int, remaining: floa
         outside = s.outside_tiles + 1 if seen.sees_nothing else 0
         s = replace(s, tile=ahead, tile_map=cand.tile_map, outside_tiles=outside)
         _decision(out, s, now, cand.decision, f"{cand.reason} (on the move)", cand.openings)
-        a = Advance(goal_m=_next_goal(s, seen, remaining), last_lidar_m=seen.lidar_m,
+        a = Advance(goal_m=_goal(s, seen, remaining), last_lidar_m=seen.lidar_m,
                     lidar_m=a.lidar_m, lidar_s=a.lidar_s)
         return replace(s, advance=a), a
     _decision(out, replace(s, tile=ahead), now, cand.decision, f"{cand.reason} (seen on the move; made at the centre)",

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import lru_cache
 
-from .perception import OPEN, UNKNOWN, WALL, Geometry, Perception
+from .perception import OPEN, WALL, Geometry, Perception, seen_openings
 from .tilemap import NAMES, Plan, Tile, TileMap, neighbour, plan, relative
 
 TURN_DECISIONS = {0: "go_forward", 1: "turn_left", -1: "turn_right", 2: "turn_around"}
@@ -49,10 +49,6 @@ class Candidate:
         return self.decision, self.reason, self.openings
 
 
-def _as_open(state: str) -> bool | None:
-    return {OPEN: True, WALL: False, UNKNOWN: None}[state]
-
-
 def observe(m: TileMap, tile: Tile, facing: int, seen: Perception,
             geo: Geometry | None = None) -> tuple[TileMap, tuple]:
     """Record what is seen at `tile` (left, ahead, right of `facing`) and mark the tile visited.
@@ -62,8 +58,7 @@ def observe(m: TileMap, tile: Tile, facing: int, seen: Perception,
     them (`TileMap.with_run`); no reading at all with walls beside is a line out of the maze (an
     exit ray)."""
     ahead = WALL if seen.obstacle else seen.ahead
-    states = {"left": seen.left.state, "ahead": ahead, "right": seen.right.state}
-    openings = tuple(_as_open(states[name]) for name, _ in SIDE_TURNS)
+    openings = seen_openings(seen)
     for (name, turn), is_open in zip(SIDE_TURNS, openings):
         d = relative(facing, turn)
         if is_open is not None:

@@ -113,3 +113,10 @@ def perceive(ranges: dict, th: dict, geo: Geometry) -> Perception:
     obstacle = down is not None and down < th["obstacle_down_m"]
     blank = lidar is None and all(ranges[k] is None for k in ("ir_fl", "ir_bl", "ir_fr", "ir_br"))
     return Perception(left, right, ahead, lidar_m, heading, offset, obstacle, blank)
+
+
+def seen_openings(seen: Perception) -> tuple:
+    """(left, ahead, right): True open, False wall, None not told; an obstacle ahead is a wall."""
+    as_open = {OPEN: True, WALL: False}
+    ahead = WALL if seen.obstacle else seen.ahead
+    return tuple(as_open.get(state) for state in (seen.left.state, ahead, seen.right.state))

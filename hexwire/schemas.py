@@ -12,8 +12,8 @@ import re
 from pathlib import Path
 from typing import Any
 
-import jsonschema_rs
 import jsonschema
+import jsonschema_rs
 
 
 def schemas_dir() -> Path:

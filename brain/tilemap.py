@@ -176,7 +176,21 @@ def frontier_cost(ext, t: Tile) -> float:
 
 def plan(m: TileMap, tile: Tile, facing: int) -> Plan:
     """The first move towards the way out if one is known and reachable, else towards the cheapest
-    frontier (module docstring)."""
+    frontier (module docstring). The votes before a decision ask the same question several times
+    over (an equal map, the same tile and facing): the last answer is kept and given again."""
+    global _last_plan
+    last = _last_plan
+    if last is not None and last[1] == tile and last[2] == facing and (last[0] is m or last[0] == m):
+        return last[3]
+    p = _plan(m, tile, facing)
+    _last_plan = (m, tile, facing, p)
+    return p
+
+
+_last_plan: tuple | None = None   # (map, tile, facing, plan) of plan's last call
+
+
+def _plan(m: TileMap, tile: Tile, facing: int) -> Plan:
     if m.exits:
         p = _search(m, tile, facing, exits=True)
         if p.turn is not None:

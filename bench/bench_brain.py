@@ -11,7 +11,13 @@ standing up where it was put, before the brain started), and the totals. Prints 
 fails on a slow machine.
 
     .venv/bin/python bench/bench_brain.py [--set full|small] [--sizes 3 4 5 6 7 8] [--seeds 0 1 2] \\
-        [--loops 0 3] [--jobs 2] [--sensor-hz 50] [--tile-graph]
+        [--loops 0 3] [--jobs 2] [--sensor-hz 50] [--second-run] [--tile-graph]
+
+`--second-run`: after each run, a second one through the simulator from the same start (the same
+pose and slip) with the first run's map (as `hexwire scenario --map`), its tiles ("2nd" column)
+against the shortest path through the tiles the first run walked ("known": all a map of that run
+can show the way through) and against the maze's shortest path (in a maze with loops the first run
+may never have come near the shortcut); totals: the sums and the worst ratios.
 
 `--tile-graph`: no simulator, the brain's decisions walked on each maze's tile graph with perfect
 sensors (tests/tile_walker.py), against the reference explorer, and a second run with the map of
@@ -82,11 +88,16 @@ def jittered_pose(maze, label: str, seed: int) -> tuple[float, float, float]:
 
 
 def one_run(job) -> dict:
-    label, source, seed, world, sensor_hz = job
+    label, source, seed, world, sensor_hz, second_run = job
     maze = _maze(source)
     kw = {} if world == "ideal" else {"slip": SLIP, "start_pose": jittered_pose(maze, label, seed)}
     timeout = 60.0 + 30.0 * maze.rows * maze.cols
     r = scenario.run(maze, seed=seed, timeout_s=timeout, sensor_hz=sensor_hz, **kw)
+    second = None
+    if second_run and r.ok:
+        again = scenario.run(maze, seed=seed, timeout_s=timeout, sensor_hz=sensor_hz, tile_map=r.tile_map, **kw)
+        second = {"maze": label, "tiles": again.tiles_walked, "ok": again.ok, "shortest": maze.shortest_path_cells(),
+                  "known": maze.shortest_path_cells(within=r.cells_visited)}
     best, worst = best_and_worst(maze, maze.start, side_of(maze.start_heading))
     default = explore(maze, maze.start, side_of(maze.start_heading))
     s = r.summary
@@ -94,7 +105,7 @@ def one_run(job) -> dict:
             "tiles": r.tiles_walked, "ref": default.tiles, "ref_best": best.tiles, "ref_worst": worst.tiles,
             "shortest": maze.shortest_path_cells(), "rms": s["rms_center_offset_m"], "coll": s["collisions"],
             "coll0": r.collisions_at_start,
-            "rtf": r.real_time_factor, "last": r.decisions[-1]["reason"] if r.decisions else ""}
+            "rtf": r.real_time_factor, "last": r.decisions[-1]["reason"] if r.decisions else "", "second": second}
 
 
 def fmt(v, spec):
@@ -102,7 +113,7 @@ def fmt(v, spec):
 
 
 HEAD = (f"{'maze':<16} {'world':<9} {'seed':>4} {'out':>4} {'t_exit s':>8} {'tiles':>5} {'ref':>4} {'ref b/w':>7} "
-        f"{'short':>5} {'s/tile':>6} {'rms m':>6} {'coll':>4} {'at 0':>4} {'RTF':>5}")
+        f"{'short':>5} {'s/tile':>6} {'rms m':>6} {'coll':>4} {'at 0':>4} {'RTF':>5} {'2nd':>4} {'known':>5}")
 
 
 def row(r: dict) -> str:
@@ -110,8 +121,14 @@ def row(r: dict) -> str:
     return (f"{r['maze']:<16} {r['world']:<9} {r['seed']:>4} {('yes' if r['exited'] else 'NO'):>4} "
             f"{fmt(r['t'] if r['exited'] else None, '8.1f')} {r['tiles']:>5} {r['ref']:>4} "
             f"{str(r['ref_best']) + '/' + str(r['ref_worst']):>7} {r['shortest']:>5} {fmt(per_tile, '6.2f')} "
-            f"{r['rms']:>6.3f} {r['coll']:>4} {r['coll0']:>4} {r['rtf']:>5.1f}"
+            f"{r['rms']:>6.3f} {r['coll']:>4} {r['coll0']:>4} {r['rtf']:>5.1f} {_second(r['second']):>4} {'-' if r['second'] is None else r['second']['known']:>5}"
             + ("" if r["exited"] else f"  last: {r['last']}"))
+
+
+def _second(second: dict | None) -> str:
+    if second is None:
+        return "-"
+    return str(second["tiles"]) + ("" if second["ok"] else "!")
 
 
 def totals(results: list[dict]) -> None:
@@ -140,6 +157,19 @@ def totals(results: list[dict]) -> None:
                   f"median tiles/reference best {statistics.median(r['tiles'] / r['ref_best'] for r in out if r['ref_best']):.2f}")
             print(f"    median exit time {statistics.median(r['t'] for r in out):.1f} s, "
                   f"median RMS centre offset {statistics.median(r['rms'] for r in out):.3f} m")
+        seconds = [r for r in out if r["second"] is not None]
+        if seconds:
+            failed = sum(1 for r in seconds if not r["second"]["ok"])
+            walked = sum(r["second"]["tiles"] for r in seconds)
+            print(f"    second runs with the first run's map: {len(seconds) - failed}/{len(seconds)} out without a "
+                  f"collision; tiles {walked}")
+            for what, ref in (("the shortest paths through the tiles the first run walked", "known"),
+                              ("the mazes' shortest paths", "shortest")):
+                total = sum(r["second"][ref] for r in seconds)
+                worst = max(seconds, key=lambda r: r["second"]["tiles"] / r["second"][ref])["second"]
+                over = sum(1 for r in seconds if r["second"]["tiles"] > 1.05 * r["second"][ref])
+                print(f"      vs {what} {total}: {walked / total:.3f}x; {over} above 1.05x; the worst {worst['maze']} "
+                      f"{worst['tiles']} vs {worst[ref]} ({worst['tiles'] / worst[ref]:.2f}x)")
 
 
 def tile_graph(sets) -> None:
@@ -180,6 +210,8 @@ def main(argv=None) -> int:
     ap.add_argument("--jobs", type=int, default=1, metavar="N", help="runs side by side (processes; default 1)")
     ap.add_argument("--sensor-hz", type=float, default=scenario.SENSOR_HZ, metavar="HZ",
                     help="edge sensor poll rate (0: as fast as the bus allows)")
+    ap.add_argument("--second-run", action="store_true", help="after each run, a second from the same start "
+                    "with the first run's map (tiles against the shortest path)")
     ap.add_argument("--tile-graph", action="store_true", help="no simulator: the brain's decisions on each "
                     "maze's tile graph with perfect sensors (seconds), and a second run with the first run's map")
     args = ap.parse_args(argv)
@@ -190,7 +222,7 @@ def main(argv=None) -> int:
         tile_graph(list(mazes(sizes, seeds, loops, not args.no_shipped)))
         return 0
 
-    jobs = [(label, source, seed, world, args.sensor_hz)
+    jobs = [(label, source, seed, world, args.sensor_hz, args.second_run)
             for label, source, seed in mazes(sizes, seeds, loops, not args.no_shipped) for world in args.worlds]
     print(f"slip+pose: slip {SLIP}, start pose within +-{JITTER_M} m and +-{JITTER_RAD} rad of the start tile's "
           f"centre and heading; ref: the reference explorer's tiles with its default tie-break order (ahead, left, "

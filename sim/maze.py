@@ -91,8 +91,9 @@ class Maze:
                 out.append((rr, cc))
         return out
 
-    def shortest_path_cells(self) -> int | None:
-        """Cell steps from the start to the nearest exit cell (breadth-first), None if none is reachable."""
+    def shortest_path_cells(self, within=None) -> int | None:
+        """Cell steps from the start to the nearest exit cell (breadth-first), None if none is
+        reachable; `within`, if given: through those cells only (say, the ones a run has been in)."""
         exit_cells = {(e.row, e.col) for e in self.exits}
         dist = {self.start: 0}
         queue = deque([self.start])
@@ -101,7 +102,7 @@ class Maze:
             if cell in exit_cells:
                 return dist[cell]
             for nb in self.neighbours(*cell):
-                if nb not in dist:
+                if nb not in dist and (within is None or nb in within):
                     dist[nb] = dist[cell] + 1
                     queue.append(nb)
         return None

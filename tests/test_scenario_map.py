@@ -36,6 +36,17 @@ def test_a_second_run_with_the_saved_map_walks_the_shortest_path(tmp_path, capsy
     assert f"{mz.shortest_path_cells()} tiles walked" in capsys.readouterr().out
 
 
+def test_in_a_maze_with_loops_the_second_run_takes_the_shortest_way_the_first_run_walked():
+    # the first run walks 18 tiles and never enters the shortcut of the 14-tile way out: the second
+    # walks the shortest way through the tiles it has been in, which is all its map can show
+    mz = parse(generate(6, 6, seed=1, loops=3, far_start=True))
+    first = harness.run(mz, seed=1)
+    assert first.ok and first.tiles_walked > mz.shortest_path_cells()
+    known = mz.shortest_path_cells(within=first.cells_visited)
+    second = harness.run(mz, seed=1, tile_map=first.tile_map)
+    assert second.ok and second.tiles_walked == known, (second.tiles_walked, known, mz.shortest_path_cells())
+
+
 @pytest.mark.parametrize("content,reason", [
     ("{not json", "not JSON"),
     ('{"format": "hexwire-map"}', "not a hexwire map"),

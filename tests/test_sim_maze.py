@@ -40,6 +40,13 @@ def test_l_turn_geometry_and_centre_lines():
     assert sorted(lines) == [pytest.approx((2.8, 0.4, 2.4, 0.4)), pytest.approx((2.8, 0.4, 2.8, 0.8))]
 
 
+def test_shortest_path_within_the_cells_given():
+    m = maze.load(MAZES / "training.maze")
+    everything = {(r, c) for r in range(m.rows) for c in range(m.cols)}
+    assert m.shortest_path_cells(within=everything) == m.shortest_path_cells()
+    assert m.shortest_path_cells(within={m.start}) is None   # the exit cell is not among them
+
+
 def test_tile_header_scales_everything():
     m = maze.parse("# tile: 0.5\n# name: tiny\n+--+--+\n|<    \n+--+--+\n", "tiny.maze")
     assert (m.name, m.tile, m.width, m.height) == ("tiny", 0.5, 1.0, 0.5)

@@ -44,6 +44,7 @@ class Result:
     summary: dict                          # the simulator's summary (DESIGN.md fields)
     decisions: list = field(default_factory=list)
     tiles_walked: int = 0                  # moves of the body centre from one maze tile to another (truth)
+    cells_visited: set = field(default_factory=set)   # the maze tiles the body centre has been in (truth)
     collisions_at_start: int = 0           # collisions before the start button (standing up where it was put)
     wall_s: float = 0.0                    # real time the run took (for the real-time factor)
     tile_map: TileMap | None = None        # the brain's map at the end (what --save-map writes)
@@ -92,6 +93,8 @@ def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.
     truth_period_ns, truth_seq, truth_due = int(1e9 / float(schemas.robot()["sim"]["truth_hz"])), 0, 0
     progress_due = 0
     tile = sim.maze.cell_at(sim.body.x, sim.body.y)
+    if tile is not None:
+        result.cells_visited.add(tile)
     while True:
         now = clock.now_ns()
         if progress is not None and now >= progress_due:
@@ -128,6 +131,7 @@ def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.
             if tile is not None:
                 result.tiles_walked += 1
             tile = here
+            result.cells_visited.add(here)
         if sim.exited or brain.phase == "done" or now >= timeout_ns:
             break
         if not pending:

@@ -40,6 +40,7 @@ from foxglove.messages import (
 )
 
 from hexwire import schemas
+from hexwire.ranges import measured
 
 PREFIX = "/foxglove/"        # every Foxglove topic; no hexwire key begins so (hex/<r>/...)
 WORLD = "world"
@@ -99,11 +100,11 @@ def transform(truth: dict, time_ns: int) -> FrameTransform:
 
 
 def ray_ends(ranges: dict, sensor_mounts: dict[str, Mount]) -> dict[str, tuple[tuple, tuple]]:
-    """field -> (start, end) in base_link of each range that is a number (null: no ray)."""
+    """field -> (start, end) in base_link of each range measured (null or the LIDAR's no echo: no ray)."""
     out = {}
     for name in RANGES:
-        r = ranges.get(name)
-        if r is None or isinstance(r, bool) or not isinstance(r, (int, float)) or not math.isfinite(r):
+        r = measured(name, ranges.get(name))
+        if r is None:
             continue
         m = sensor_mounts[name]
         start = (m.x, m.y, SENSOR_Z_M)

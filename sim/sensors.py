@@ -93,7 +93,7 @@ class Lidar:
         self.period_ns = int(round(1e9 / float(model["rate_hz"])))
         self.min_low_ns = int(model["min_low_us"]) * 1000
         self.noise_cm = float(model["noise_cm"])
-        self.no_return_cm = int(model["no_return_cm"])
+        self.no_return_cm = int(placement["no_return_cm"])
         self.rng = rng
         self.level = 0
         self.next_ns = int(rng.integers(0, self.period_ns))

@@ -172,6 +172,12 @@ def test_ranges_show_and_update_live(page):
     robot.put("sensor_ranges", ranges(1, ir_fl=0.55, lidar=None))
     wait_for(lambda: text(browser, "range-ir_fl") == "0.550 m", timeout=5, what="new ranges on the page")
     assert text(browser, "range-lidar") == "out"
+    # the LIDAR-Lite's "nothing returned" (robot.json sensors.lidar no_return_cm) is no echo, not a wall at 1 cm
+    robot.put("sensor_ranges", ranges(2, ir_fl=0.56, lidar=0.01))
+    wait_for(lambda: text(browser, "range-ir_fl") == "0.560 m", timeout=5, what="the ranges with no echo")
+    assert text(browser, "range-lidar") == "no echo"
+    robot.put("sensor_ranges", ranges(3, ir_fl=0.57, lidar=0.02))
+    wait_for(lambda: text(browser, "range-lidar") == "0.020 m", timeout=5, what="a LIDAR echo at 2 cm")
     assert text(browser, "link") == "connected"
     assert text(browser, "mode-chip") == "MANUAL"
 

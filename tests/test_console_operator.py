@@ -207,7 +207,7 @@ def test_the_charts_take_every_reading_at_10_hz_with_gaps_for_null_and_keep_the_
         while not halt.is_set():
             stamp = 40_000_000 * seq  # 25 Hz of robot time
             robot.put("sensor_ranges", ranges(seq, stamp_ns=stamp, ir_fl=0.3 + 0.2 * ((seq % 50) / 50),
-                                              lidar=None if seq % 25 < 5 else 1.0))
+                                              lidar=None if seq % 25 < 5 else 0.01 if seq % 25 < 8 else 1.0))
             if seq % 25 == 0:
                 robot.put("edge_stats", {"stamp_ns": stamp, "seq": seq, "frames": seq, "parity_failures": 0,
                                          "fails": 0, "retries": 0, "dropped_commands": 0,
@@ -235,6 +235,7 @@ def test_the_charts_take_every_reading_at_10_hz_with_gaps_for_null_and_keep_the_
     assert fps >= 30, f"the page draws {fps:.0f} frames a second while the charts update"
     lidar = browser.js("hexwireCharts.charts.ranges.cols[6].slice(-100)")
     assert None in lidar and 1.0 in lidar and 0 not in lidar, "a null LIDAR reading must be a gap, never a zero"
+    assert 0.01 not in lidar, "the LIDAR's no-echo value (robot.json sensors.lidar no_return_cm) must be a gap"
     poll = browser.js("hexwireCharts.charts.poll.cols[2].slice(-3)")
     assert poll and all(v == 40.0 for v in poll), poll
     # Pause freezes the window while readings keep coming; the slider scrolls back

@@ -70,7 +70,7 @@ def test_lidar_pulses_are_10_us_per_cm_and_repeat_continuously():
     lid.edge(t, None)
     assert lid.next_ns - t == ROBOT["sim"]["lidar"]["min_low_us"] * 1000
     # nothing within range: the no-return reading
-    assert lid.pulse_cm(math.inf) == ROBOT["sim"]["lidar"]["no_return_cm"]
+    assert lid.pulse_cm(math.inf) == ROBOT["sensors"]["lidar"]["no_return_cm"]
 
 
 def test_lidar_noise_is_seeded():

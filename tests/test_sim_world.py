@@ -109,7 +109,7 @@ def test_out_of_range_reads_as_invalid():
     sim.advance(2.0)
     frame = m.request("sensor", 0x24)
     # looking out through the open exit: the LIDAR's no-return reading of 1 cm
-    assert frame["lidar"] == pytest.approx(ROBOT["sim"]["lidar"]["no_return_cm"] / 100)
+    assert frame["lidar"] == pytest.approx(ROBOT["sensors"]["lidar"]["no_return_cm"] / 100)
 
 
 def mask(ids):

@@ -19,6 +19,7 @@ import rerun as rr
 from hexwire import schemas
 from hexwire.cli import main
 from hexwire.record.mcap_log import McapLog
+from hexwire.ranges import measured
 from hexwire.record.recording import load
 from hexwire.ops.view.entities import RANGES
 from hexwire.sim.maze import MAZES_DIR, load as load_maze
@@ -59,10 +60,14 @@ def test_corridor_recording_becomes_an_rrd_with_every_series_and_the_maze(tmp_pa
     for r in recording.records:
         by_name[r.name].append(r)
 
-    for k in RANGES:  # out-of-range (null) readings are gaps, not values
-        recorded = [(r.log_time_ns - start, r.message[k]) for r in by_name["sensor_ranges"] if r.message[k] is not None]
-        assert rows[f"/ranges/{k}"] == len(recorded)
-        assert [(d["time"], d["Scalars:scalars"][0]) for d in data[f"/ranges/{k}"]] == recorded
+    # out-of-range (null) readings and the LIDAR's no echo (the corridor's exit ahead all the way) are gaps
+    no_echo = [r for r in by_name["sensor_ranges"] if r.message["lidar"] is not None and measured("lidar", r.message["lidar"]) is None]
+    assert no_echo, "the corridor's LIDAR sees the open exit: no echo"
+    for k in RANGES:
+        recorded = [(r.log_time_ns - start, r.message[k]) for r in by_name["sensor_ranges"]
+                    if measured(k, r.message[k]) is not None]
+        assert rows.get(f"/ranges/{k}", 0) == len(recorded)
+        assert [(d["time"], d["Scalars:scalars"][0]) for d in data.get(f"/ranges/{k}", [])] == recorded
 
     regulation = by_name["brain_regulation"]
     for loop in ("offset", "heading"):

@@ -103,7 +103,8 @@ class Console:
         speed = schemas.load("zenoh/cmd_servo_speed.schema.json")["properties"]["speed"]
         return {"robot": self.robot, "node_id": self.node_id, "maze": self.maze is not None,
                 "alive": self.hub.alive_view(), "gone": self.hub.gone_view(), "pump": self._pump.is_alive(),
-                "servo_speed": {"min": speed["minimum"], "max": speed["maximum"]}, **self.hub.snapshot()}
+                "servo_speed": {"min": speed["minimum"], "max": speed["maximum"]},
+                "lidar_no_return_m": schemas.robot()["sensors"]["lidar"]["no_return_cm"] / 100, **self.hub.snapshot()}
 
     # ---- the brain's parameters (the queryable hex/<r>/params/brain) ----------------------------
     def _params_query(self, body: bytes | None, timeout_s: float) -> tuple[str, object]:

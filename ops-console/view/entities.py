@@ -2,12 +2,14 @@
 
 A message becomes a list of items (path, kind, value): kind "scalar" (a float, one point of a
 time series), "text" (a line of a text log, value = (level, text)) or "pose" (value = (x, y,
-heading) of the simulator's truth). A null field (out of range, not measured) gives no item, so a
-series has a gap there rather than a made-up value."""
+heading) of the simulator's truth). A null field (out of range, not measured) and the LIDAR's
+no-echo value give no item, so a series has a gap there rather than a made-up value."""
 
 from __future__ import annotations
 
 from typing import NamedTuple
+
+from hexwire.ranges import measured
 
 RANGES = ("ir_fl", "ir_fr", "ir_bl", "ir_br", "ir_down", "lidar")
 PID_TERMS = ("p", "i", "d", "out")
@@ -32,7 +34,7 @@ def _scalar(path: str, value) -> list[Item]:
 
 
 def _ranges(m: dict) -> list[Item]:
-    return [i for k in RANGES for i in _scalar(f"ranges/{k}", m.get(k))]
+    return [i for k in RANGES for i in _scalar(f"ranges/{k}", measured(k, m.get(k)))]
 
 
 def _regulation(m: dict) -> list[Item]:

@@ -63,7 +63,7 @@ const charts = {};
 const chartState = { replay: null, paused: false, pausedAt: null, latest: null, redraws: 0, since: performance.now(), rate: 0 };
 
 function makeCharts() {
-  charts.ranges = new Rolling($("chart-ranges"), RANGES.map(([, label]) => label), (m) => RANGES.map(([name]) => m[name]));
+  charts.ranges = new Rolling($("chart-ranges"), RANGES.map(([, label]) => label), (m) => RANGES.map(([name]) => rangeOf(name, m[name])));
   charts.errors = new Rolling($("chart-errors"), ["offset (m)", "heading (rad)"], (m) => [m.offset_m, m.heading_rad]);
   charts.terms = new Rolling($("chart-terms"),
     [...PID_TERMS.map((t) => `offset ${t}`), ...PID_TERMS.map((t) => `heading ${t}`)],

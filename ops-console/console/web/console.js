@@ -15,6 +15,10 @@ const KEYS = { w: { x: 1 }, s: { x: -1 }, a: { y: 1 }, d: { y: -1 }, q: { rotati
 const RANGES = [  // name, label, full scale of the bar (m)
   ["ir_down", "IR down", 0.3], ["ir_fl", "IR front-left", 1.5], ["ir_bl", "IR back-left", 1.5],
   ["ir_fr", "IR front-right", 1.5], ["ir_br", "IR back-right", 1.5], ["lidar", "LIDAR", 5.0]];
+// The LIDAR-Lite reports a fixed small distance when nothing returns (robot.json sensors.lidar
+// no_return_cm, from /api/state): shown as "no echo" and charted as a gap, never as a wall that close.
+let lidarNoReturnM = 0.01;
+const rangeOf = (name, v) => (v === null || v === undefined || (name === "lidar" && v <= lidarNoReturnM + 1e-9) ? null : v);
 const ROLES = ["edge", "brain", "recorder"];
 const $ = (id) => document.getElementById(id);
 // The robot this page shows and drives: the URL names it (?robot=hex2); none is the console's own.
@@ -237,8 +241,8 @@ $("ranges").innerHTML = RANGES.map(([name, label]) =>
 const show = {
   sensor_ranges(m) {
     for (const [name, , full] of RANGES) {
-      const v = m[name];
-      $(`range-${name}`).textContent = v === null ? "out" : `${v.toFixed(3)} m`;
+      const v = rangeOf(name, m[name]);
+      $(`range-${name}`).textContent = v !== null ? `${v.toFixed(3)} m` : m[name] === null ? "out" : "no echo";
       $(`bar-${name}`).classList.toggle("none", v === null);
       $(`bar-${name}`).firstChild.style.width = v === null ? "0" : `${Math.min(100, (100 * v) / full)}%`;
     }
@@ -405,6 +409,7 @@ fetch(api("state")).then(async (r) => {
     $("speed").max = s.servo_speed.max;
     $("speed-hint").textContent = `AX-12 units, ${s.servo_speed.min}..${s.servo_speed.max} (the motor unit's range)`;
   }
+  if (typeof s.lidar_no_return_m === "number") lidarNoReturnM = s.lidar_no_return_m;
   document.title = `hexwire ${s.robot} ops console`;
   if (s.maze) fetch(api("maze")).then((r) => r.json()).then(drawMaze);
 }).catch((err) => showError("the console server did not answer: " + err));

@@ -119,10 +119,6 @@ def initial_state(params: dict | None = None, tile_map: TileMap | None = None) -
     return BrainState(params=p, geo=Geometry.from_schemas(), tile_map=tile_map or TileMap(), known_map=tile_map)
 
 
-def _r(v: float) -> float:
-    return round(v, 6) + 0.0
-
-
 def _cmd(v: float) -> float:
     """A walk axis as the wire carries it: hundredths in [-1, 1], with an exact zero."""
     return round(max(-1.0, min(1.0, v)), 2) + 0.0
@@ -226,11 +222,15 @@ def _on_ranges(s: BrainState, msg: dict, out: _Out) -> BrainState:
     x, y, rot = _cmd(cmd[0]), _cmd(cmd[1]), _cmd(cmd[2])
     off_t, head_t = terms
     out.add("cmd_walk", now, {"x": x, "y": y, "rotation": rot, "source": "brain"})
+    # six decimals, + 0.0 making -0.0 a plain zero; written out, not a helper: this runs on every
+    # reading, and ten calls of a helper were a tenth of a replay
     out.add("brain_regulation", now, {
-        "offset_m": None if seen.offset_m is None else _r(seen.offset_m),
-        "heading_rad": None if seen.heading_rad is None else _r(seen.heading_rad),
-        "offset_terms": {"p": _r(off_t.p), "i": _r(off_t.i), "d": _r(off_t.d), "out": _r(off_t.out)},
-        "heading_terms": {"p": _r(head_t.p), "i": _r(head_t.i), "d": _r(head_t.d), "out": _r(head_t.out)},
+        "offset_m": None if seen.offset_m is None else round(seen.offset_m, 6) + 0.0,
+        "heading_rad": None if seen.heading_rad is None else round(seen.heading_rad, 6) + 0.0,
+        "offset_terms": {"p": round(off_t.p, 6) + 0.0, "i": round(off_t.i, 6) + 0.0, "d": round(off_t.d, 6) + 0.0,
+                         "out": round(off_t.out, 6) + 0.0},
+        "heading_terms": {"p": round(head_t.p, 6) + 0.0, "i": round(head_t.i, 6) + 0.0,
+                          "d": round(head_t.d, 6) + 0.0, "out": round(head_t.out, 6) + 0.0},
         "command": {"x": x, "y": y, "rotation": rot}})
     return s
 

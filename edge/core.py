@@ -97,6 +97,9 @@ class EdgeCore:
         self._sent_walk: bytes | None = None   # the walk frame the motor unit last ACKed
         self.stop_first: bytes | None = None   # the stop owed before anything else after a mode change
         self.speed_pending: int | None = None
+        # The servo speed is the operator's in manual mode (the motor unit starts at robot.json's
+        # default) and the brain's in auto; leaving auto gives the operator's back.
+        self.manual_speed = int(schemas.robot()["motor"]["servo_speed"]["default"])
         self.neutral_pending = False
         self.busy: bool | None = None
         self.servo: dict | None = None
@@ -146,6 +149,11 @@ class EdgeCore:
     def _stop(self) -> None:
         self.walk = ZERO
         self.walk_dirty = True
+
+    def _manual_speed_back(self) -> None:
+        """Leaving auto: the servo speed the operator set (or the default) goes out again, so
+        manual driving is as fast as the console says, not as fast as the brain walked."""
+        self.speed_pending = self.manual_speed
 
     @property
     def rotating(self) -> bool:
@@ -239,6 +247,8 @@ class EdgeCore:
                 return self._mode_out(now_ns)
         elif name == "cmd_servo_speed":
             self.speed_pending = msg["speed"]
+            if not self.auto:
+                self.manual_speed = msg["speed"]
         else:
             self.neutral_pending = True
             self._stop()
@@ -253,6 +263,8 @@ class EdgeCore:
             self.neutral_pending = False
             self._stop()
             again = " (already engaged)" if self.stopped else ""
+            if self.auto:
+                self._manual_speed_back()
             self.stopped, self.auto, self.walk_source, self.halted = True, False, None, False
             self.mode_reason = f"Stop engaged by the {source}{again}: robot stopped, manual mode, walk commands ignored until released"
             return self._mode_out(now_ns) + [Log("warning", self.mode_reason)]
@@ -270,6 +282,8 @@ class EdgeCore:
             return self._mode_out(now_ns)
         self.stop_first = messages.walk_frame(*ZERO, self.auto)
         self._stop()
+        if not auto:
+            self._manual_speed_back()
         self.auto = auto
         self.walk_source = None
         self.halted = False

@@ -196,6 +196,27 @@ def test_servo_speed_and_neutral_reach_the_motor_unit_and_neutral_stops():
     assert e.motor.walks()[-1] == STOP_MANUAL
 
 
+def servo_speed(speed, source):
+    return Message("cmd_servo_speed", {"stamp_ns": 0, "seq": 0, "speed": speed, "source": source})
+
+
+def speeds_sent(e):
+    return [int.from_bytes(p, "little") for n, p in e.motor.received if n == "set_servo_speed"]
+
+
+def test_leaving_auto_gives_the_operators_servo_speed_back():
+    e = Edge()
+    e.run(1.0, at=[(0.0, servo_speed(300, "console")), (0.1, mode_set(True)), (0.2, servo_speed(511, "brain")),
+                   (0.3, servo_speed(100, "console")),   # refused in auto: the brain commands
+                   (0.5, mode_set(False))])
+    assert speeds_sent(e) == [300, 511, 300]
+    # the Stop out of auto too; with no speed from the console, the motor unit's default comes back
+    e = Edge()
+    e.run(1.0, at=[(0.1, mode_set(True)), (0.2, servo_speed(511, "brain")),
+                   (0.5, Message("cmd_stop", {"stamp_ns": 0, "seq": 0, "engaged": True, "source": "console"}))])
+    assert speeds_sent(e) == [511, schemas.robot()["motor"]["servo_speed"]["default"]]
+
+
 def test_sensor_polls_as_fast_as_the_bus_allows_and_motor_status_at_its_rate():
     e = Edge(poll_schedule="bus-ceiling")  # the schedule before issue 17, kept for comparison
     assert e.cfg.sensor_hz == 0

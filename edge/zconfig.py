@@ -9,10 +9,13 @@ from pathlib import Path
 
 import zenoh
 
+from hexwire.zsession import one_runtime
+
 
 def load(path: str | Path | None = None, listen: list[str] | None = None, connect: list[str] | None = None) -> zenoh.Config:
     """The config file at `path` if given; otherwise peer mode, multicast scouting off, listening on
     `listen` and connecting to `connect` (loopback endpoints unless the caller says otherwise)."""
+    one_runtime()
     if path is not None:
         p = Path(path)
         if not p.is_file():

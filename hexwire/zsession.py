@@ -5,7 +5,8 @@ hexwire process on the machine binds the well-known hub endpoint tcp/127.0.0.1:<
 HEXWIRE_ZENOH_PORT); every later one listens on a free loopback port and connects to the hub, and
 gossip links the peers to each other. A standard zenoh config file (--zenoh-config) replaces all
 of this, e.g. to reach a robot over WiFi; the TLS files it names are resolved against its folder
-and checked first (hexwire/tlsconfig.py: a TlsFileError names the file and the reason).
+and checked first (hexwire/tlsconfig.py: a TlsFileError names the file and the reason). Either
+way zenoh runs on one worker thread per process (ZENOH_RUNTIME below).
 
 A client config of `hexwire keys` holds the certificate's first zenoh id; the edge's router takes
 one session per id, so a second process with the same certificate takes the certificate's next id
@@ -24,6 +25,17 @@ from .roles import zid_slots
 from .tlsconfig import Prepared, prepare
 
 DEFAULT_PORT = 7447
+# zenoh's tokio runtimes (app, acc, tx, rx, net) run 6 worker threads in every process by default;
+# at hexwire's rates (a few hundred small messages a second) one does all of it, and handing each
+# message from thread to thread costs more than the work (issue #17, bench/bench_cpu.py). RON, as
+# zenoh-runtime reads it; zenoh reads it once, when the process opens its first session.
+ZENOH_RUNTIME = "(rx: (handover: app), acc: (handover: app), tx: (handover: app), net: (handover: app))"
+
+
+def one_runtime() -> None:
+    """All of zenoh's runtimes on one worker thread (ZENOH_RUNTIME above), unless the environment
+    already says otherwise; call before this process's first zenoh.open."""
+    os.environ.setdefault("ZENOH_RUNTIME", ZENOH_RUNTIME)
 
 
 def hub_endpoint() -> str:
@@ -49,6 +61,7 @@ def open_prepared(prepared: Prepared) -> zenoh.Session:
     """zenoh.open of a prepared config; a client with its own id tries the certificate's ids in turn
     (zenoh refuses a second session of an id at once, with the same error as an edge that is not
     there: one that fails after a wait, the edge not reached in the connect timeout, ends it)."""
+    one_runtime()
     if prepared.zid is None or prepared.mode != "client":
         return zenoh.open(prepared.config)
     for zid in zid_slots(prepared.zid):
@@ -63,6 +76,7 @@ def open_prepared(prepared: Prepared) -> zenoh.Session:
 
 def open_session(config_file: str | None = None) -> zenoh.Session:
     """A session from a zenoh config file, or the loopback default described above."""
+    one_runtime()
     # zenoh raises its own error type for every failure; each is turned into one with the context
     if config_file:
         try:

@@ -81,6 +81,12 @@ class SocketBus:
                 s.close()
                 raise BusError(f"no simulator SPI bus at {self.path} ({exc.strerror}): start `hexwire sim` with "
                                f"the same --spi-dir") from None
+            # blocking, with the timeout in the kernel: a Python timeout would poll() before every
+            # send and recv, two more system calls a transfer
+            s.settimeout(None)
+            tv = struct.pack("ll", int(self._timeout), int(self._timeout % 1 * 1e6))
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, tv)
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_SNDTIMEO, tv)
             self._sock = s
         return self._sock
 
@@ -98,6 +104,9 @@ class SocketBus:
                                    f"{len(mosi)} bytes")
                 out += chunk
             return bytes(out)
+        except BlockingIOError:  # SO_RCVTIMEO or SO_SNDTIMEO ran out
+            self.close()
+            raise BusError(f"{self.path}: the simulator did not answer within {self._timeout:g} s") from None
         except (OSError, BusError) as exc:
             self.close()
             if isinstance(exc, BusError):

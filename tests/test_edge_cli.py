@@ -5,6 +5,7 @@ import shlex
 import socket
 import struct
 import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -123,6 +124,19 @@ def test_socket_bus_short_answer_is_a_bus_error(tmp_path):
     bus = SocketBus(tmp_path / "spi0.0.sock", 25_000, timeout_s=2)
     with pytest.raises(BusError, match="closed the connection after 2 of 3 bytes"):
         bus.xfer(bytes(3))
+
+
+def test_socket_bus_silent_simulator_is_a_bus_error_after_the_timeout(tmp_path):
+    path = tmp_path / "spi0.0.sock"
+    srv = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    srv.bind(str(path))
+    srv.listen(1)
+    bus = SocketBus(path, 25_000, timeout_s=0.3)
+    start = time.monotonic()
+    with pytest.raises(BusError, match="did not answer within 0.3 s"):
+        bus.xfer(bytes(3))
+    assert 0.25 < time.monotonic() - start < 2
+    srv.close()
 
 
 def test_socket_paths_follow_the_2016_wiring(tmp_path):

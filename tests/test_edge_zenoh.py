@@ -2,7 +2,10 @@
 scouting off), with both units on scripted buses paced in real time at 25 kHz."""
 
 import json
+import os
 import socket
+import subprocess
+import sys
 import threading
 import time
 
@@ -164,3 +167,20 @@ def test_button_without_an_edge_says_so():
     with zenoh.open(zconfig.load(connect=[f"tcp/127.0.0.1:{free_port()}"])) as session:
         with pytest.raises(TimeoutError, match="no edge daemon answered on hex/nobody/mode"):
             button.toggle(session, "nobody", timeout_s=0.5)
+
+
+def test_a_hexwire_session_runs_zenoh_on_one_worker_thread(tmp_path):
+    # in a fresh process: zenoh reads ZENOH_RUNTIME once, when the process opens its first session
+    code = ("import os, time\n"
+            "from hexwire.zsession import open_session\n"
+            "s = open_session()\n"
+            "s.declare_publisher('t/x').put(b'1'); time.sleep(0.3)\n"
+            "names = sorted(open(f'/proc/self/task/{t}/comm').read().strip() for t in os.listdir('/proc/self/task'))\n"
+            "print(os.environ['ZENOH_RUNTIME']); print(','.join(n for n in names if n != 'python'))\n"
+            "s.close()\n")
+    env = {k: v for k, v in os.environ.items() if k != "ZENOH_RUNTIME"}
+    env["HEXWIRE_ZENOH_PORT"] = str(free_port())
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=30)
+    runtime, threads = out.stdout.splitlines()[:2]
+    assert "(handover: app)" in runtime
+    assert threads == "app-0", out.stderr  # not acc-0, net-0, rx-0, rx-1, tx-0 beside it

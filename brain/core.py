@@ -130,11 +130,13 @@ class _Out:
     def __init__(self, seq: tuple):
         self.seq = dict(seq)
         self.items: list[tuple[str, dict]] = []
+        self.counted = False   # a numbered output was added: the state's seq changes
 
     def add(self, name: str, stamp_ns: int, body: dict) -> None:
         if name in self.seq:
             msg = {"stamp_ns": stamp_ns, "seq": self.seq[name], **body}
             self.seq[name] += 1
+            self.counted = True
         else:
             msg = {"stamp_ns": stamp_ns, **body}
         self.items.append((name, msg))
@@ -168,7 +170,7 @@ def step(state: BrainState, inputs) -> tuple[BrainState, list[tuple[str, dict]]]
             state = _on_mode(state, msg, out)
         else:
             state = _on_ranges(state, msg, out)
-    return replace(state, seq=out.seq_tuple()), out.items
+    return (replace(state, seq=out.seq_tuple()) if out.counted else state), out.items
 
 
 def _on_params(s: BrainState, change, out: _Out) -> BrainState:

@@ -96,6 +96,59 @@ def _fast_validator(schema_name: str):
     return jsonschema_rs.validator_for(load(f"zenoh/{schema_name}.schema.json")).is_valid
 
 
+_CONSTRAINTS = ("type", "enum", "const")
+
+
+def _closed(schema) -> bool:
+    """Every place a value can take in `schema` has a type, enum or const (objects with their
+    properties closed and no open additional ones, arrays with closed items), and nothing the
+    check below does not follow (a $ref, a combinator)."""
+    if not isinstance(schema, dict) or not any(k in schema for k in _CONSTRAINTS):
+        return False
+    if any(k in schema for k in ("$ref", "$dynamicRef", "allOf", "anyOf", "oneOf", "not", "if", "patternProperties",
+                                 "prefixItems", "additionalItems", "unevaluatedProperties", "unevaluatedItems",
+                                 "dependentSchemas", "contains")):
+        return False
+    if "properties" in schema and not all(_closed(sub) for sub in schema["properties"].values()):
+        return False
+    extra = schema.get("additionalProperties", True)
+    if extra is not False and not (isinstance(extra, dict) and _closed(extra)):
+        types = schema.get("type")
+        if types == "object" or (isinstance(types, list) and "object" in types):
+            return False
+    if "items" in schema and not _closed(schema["items"]):
+        return False
+    types = schema.get("type")
+    if (types == "array" or (isinstance(types, list) and "array" in types)) and "items" not in schema:
+        return False
+    return True
+
+
+def _probe_refuses_non_finite() -> bool:
+    """Whether the compiled validator refuses NaN and infinity wherever a type, enum or const
+    applies, as jsonschema-rs does (a value it cannot represent fits no constraint); checked on
+    this install, so another version that lets them through loses only the shortcut."""
+    cases = [({"type": ["number", "null"]}, v) for v in (math.nan, math.inf, -math.inf)]
+    cases += [({"type": "object", "properties": {"a": {"enum": [None, 1]}}, "additionalProperties": False},
+               {"a": math.nan}),
+              ({"type": "array", "items": {"type": "integer"}}, [math.inf]),
+              ({"type": "object", "additionalProperties": {"type": ["object", "null"], "properties":
+                {"b": {"type": "number"}}, "additionalProperties": False}}, {"x": {"b": math.nan}})]
+    try:
+        return all(_closed(sch) and not jsonschema_rs.validator_for(sch).is_valid(v) for sch, v in cases)
+    except Exception:
+        return False
+
+
+_FAST_REFUSES_NON_FINITE = _probe_refuses_non_finite()
+
+
+@functools.cache
+def _finite_when_valid(schema_name: str) -> bool:
+    """A message the compiled validator takes for this schema holds no NaN or infinity."""
+    return _FAST_REFUSES_NON_FINITE and _closed(load(f"zenoh/{schema_name}.schema.json"))
+
+
 def _non_finite(value: Any, path: str = "") -> str | None:
     """The path of the first NaN or infinity in a message (JSON has no way to carry them), or None."""
     if isinstance(value, float):
@@ -153,6 +206,8 @@ def validate(schema_name: str, message: Any) -> dict:
     except Exception:
         fast_ok = False  # a value it cannot take in (a key that is not a string, ...): the reference judges
     if fast_ok:
+        if _finite_when_valid(schema_name):
+            return message
         errors = []
     else:
         errors = sorted(_validator(schema_name).iter_errors(message), key=lambda e: (list(map(str, e.path)), e.message))

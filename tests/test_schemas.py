@@ -1,5 +1,6 @@
 """schemas/ itself: the JSON Schemas, the key table, the robot constants and message validation."""
 
+import copy
 import json
 import math
 
@@ -111,6 +112,57 @@ def test_non_finite_numbers_are_refused_by_name():
     msg = dict(GOOD["sensor_ranges"], lidar=float("inf"))
     with pytest.raises(MessageError, match="'lidar': is not a finite number"):
         validate("sensor_ranges", msg)
+
+
+def _number_paths(value, path=()):
+    """The path of every number (not a bool) in a message, nested ones included."""
+    if isinstance(value, bool):
+        return
+    if isinstance(value, (int, float)):
+        yield path
+    elif isinstance(value, dict):
+        for k, v in value.items():
+            yield from _number_paths(v, path + (k,))
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            yield from _number_paths(v, path + (i,))
+
+
+def _with(value, path, new):
+    if not path:
+        return new
+    out = copy.deepcopy(value)
+    at = out
+    for k in path[:-1]:
+        at = at[k]
+    at[path[-1]] = new
+    return out
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_a_non_finite_number_anywhere_in_any_message_is_refused_naming_it(bad):
+    # the compiled validator's word is final for a schema whose every place is typed (schemas.py
+    # _finite_when_valid): this holds that to what the finiteness check would say
+    seen = 0
+    for name, msg in _agreement_corpus():
+        try:
+            validate(name, msg)
+        except MessageError:
+            continue
+        for path in _number_paths(msg):
+            with pytest.raises(MessageError) as err:   # an integer's place says "not of type 'integer'"
+                validate(name, _with(msg, path, bad))
+            assert err.value.field == ".".join(map(str, path)), (name, path, str(err.value))
+            seen += 1
+    assert seen > 1000
+
+
+def test_an_open_schema_place_keeps_the_finiteness_check():
+    assert schemas._closed({"type": "object", "properties": {"a": {"type": "number"}}, "additionalProperties": False})
+    assert not schemas._closed({"type": "object", "properties": {"a": {}}, "additionalProperties": False})
+    assert not schemas._closed({"type": "object", "properties": {"a": {"type": "number"}}})
+    assert not schemas._closed({"type": "array"})
+    assert not schemas._closed({"type": "object", "properties": {"a": {"$ref": "#/x"}}, "additionalProperties": False})
 
 
 def _agreement_corpus():

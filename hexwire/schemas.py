@@ -200,7 +200,9 @@ def validate(schema_name: str, message: Any) -> dict:
     A compiled validator (jsonschema-rs, in Rust: about 5 times faster than fastjsonschema was on the
     sensor and motor messages, and over 100 times jsonschema) decides the common case, a valid
     message; jsonschema, the reference, judges and explains every message the fast one refuses (it
-    refuses NaN and infinity, which the reference lets through: the finiteness check names them)."""
+    refuses NaN and infinity, which the reference lets through: the finiteness check names them).
+    Where every place of the schema is typed (all of ours: _finite_when_valid), the compiled
+    validator's yes already means finite, and the finiteness check is left out."""
     try:
         fast_ok = _fast_validator(schema_name)(message)
     except Exception:

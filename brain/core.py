@@ -133,13 +133,14 @@ class _Out:
         self.counted = False   # a numbered output was added: the state's seq changes
 
     def add(self, name: str, stamp_ns: int, body: dict) -> None:
-        if name in self.seq:
-            msg = {"stamp_ns": stamp_ns, "seq": self.seq[name], **body}
-            self.seq[name] += 1
+        """`body`: a dict made for this output alone; it becomes the message (stamped, numbered)."""
+        body["stamp_ns"] = stamp_ns
+        seq = self.seq.get(name)
+        if seq is not None:
+            body["seq"] = seq
+            self.seq[name] = seq + 1
             self.counted = True
-        else:
-            msg = {"stamp_ns": stamp_ns, **body}
-        self.items.append((name, msg))
+        self.items.append((name, body))
 
     def seq_tuple(self) -> tuple:
         return tuple(sorted(self.seq.items()))

@@ -23,10 +23,10 @@ def fore_aft_error(seen: Perception, geo: Geometry) -> float | None:
     when it sees no wall ahead near enough to tell."""
     if seen.lidar_m is None:
         return None
-    k = round((seen.lidar_m - geo.lidar_at_centre_m) / geo.tile_m)
+    k, beyond = geo.wall_tiles(seen.lidar_m)
     if k < 0 or k >= LIDAR_TILES:
         return None
-    return seen.lidar_m - (geo.lidar_at_centre_m + k * geo.tile_m)
+    return beyond
 
 
 def nearest_wall_m(seen: Perception) -> tuple[str, float] | None:

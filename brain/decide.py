@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import lru_cache
 
-from .perception import OPEN, WALL, Geometry, Perception, seen_openings
+from .perception import Geometry, Perception, seen_openings
 from .tilemap import NAMES, Plan, Tile, TileMap, neighbour, plan, relative
 
 TURN_DECISIONS = {0: "go_forward", 1: "turn_left", -1: "turn_right", 2: "turn_around"}
@@ -30,8 +30,8 @@ def lidar_run(seen: Perception, geo: Geometry) -> int | None:
     reading is not a whole number of tiles or the robot does not look along the corridor."""
     if seen.lidar_m is None or (seen.heading_rad is not None and abs(seen.heading_rad) > RUN_HEADING_RAD):
         return None     # yawed, the beam may end on a side wall
-    k = round((seen.lidar_m - geo.lidar_at_centre_m) / geo.tile_m)
-    if k < 0 or abs(seen.lidar_m - (geo.lidar_at_centre_m + k * geo.tile_m)) > RUN_TOLERANCE_M:
+    k, beyond = geo.wall_tiles(seen.lidar_m)
+    if k < 0 or abs(beyond) > RUN_TOLERANCE_M:
         return None
     return k
 
@@ -57,7 +57,6 @@ def observe(m: TileMap, tile: Tile, facing: int, seen: Perception,
     Down the corridor ahead, the LIDAR's reading of k tiles settles k open edges and a wall after
     them (`TileMap.with_run`); no reading at all with walls beside is a line out of the maze (an
     exit ray)."""
-    ahead = WALL if seen.obstacle else seen.ahead
     openings = seen_openings(seen)
     for (name, turn), is_open in zip(SIDE_TURNS, openings):
         d = relative(facing, turn)
@@ -66,7 +65,7 @@ def observe(m: TileMap, tile: Tile, facing: int, seen: Perception,
         elif name == "ahead" and m.edge(tile, d) is None:
             m = m.with_edge(tile, d, False)
     looks_along = seen.heading_rad is None or abs(seen.heading_rad) <= RUN_HEADING_RAD
-    if not seen.obstacle and ahead == OPEN and looks_along:
+    if openings[1] and looks_along:   # open ahead, no obstacle under the nose
         if seen.lidar_m is None:      # (yawed, the beam could leave through a gap off to one side)
             m = m.with_exit(tile, facing)
         else:

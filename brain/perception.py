@@ -39,6 +39,12 @@ class Geometry:
         """LIDAR reading at a tile centre facing the wall at that tile's front edge."""
         return self.tile_m / 2 - self.lidar_x_m
 
+    def wall_tiles(self, lidar_m: float) -> tuple[int, float]:
+        """A LIDAR reading as from a tile centre: k, the whole tiles between that centre's tile and
+        the wall, and how far the reading is beyond the reading k gives (negative: short of it)."""
+        k = round((lidar_m - self.lidar_at_centre_m) / self.tile_m)
+        return k, lidar_m - (self.lidar_at_centre_m + k * self.tile_m)
+
 
 @dataclass(frozen=True)
 class Side:

@@ -111,17 +111,14 @@ def _closed(schema) -> bool:
         return False
     if "properties" in schema and not all(_closed(sub) for sub in schema["properties"].values()):
         return False
+    types = schema.get("type")
+    types = [types] if isinstance(types, str) else types or []
     extra = schema.get("additionalProperties", True)
-    if extra is not False and not (isinstance(extra, dict) and _closed(extra)):
-        types = schema.get("type")
-        if types == "object" or (isinstance(types, list) and "object" in types):
-            return False
+    if "object" in types and extra is not False and not (isinstance(extra, dict) and _closed(extra)):
+        return False
     if "items" in schema and not _closed(schema["items"]):
         return False
-    types = schema.get("type")
-    if (types == "array" or (isinstance(types, list) and "array" in types)) and "items" not in schema:
-        return False
-    return True
+    return not ("array" in types and "items" not in schema)
 
 
 def _probe_refuses_non_finite() -> bool:

@@ -2,13 +2,15 @@
 the old poll schedule beside the new in one run, with the work done and the top functions of edge
 and brain.
 
-For each schedule the stack of `hexwire run` without the console, as processes on a private
-loopback zenoh hub (HEXWIRE_ZENOH_PORT, this process's session the hub): `hexwire sim` (paced in
+For each schedule the stack of `hexwire run`, as processes on a private loopback zenoh hub
+(HEXWIRE_ZENOH_PORT; this process's session is the hub, and it stands in for the console: it
+subscribes to the console's keys and no others): `hexwire sim` (paced in
 real time), `hexwire edge --bus sim`, `hexwire brain` and `hexwire record`. The brain drives
 (mode auto) through the maze. After --warmup-s (boot, stand-up) each process's CPU time (user +
 system, /proc/<pid>/stat) is read at the start and the end of --sim-s simulated seconds (the
-stamp_ns of sim/truth), beside what was done meanwhile: the edge's polls per unit (edge/stats
-poll_hz), the messages it published, the brain's inputs and decisions. Then --profile-s more
+stamp_ns of sim/truth), and its context switches (each a sleep and a wake-up, which on this VM
+cost more CPU than most of the Python around them), beside what was done meanwhile: the edge's
+polls per unit (edge/stats poll_hz), the messages it published, the brain's inputs and decisions. Then --profile-s more
 seconds under cProfile (bench/profiled.py: switched on and off by signals, so start-up is not in
 it and the CPU figures are not inflated by it) and the top functions of edge and brain.
 
@@ -16,7 +18,10 @@ Schedules: old = `--poll-schedule bus-ceiling --no-preempt` (the edge before iss
 polled as fast as the bus allows); new = the live default (robot.json edge: poll_schedule units,
 preempt on).
 
-    .venv/bin/python bench/bench_cpu.py [--sim-s 20] [--warmup-s 6] [--profile-s 10] [--top 10]
+--repeat N runs each schedule N times, alternating old and new, and prints medians (the profiles
+are the first run's).
+
+    .venv/bin/python bench/bench_cpu.py [--sim-s 20] [--warmup-s 6] [--profile-s 10] [--top 10] [--repeat 1]
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ import json
 import os
 import pstats
 import signal
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -38,6 +44,7 @@ from pathlib import Path
 from children import free_port, start, stop
 
 from hexwire import schemas
+from hexwire.ops.console.hub import SUBSCRIBED as CONSOLE_SUBSCRIBED
 from hexwire.sim.maze import MAZES_DIR
 
 HERE = Path(__file__).resolve().parent
@@ -60,6 +67,27 @@ def cpu_s(pid: int, thread: int | None = None) -> float:
     return (int(fields[11]) + int(fields[12])) / TICK
 
 
+def switches(pid: int, thread: int | None = None) -> int:
+    """Context switches (voluntary + involuntary) of pid so far: its live threads, or only `thread`.
+    Each is a sleep and a wake-up, which on this VM costs more than a little Python (bench/README)."""
+    tasks = [str(thread)] if thread is not None else os.listdir(f"/proc/{pid}/task")
+    n = 0
+    for t in tasks:
+        try:
+            with open(f"/proc/{pid}/task/{t}/status") as f:
+                n += sum(int(line.split()[1]) for line in f if "ctxt_switches:" in line)
+        except FileNotFoundError:
+            pass  # a thread that ended meanwhile
+    return n
+
+
+def switches_all(procs: dict) -> dict[str, int]:
+    out = {n: switches(p.pid) for n, p in procs.items()}
+    for n in ("edge", "brain"):
+        out[f"{n} main thread"] = switches(procs[n].pid, procs[n].pid)
+    return out
+
+
 def cpu_all(procs: dict) -> dict[str, float]:
     """Each process's CPU seconds, and the main thread's of edge and brain (where Python runs their loop;
     the rest is zenoh's threads)."""
@@ -70,7 +98,10 @@ def cpu_all(procs: dict) -> dict[str, float]:
 
 
 class Hub:
-    """Counts every sample under hex/<r>/** by key; keeps the latest sim/truth stamp and edge/stats."""
+    """Stands in for the console of `hexwire run`: subscribes to what it subscribes to (and
+    brain/stats, once a second), no more, so every process sends what it would send live; counts
+    the samples by key and keeps the latest sim/truth stamp, edge/stats and brain/stats. The raw
+    frames, which the console does not take, are counted from edge/stats."""
 
     def __init__(self, session, robot: str):
         self.robot = robot
@@ -82,9 +113,10 @@ class Hub:
         self.brain_stats: dict | None = None
         self.brain_alive = False
         self._prefix = f"hex/{robot}/"
-        self._subs = [session.declare_subscriber(f"hex/{robot}/**", self._on),
-                      session.liveliness().declare_subscriber(schemas.key("alive", robot, role="brain", id="*"),
-                                                              self._on_alive, history=True)]
+        keys = [schemas.key(n, robot) for n in (*CONSOLE_SUBSCRIBED, "brain_stats")]
+        self._subs = [session.declare_subscriber(k, self._on) for k in keys]
+        self._subs.append(session.liveliness().declare_subscriber(schemas.key("alive", robot, role="brain", id="*"),
+                                                                  self._on_alive, history=True))
 
     def _on_alive(self, _sample) -> None:
         self.brain_alive = True
@@ -153,16 +185,16 @@ def measure(session, hub: Hub, flags: list[str], args, tmp: Path) -> dict:
         session.put(schemas.key("mode_set", robot), schemas.canonical_json(
             {"stamp_ns": time.monotonic_ns(), "seq": 0, "auto": True, "source": "console"}))
         time.sleep(args.warmup_s)
-        s0, c0, w0 = hub.snapshot(), cpu_all(procs), time.monotonic()
+        s0, c0, x0, w0 = hub.snapshot(), cpu_all(procs), switches_all(procs), time.monotonic()
         hub.wait_sim(s0["truth_ns"] + int(args.sim_s * 1e9), args.sim_s * 4 + 30)
-        s1, c1, w1 = hub.snapshot(), cpu_all(procs), time.monotonic()
-        for name in ("edge", "brain"):
-            procs[name].send_signal(signal.SIGUSR1)
-        time.sleep(args.profile_s)
-        for name in ("edge", "brain"):
-            procs[name].send_signal(signal.SIGUSR2)
-        _wait("the profiles", lambda: all((tmp / f"{n}.prof").exists() for n in ("edge", "brain")), procs, 20)
-        time.sleep(0.5)  # dump_stats finishes writing
+        s1, c1, x1, w1 = hub.snapshot(), cpu_all(procs), switches_all(procs), time.monotonic()
+        if args.profile_s > 0:
+            for name in ("edge", "brain"):
+                procs[name].send_signal(signal.SIGUSR1)
+            time.sleep(args.profile_s)
+            for name in ("edge", "brain"):
+                procs[name].send_signal(signal.SIGUSR2)
+            _wait("the profiles", lambda: all((tmp / f"{n}.prof").exists() for n in ("edge", "brain")), procs, 20)
         exited = hub.exited
     finally:
         for name in ("brain", "edge", "recorder", "sim"):
@@ -173,19 +205,22 @@ def measure(session, hub: Hub, flags: list[str], args, tmp: Path) -> dict:
     with hub.lock:
         stats = hub.stats[s0["n_stats"]:s1["n_stats"]]
     poll_hz = {u: sum(m["poll_hz"][u] for m in stats) / max(1, len(stats)) for u in ("sensor", "motor")}
-    edge_keys = [k for k in counts if k.split("/")[0] in ("sensor", "motor", "spi", "edge") or k == "mode"]
+    edge_keys = [k for k in counts if k.split("/")[0] in ("sensor", "motor", "edge") or k == "mode"]
+    frames_hz = ((stats[-1]["frames"] - stats[0]["frames"]) / ((stats[-1]["stamp_ns"] - stats[0]["stamp_ns"]) / 1e9)
+                 if len(stats) > 1 else 0.0)  # each frame is a message of spi/<unit>/frame
     return {
         "sim_s": sim_s, "wall_s": w1 - w0, "exited": exited,
         "cpu": {n: (c1[n] - c0[n]) / sim_s for n in c0},
+        "switches": {n: (x1[n] - x0[n]) / sim_s for n in x0},
         "poll_hz": poll_hz,
         "per_sim_s": {
             "sensor/ranges": counts["sensor/ranges"] / sim_s,
-            "spi frames": sum(counts[k] for k in counts if k.startswith("spi/")) / sim_s,
-            "edge messages (all keys)": sum(counts[k] for k in edge_keys) / sim_s,
+            "spi frames": frames_hz,
+            "edge messages (all keys)": sum(counts[k] for k in edge_keys) / sim_s + frames_hz,
             "brain inputs": (s1["brain_inputs"] - s0["brain_inputs"]) / sim_s,
             "brain/decision": counts["brain/decision"] / sim_s,
             "cmd/walk": counts["cmd/walk"] / sim_s,
-            "all messages": sum(counts.values()) / sim_s,
+            "messages to the console": sum(counts[k] for k in counts if k != "brain/stats") / sim_s,
         },
         "profiles": {n: tmp / f"{n}.prof" for n in ("edge", "brain")},
     }
@@ -209,6 +244,8 @@ def main() -> int:
     ap.add_argument("--top", type=int, default=10, help="functions per profile (default 10)")
     ap.add_argument("--maze", type=Path, default=MAZE, help=f"maze (default {MAZE.name})")
     ap.add_argument("--robot", default="hex1")
+    ap.add_argument("--repeat", type=int, default=1, metavar="N", help="runs per schedule, alternating old and new; "
+                    "the figures are medians over them (default 1; this VM's CPU moves by 10-30 %% run to run)")
     ap.add_argument("--new-flags", default="", metavar="FLAGS", help="extra `hexwire edge` flags for the new "
                     "schedule, to try a variant (e.g. \"--sensor-hz 25\")")
     args = ap.parse_args()
@@ -221,28 +258,45 @@ def main() -> int:
     os.environ["HEXWIRE_ZENOH_PORT"] = str(free_port())
     session = open_session()  # the hub the children join
     hub = Hub(session, args.robot)
-    results = {}
+    runs: dict[str, list] = {name: [] for name, *_ in SCHEDULES}
     try:
         with tempfile.TemporaryDirectory(prefix="hexwire-cpu-") as tmp:
-            for name, _, flags in SCHEDULES:
-                d = Path(tmp) / name
-                d.mkdir()
-                r = measure(session, hub, flags, args, d)
-                r["top"] = {(p, sort): top(path, sort, args.top) for p, path in r["profiles"].items()
-                            for sort in ("tottime", "cumulative")}
-                results[name] = r
-                time.sleep(1.0)
+            for rep in range(args.repeat):  # old, new, old, new, ...: both see the machine's moods
+                for name, _, flags in SCHEDULES:
+                    d = Path(tmp) / f"{name}-{rep}"
+                    d.mkdir()
+                    r = measure(session, hub, flags, args, d)
+                    if rep == 0 and args.profile_s > 0:
+                        r["top"] = {(p, sort): top(path, sort, args.top) for p, path in r["profiles"].items()
+                                    for sort in ("tottime", "cumulative")}
+                    runs[name].append(r)
+                    time.sleep(1.0)
     finally:
         session.close()
+    results = {name: medians(rs) for name, rs in runs.items()}
     report(results, args)
     new = results["new"]
-    ok = new["cpu"]["edge"] + new["cpu"]["brain"] <= TARGET_SHARE and new["per_sim_s"]["sensor/ranges"] >= MIN_RANGES_HZ
+    ok = new["edge + brain"] <= TARGET_SHARE and new["per_sim_s"]["sensor/ranges"] >= MIN_RANGES_HZ
     return 0 if ok else 1
+
+
+def medians(rs: list[dict]) -> dict:
+    """One schedule's runs as one: the first run's profiles, each figure's median over the runs, and
+    edge + brain per run (its median is of the sums, not the sum of the medians)."""
+    out = dict(rs[0])
+    for part in ("cpu", "switches", "per_sim_s", "poll_hz"):
+        out[part] = {k: statistics.median(r[part][k] for r in rs) for k in rs[0][part]}
+    out["edge + brain runs"] = [r["cpu"]["edge"] + r["cpu"]["brain"] for r in rs]
+    out["edge + brain"] = statistics.median(out["edge + brain runs"])
+    out["exited"] = any(r["exited"] for r in rs)
+    out["wall_s"] = sum(r["wall_s"] for r in rs)
+    return out
 
 
 def report(results: dict, args) -> None:
     old, new = results["old"], results["new"]
     print(f"live stack in {args.maze.name}, brain driving (auto), {args.sim_s:g} simulated s per schedule "
+          f"{'and run, median of ' + str(args.repeat) + ' runs each ' if args.repeat > 1 else ''}"
           f"({old['wall_s']:.1f} / {new['wall_s']:.1f} s wall), {os.cpu_count()} cores")
     for name, label, flags in SCHEDULES:
         print(f"  {name}: {label} ({' '.join(flags) or 'no flags'})"
@@ -252,9 +306,17 @@ def report(results: dict, args) -> None:
     for p in PROCS:
         o, n = old["cpu"][p], new["cpu"][p]
         print(f"  {p:<24} {o:8.4f} {n:8.4f} {n / o if o else float('nan'):8.2f}")
-    o, n = old["cpu"]["edge"] + old["cpu"]["brain"], new["cpu"]["edge"] + new["cpu"]["brain"]
+    o, n = old["edge + brain"], new["edge + brain"]
     print(f"  {'edge + brain':<24} {o:8.4f} {n:8.4f} {n / o if o else float('nan'):8.2f}   "
           f"(target <= {TARGET_SHARE:g}: {'met' if n <= TARGET_SHARE else 'MISSED'})")
+    if args.repeat > 1:
+        for name, label in (("old", "old"), ("new", "new")):
+            each = " ".join(f"{v:.4f}" for v in results[name]["edge + brain runs"])
+            print(f"  {'edge + brain, ' + label + ' runs':<24} {each}")
+    print("\n  context switches per simulated second (sleeps and wake-ups, all threads / main thread)")
+    print(f"  {'process':<24} {'old':>8} {'new':>8}")
+    for p in PROCS:
+        print(f"  {p:<24} {old['switches'][p]:8.0f} {new['switches'][p]:8.0f}")
     print("\n  work per simulated second")
     print(f"  {'':<24} {'old':>8} {'new':>8}")
     for unit in ("sensor", "motor"):
@@ -263,7 +325,7 @@ def report(results: dict, args) -> None:
         print(f"  {k:<24} {old['per_sim_s'][k]:8.1f} {new['per_sim_s'][k]:8.1f}")
     ranges = new["per_sim_s"]["sensor/ranges"]
     print(f"  (sensor/ranges >= {MIN_RANGES_HZ:g} Hz: {'met' if ranges >= MIN_RANGES_HZ else 'MISSED'})")
-    for name, *_ in SCHEDULES:
+    for name, *_ in SCHEDULES if args.profile_s > 0 else ():
         for proc in ("edge", "brain"):
             for sort in ("tottime", "cumulative"):
                 print(f"\n  {name} schedule, {proc}: top {args.top} by {sort} over {args.profile_s:g} s (cProfile)")

@@ -11,6 +11,7 @@ signals and nothing of the start-up. Without the signals the command runs as `he
 from __future__ import annotations
 
 import cProfile
+import os
 import signal
 import sys
 import time
@@ -27,7 +28,8 @@ def main() -> int:
 
     def stop(*_) -> None:
         prof.disable()
-        prof.dump_stats(out)
+        prof.dump_stats(out + ".part")
+        os.replace(out + ".part", out)  # whole or not there: the bench waits for the file
 
     signal.signal(signal.SIGUSR1, start)
     signal.signal(signal.SIGUSR2, stop)

@@ -18,8 +18,10 @@ class EdgeConfig:
     sensor_hz: float
     corridor_hz: float
     busy_hz: float
+    busy_idle_hz: float  # the busy flag's rate while no strict rotation can be under way
     servo_status_hz: float
     debug_hz: float
+    busy_watch_polls: int  # busy polls at busy_hz after a rotation frame, before the flag is seen to rise
     keepalive_ms: int
     retries: int
     retry_backoff_ms: int
@@ -69,9 +71,13 @@ class EdgeConfig:
                                  f"(robot.json spi.max_hz, measured by bench/bench_hil.py)")
         if self.deadman_ms <= 0:
             raise ValueError(f"deadman_ms {self.deadman_ms}: must be positive")
-        for name in ("sensor_hz", "corridor_hz", "busy_hz", "servo_status_hz", "debug_hz"):
+        for name in ("sensor_hz", "corridor_hz", "busy_hz", "busy_idle_hz", "servo_status_hz", "debug_hz"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} {getattr(self, name)}: a rate cannot be negative")
+        if self.busy_hz > 0 and not 0 < self.busy_idle_hz <= self.busy_hz:
+            raise ValueError(f"busy_idle_hz {self.busy_idle_hz}: must be above 0 and at most busy_hz {self.busy_hz}")
+        if self.busy_watch_polls < 1:
+            raise ValueError(f"busy_watch_polls {self.busy_watch_polls}: must be at least 1")
         if self.keepalive_ms <= 0 or self.keepalive_ms >= self.deadman_ms:
             raise ValueError(f"keepalive_ms {self.keepalive_ms}: must be positive and shorter than deadman_ms "
                              f"{self.deadman_ms}")

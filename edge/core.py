@@ -121,6 +121,12 @@ class EdgeCore:
         for kind in ("corridor_data", "busy_rotating", "servo_status", "debug_string"):
             if self._period[kind] is None:
                 self._due[kind] = -1  # rate 0: never polled
+        # The busy flag rises only on a strict rotation's frame: polled on every slot of its grid
+        # from such a frame until it has risen and cleared (or busy_watch_polls polls without it),
+        # else on every _busy_every-th slot (busy_idle_hz). _busy_slot: the grid slot _due is at.
+        self._busy_every = max(1, round(cfg.busy_hz / cfg.busy_idle_hz)) if cfg.busy_hz > 0 else 1
+        self._busy_slot = 0
+        self._busy_watch = 0
 
     # ---- outputs -----------------------------------------------------------------------------
     def _publish(self, name: str, body: dict, now_ns: int, **key_parts: str) -> list:
@@ -389,9 +395,23 @@ class EdgeCore:
         if self.walk_sent_ns is None or now_ns - self.walk_sent_ns >= self.cfg.keepalive_ms * 1_000_000:
             return Job("keepalive", messages.walk_frame(*self.walk, self.auto))
         for kind in MOTOR_POLLS:
-            if 0 <= self._due[kind] <= now_ns:
+            due = self._busy_due() if kind == "busy_rotating" else self._due[kind]
+            if 0 <= due <= now_ns:
+                if kind == "busy_rotating":  # to the grid's slot just passed (not one behind it)
+                    period = self._period[kind]
+                    due += (now_ns - due) // period * period
+                    self._busy_slot += (due - self._due[kind]) // period
+                    self._due[kind] = due
                 return Job.request(kind, by_name(kind).id)
         return None
+
+    def _busy_due(self) -> int:
+        """When the busy flag's next poll is: its grid's next slot while a strict rotation may be
+        under way, else the grid's next idle slot."""
+        due = self._due["busy_rotating"]
+        if due < 0 or self._busy_every == 1 or (self.auto and (self.busy or self._busy_watch > 0)):
+            return due
+        return due + (-self._busy_slot % self._busy_every) * self._period["busy_rotating"]
 
     def command_waiting(self) -> bool:
         """A command for the motor unit is waiting (stop, neutral, a changed walk, a speed): what
@@ -405,7 +425,8 @@ class EdgeCore:
             if self.command_waiting():
                 return 0
             times = [0 if self.walk_sent_ns is None else self.walk_sent_ns + self.cfg.keepalive_ms * 1_000_000]
-            times += [self._due[k] for k in MOTOR_POLLS if self._due[k] >= 0]
+            times += [self._busy_due() if k == "busy_rotating" else self._due[k] for k in MOTOR_POLLS
+                      if self._due[k] >= 0]
         else:
             times = [self._due[k] for k in SENSOR_POLLS if self._due[k] >= 0]
         return min(times) if times else None
@@ -431,6 +452,8 @@ class EdgeCore:
         elif job.kind in ("walk", "keepalive"):
             self._sent_walk = job.frame
             self.walk_sent_ns = now_ns
+            if messages.starts_strict_rotation(job.frame):
+                self._busy_watch = self.cfg.busy_watch_polls
             if job.frame == messages.walk_frame(*self.walk, self.auto):
                 self.walk_dirty = False
         elif job.kind == "servo_speed":
@@ -463,4 +486,6 @@ class EdgeCore:
             self._due[kind] = now_ns  # more may be waiting in the unit's ring buffer
             return self._publish("motor_debug", messages.motor_debug(v), now_ns)
         self.busy = v["busy"]
+        self._busy_slot += 1
+        self._busy_watch = 0 if self.busy else max(0, self._busy_watch - 1)
         return self._publish("motor_status", {"busy_rotating": self.busy, "servo_status": self.servo}, now_ns)

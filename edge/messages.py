@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from functools import lru_cache
 
+from hexwire.frame import decode as decode_frame
 from hexwire.frame import encode_message
+from hexwire.frame.fields import values
 from hexwire.payload import decode
 
 from .transactions import RawFrame
@@ -21,6 +23,14 @@ def walk_frame(x: float, y: float, rotation: float, auto: bool) -> bytes:
     """The walk frame (2016 form). Cached: the core asks for the frame of the walk in force on
     every step (is it moving? is it sent?), and a commander repeats the same few walks."""
     return encode_message("walk", {"x": x, "y": y, "rotation": rotation, "auto": int(auto)})
+
+
+@lru_cache(maxsize=512)
+def starts_strict_rotation(frame: bytes) -> bool:
+    """A walk frame on which the motor unit may begin a strict rotation (and set its busy flag):
+    the auto form, x and y zero, a rotation (firmware/motor/motor.c, ready())."""
+    v = values(decode_frame(frame))
+    return bool(v["auto"]) and v["x"] == 0 and v["y"] == 0 and v["rotation"] != 0
 
 
 def speed_frame(speed: int) -> bytes:

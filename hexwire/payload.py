@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import math
 import re
+import threading
 from typing import Any
 
 from . import schemas
@@ -84,6 +85,8 @@ def _float(text: str) -> float:
 
 
 def _int(text: str) -> int:
+    if len(text) < 19:
+        return int(text)  # at most 18 digits: within the limits (the common case, checked first)
     digits = len(text) - (text[0] == "-")
     if digits > MAX_DIGITS:
         raise PayloadError("number_too_long", f"an integer of {digits} digits (at most {MAX_DIGITS})")
@@ -94,12 +97,27 @@ def _int(text: str) -> int:
 
 
 def _object(pairs: list) -> dict:
-    out = {}
-    for k, v in pairs:
-        if k in out:
-            raise PayloadError("duplicate_field", f"field '{k[:60]}' appears twice")
-        out[k] = v
+    out = dict(pairs)
+    if len(out) != len(pairs):
+        seen = set()
+        for k, _ in pairs:
+            if k in seen:
+                raise PayloadError("duplicate_field", f"field '{k[:60]}' appears twice")
+            seen.add(k)
     return out
+
+
+# json.loads builds a decoder (and its scanner) on every call with these hooks, a large part of its
+# cost on a small message: one per thread, made once (the scanner keeps a memo during a parse)
+_decoders = threading.local()
+
+
+def _decoder() -> json.JSONDecoder:
+    dec = getattr(_decoders, "dec", None)
+    if dec is None:
+        dec = _decoders.dec = json.JSONDecoder(parse_constant=_constant, parse_float=_float, parse_int=_int,
+                                               object_pairs_hook=_object)
+    return dec
 
 
 def parse(data: bytes | bytearray | memoryview | str) -> Any:
@@ -120,8 +138,9 @@ def parse(data: bytes | bytearray | memoryview | str) -> Any:
     if depth > MAX_DEPTH:
         raise PayloadError("too_deep", f"nested {depth} deep (at most {MAX_DEPTH})")
     try:
-        return json.loads(text, parse_constant=_constant, parse_float=_float, parse_int=_int,
-                          object_pairs_hook=_object)
+        if text.startswith("\ufeff"):  # what json.loads says of it
+            raise json.JSONDecodeError("Unexpected UTF-8 BOM (decode using utf-8-sig)", text, 0)
+        return _decoder().decode(text)
     except PayloadError:
         raise
     except RecursionError:  # cannot happen within MAX_DEPTH; kept so no payload can crash a node

@@ -81,19 +81,12 @@ def switches(pid: int, thread: int | None = None) -> int:
     return n
 
 
-def switches_all(procs: dict) -> dict[str, int]:
-    out = {n: switches(p.pid) for n, p in procs.items()}
+def per_process(read, procs: dict) -> dict:
+    """read(pid[, thread]) of each process, and of the main thread of edge and brain (where Python
+    runs their loop; the rest is zenoh's threads): cpu_s or switches."""
+    out = {n: read(p.pid) for n, p in procs.items()}
     for n in ("edge", "brain"):
-        out[f"{n} main thread"] = switches(procs[n].pid, procs[n].pid)
-    return out
-
-
-def cpu_all(procs: dict) -> dict[str, float]:
-    """Each process's CPU seconds, and the main thread's of edge and brain (where Python runs their loop;
-    the rest is zenoh's threads)."""
-    out = {n: cpu_s(p.pid) for n, p in procs.items()}
-    for n in ("edge", "brain"):
-        out[f"{n} main thread"] = cpu_s(procs[n].pid, procs[n].pid)
+        out[f"{n} main thread"] = read(procs[n].pid, procs[n].pid)
     return out
 
 
@@ -185,9 +178,9 @@ def measure(session, hub: Hub, flags: list[str], args, tmp: Path) -> dict:
         session.put(schemas.key("mode_set", robot), schemas.canonical_json(
             {"stamp_ns": time.monotonic_ns(), "seq": 0, "auto": True, "source": "console"}))
         time.sleep(args.warmup_s)
-        s0, c0, x0, w0 = hub.snapshot(), cpu_all(procs), switches_all(procs), time.monotonic()
+        s0, c0, x0, w0 = hub.snapshot(), per_process(cpu_s, procs), per_process(switches, procs), time.monotonic()
         hub.wait_sim(s0["truth_ns"] + int(args.sim_s * 1e9), args.sim_s * 4 + 30)
-        s1, c1, x1, w1 = hub.snapshot(), cpu_all(procs), switches_all(procs), time.monotonic()
+        s1, c1, x1, w1 = hub.snapshot(), per_process(cpu_s, procs), per_process(switches, procs), time.monotonic()
         if args.profile_s > 0:
             for name in ("edge", "brain"):
                 procs[name].send_signal(signal.SIGUSR1)
@@ -310,9 +303,9 @@ def report(results: dict, args) -> None:
     print(f"  {'edge + brain':<24} {o:8.4f} {n:8.4f} {n / o if o else float('nan'):8.2f}   "
           f"(target <= {TARGET_SHARE:g}: {'met' if n <= TARGET_SHARE else 'MISSED'})")
     if args.repeat > 1:
-        for name, label in (("old", "old"), ("new", "new")):
+        for name in ("old", "new"):
             each = " ".join(f"{v:.4f}" for v in results[name]["edge + brain runs"])
-            print(f"  {'edge + brain, ' + label + ' runs':<24} {each}")
+            print(f"  {'edge + brain, ' + name + ' runs':<24} {each}")
     print("\n  context switches per simulated second (sleeps and wake-ups, all threads / main thread)")
     print(f"  {'process':<24} {'old':>8} {'new':>8}")
     for p in PROCS:

@@ -395,7 +395,7 @@ class EdgeCore:
         if self.walk_sent_ns is None or now_ns - self.walk_sent_ns >= self.cfg.keepalive_ms * 1_000_000:
             return Job("keepalive", messages.walk_frame(*self.walk, self.auto))
         for kind in MOTOR_POLLS:
-            due = self._busy_due() if kind == "busy_rotating" else self._due[kind]
+            due = self._poll_due(kind)
             if 0 <= due <= now_ns:
                 if kind == "busy_rotating":  # to the grid's slot just passed (not one behind it)
                     period = self._period[kind]
@@ -405,13 +405,13 @@ class EdgeCore:
                 return Job.request(kind, by_name(kind).id)
         return None
 
-    def _busy_due(self) -> int:
-        """When the busy flag's next poll is: its grid's next slot while a strict rotation may be
-        under way, else the grid's next idle slot."""
-        due = self._due["busy_rotating"]
-        if due < 0 or self._busy_every == 1 or (self.auto and (self.busy or self._busy_watch > 0)):
+    def _poll_due(self, kind: str) -> int:
+        """When a motor poll is next due (-1: never). The busy flag's: its grid's next slot while a
+        strict rotation may be under way, else the grid's next idle slot."""
+        due = self._due[kind]
+        if kind != "busy_rotating" or due < 0 or (self.auto and (self.busy or self._busy_watch > 0)):
             return due
-        return due + (-self._busy_slot % self._busy_every) * self._period["busy_rotating"]
+        return due + (-self._busy_slot % self._busy_every) * self._period[kind]
 
     def command_waiting(self) -> bool:
         """A command for the motor unit is waiting (stop, neutral, a changed walk, a speed): what
@@ -425,8 +425,7 @@ class EdgeCore:
             if self.command_waiting():
                 return 0
             times = [0 if self.walk_sent_ns is None else self.walk_sent_ns + self.cfg.keepalive_ms * 1_000_000]
-            times += [self._busy_due() if k == "busy_rotating" else self._due[k] for k in MOTOR_POLLS
-                      if self._due[k] >= 0]
+            times += [self._poll_due(k) for k in MOTOR_POLLS if self._due[k] >= 0]
         else:
             times = [self._due[k] for k in SENSOR_POLLS if self._due[k] >= 0]
         return min(times) if times else None

@@ -249,11 +249,10 @@ def _status_times(e, since_ns):
 
 def test_the_busy_flag_is_polled_fast_from_a_rotation_frame_until_the_rotation_is_over():
     e = Edge()
-    rates = schemas.robot()["edge"]["poll_schedules"]["units"]
     e.run(1.5, at=[(0.0, mode_set(True)), (0.1, walk(0.5, source="brain"))])  # walking: no rotation
     t0 = e.clock.now_ns()
     e.run(2.0)
-    assert len(_status_times(e, t0)) == pytest.approx(2.0 * rates["busy_idle_hz"], abs=1)
+    assert len(_status_times(e, t0)) == pytest.approx(2.0 * e.cfg.busy_idle_hz, abs=1)
     # a strict rotation: the auto form, x and y zero; the unit raises its flag for 1 s
     e.run(0.05, at=[(0.0, walk(rotation=0.5, source="brain"))])
     t1 = e.clock.now_ns()
@@ -262,34 +261,32 @@ def test_the_busy_flag_is_polled_fast_from_a_rotation_frame_until_the_rotation_i
     e.motor.busy = False
     e.run(0.3, at=[(0.1 * i, walk(source="brain", seq=10 + i)) for i in range(3)])
     fast = _status_times(e, t1)
-    assert len(fast) == pytest.approx(1.3 * rates["busy_hz"], abs=2)
-    assert max(b - a for a, b in itertools.pairwise(fast)) <= 1e9 / rates["busy_hz"] + 5 * MS
+    assert len(fast) == pytest.approx(1.3 * e.cfg.busy_hz, abs=2)
+    assert max(b - a for a, b in itertools.pairwise(fast)) <= 1e9 / e.cfg.busy_hz + 5 * MS
     # over: the idle rate again (no rise can come without another rotation frame)
     t2 = e.clock.now_ns()
     e.run(2.0, at=[(0.1 * i, walk(source="brain", seq=20 + i)) for i in range(20)])
-    assert len(_status_times(e, t2)) == pytest.approx(2.0 * rates["busy_idle_hz"], abs=1)
+    assert len(_status_times(e, t2)) == pytest.approx(2.0 * e.cfg.busy_idle_hz, abs=1)
 
 
 def test_a_rotation_frame_whose_flag_never_rises_is_watched_for_busy_watch_polls():
     e = Edge()
-    rates = schemas.robot()["edge"]["poll_schedules"]["units"]
     e.run(1.0, at=[(0.0, mode_set(True))])
     e.run(0.02, at=[(0.0, walk(rotation=-0.25, source="brain"))])
     t1 = e.clock.now_ns()
     e.run(3.0, at=[(0.1 * i, walk(source="brain", seq=i)) for i in range(30)])
     times = _status_times(e, t1)
-    watch = [t for t in times if t < t1 + e.cfg.busy_watch_polls * 1e9 / rates["busy_hz"] + 50 * MS]
+    watch = [t for t in times if t < t1 + e.cfg.busy_watch_polls * 1e9 / e.cfg.busy_hz + 50 * MS]
     assert len(watch) == pytest.approx(e.cfg.busy_watch_polls, abs=1)
-    assert len(times) - len(watch) <= 3 * rates["busy_idle_hz"] + 1
+    assert len(times) - len(watch) <= 3 * e.cfg.busy_idle_hz + 1
 
 
 def test_manual_walks_never_open_the_busy_watch():
     e = Edge()
-    rates = schemas.robot()["edge"]["poll_schedules"]["units"]
     e.run(0.5)
     t0 = e.clock.now_ns()
     e.run(2.0, at=[(0.1 * i, walk(rotation=0.5, seq=i)) for i in range(20)])  # the console turning by hand
-    assert len(_status_times(e, t0)) == pytest.approx(2.0 * rates["busy_idle_hz"], abs=1)
+    assert len(_status_times(e, t0)) == pytest.approx(2.0 * e.cfg.busy_idle_hz, abs=1)
 
 
 def test_an_unknown_schedule_is_refused():

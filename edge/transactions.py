@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Callable
 
-from hexwire.frame import PROTOCOL, RAW_BYTES, Decoder, Frame, FrameError, by_id, encode_frame, to_v2
+from hexwire.frame import PROTOCOL, RAW_BYTES, Decoder, Frame, FrameError, by_id, encode_frame, parse_exact, to_v2
 from hexwire.frame.fields import FieldError, values
 
 from .buses import Bus, BusError
@@ -247,15 +247,17 @@ def _decode_reply(data: bytes, v2: bool) -> tuple[Frame | FrameError, dict | Fie
     """A reply's frame (or what is wrong with it) and its values (or the field that is wrong): a pure
     function of the bytes, kept for the bytes seen lately, because a unit polled faster than its
     data changes gives the same reply again and again (the IRs refresh every 50 ms)."""
-    dec, out = Decoder(v2_only=v2), None
-    for b in data:
-        out = dec.feed(b)
-        if out is not None:
-            break
-    if isinstance(out, Frame) and out.to_bytes() != data:
-        out = FrameError("trailing_bytes", "reply frame shorter than the bytes read")
-    if out is None:
-        out = FrameError("truncated", f"reply ended after {len(data)} bytes")
+    out = parse_exact(data, v2)
+    if out is None:  # not exactly one valid frame: the byte decoder says what is wrong
+        dec = Decoder(v2_only=v2)
+        for b in data:
+            out = dec.feed(b)
+            if out is not None:
+                break
+        if isinstance(out, Frame) and out.to_bytes() != data:
+            out = FrameError("trailing_bytes", "reply frame shorter than the bytes read")
+        if out is None:
+            out = FrameError("truncated", f"reply ended after {len(data)} bytes")
     if isinstance(out, FrameError):
         return out, None
     try:

@@ -28,7 +28,7 @@ START = V2["start_byte"]
 
 
 def _ones(data) -> int:
-    return sum(bin(b).count("1") for b in data)
+    return int.from_bytes(data, "big").bit_count()
 
 
 def payload_parity_bit(covered: bytes) -> int:
@@ -44,11 +44,11 @@ def type_byte(message_id: int, covered: bytes) -> int:
 
 
 def header_parity_ok(t: int) -> bool:
-    return _ones([t]) % 2 == 0
+    return t.bit_count() % 2 == 0
 
 
 def payload_parity_ok(t: int, covered: bytes) -> bool:
-    return bool(t & P_MASK) == bool(payload_parity_bit(covered))
+    return bool(t & P_MASK) == bool(_ones(covered) & 1)
 
 
 def is_multi(t: int) -> bool:
@@ -241,6 +241,37 @@ class Decoder:
             self._frame, self._want, self._state = Frame(t, message, payload, v2=True), self._crc, _CRC_HI
             return None
         return Frame(t, message, payload)
+
+
+def parse_exact(data: bytes, v2_only: bool = False) -> Frame | None:
+    """The Frame when `data` is exactly one valid frame (no garbage byte before it, nothing after
+    it), else None; the Decoder then says what is wrong. A deliberate twin of the Decoder's
+    acceptance rule, a whole buffer at once for speed: tests/test_frame_fast_path.py ties the two
+    (a Frame here is the Decoder's equal Frame at the last byte, and the other way round)."""
+    if len(data) < 2:
+        return None
+    v2 = data[0] == START
+    if v2:
+        if crc16(data) != 0:  # the Decoder's check: the CRC over the start byte..the CRC bytes is 0
+            return None
+        t, covered = data[1], data[2:-2]
+    elif v2_only or data[0] == GARBAGE:
+        return None
+    else:
+        t, covered = data[0], data[1:]
+    message = by_id(t >> SHIFT)
+    if message is None or not header_parity_ok(t) or not payload_parity_ok(t, covered):
+        return None
+    if is_multi(t):
+        if not covered or covered[0] != len(covered) - 1 or covered[0] > MAX_LENGTH:
+            return None
+        payload = covered[1:]
+    elif len(covered) == 1:
+        payload = covered
+    else:
+        return None
+    lo, hi = message.length_range
+    return Frame(t, message, payload, v2) if lo <= len(payload) <= hi else None
 
 
 def decode(data: bytes, v2_only: bool = False) -> Frame:

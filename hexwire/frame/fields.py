@@ -106,30 +106,42 @@ def encode_message(name: str, values: dict[str, Any], garbage: bool = False, v2:
     return encode_frame(msg.id, encode_payload(msg, values), garbage=garbage, v2=v2)
 
 
-def _field_value(msg: MessageDef, f: FieldDef, raw_bytes: bytes) -> dict[str, Any]:
+def _decoded(msg: MessageDef, f: FieldDef, raw_bytes: bytes) -> tuple[Any, int | None, str | None]:
+    """A field's (value, raw wire integer or None for text, enum meaning or None); FieldError when
+    its bytes are no value of it."""
     if f.type == "utf8":
         try:
-            text = raw_bytes.decode("utf-8")
+            return raw_bytes.decode("utf-8"), None, None
         except UnicodeDecodeError as exc:
             raise FieldError(msg.name, f.name, f"not valid UTF-8 ({exc.reason} at byte {exc.start})") from None
-        return {"value": text, "unit": f.unit}
     raw = int.from_bytes(raw_bytes, f.byte_order)
     if f.type == "bool":
         if raw > 1:
             raise FieldError(msg.name, f.name, f"boolean byte is {raw:#04x}, not 0 or 1")
-        return {"value": bool(raw), "raw": raw, "unit": f.unit}
+        return bool(raw), raw, None
     if f.type == "unit_u8":
-        return {"value": unit_u8_hundredths(raw) / 100, "raw": raw, "unit": f.unit}
+        return unit_u8_hundredths(raw) / 100, raw, None
     if f.invalid is not None and raw == f.invalid:
-        return {"value": None, "raw": raw, "unit": f.unit}
+        return None, raw, None
     if f.maximum is not None and raw > f.maximum:
         raise FieldError(msg.name, f.name, f"raw value {raw} is over the maximum {f.maximum:g}")
-    out: dict[str, Any] = {"value": round(raw * f.scale, 9) if f.scale else raw, "raw": raw, "unit": f.unit}
-    if f.enum:
-        target = by_id(raw)
-        if target is None or target.name not in f.enum:
-            raise FieldError(msg.name, f.name, f"{raw:#04x} is not one of {', '.join(f.enum)}")
-        out["meaning"] = target.name
+    value = round(raw * f.scale, 9) if f.scale else raw
+    if not f.enum:
+        return value, raw, None
+    target = by_id(raw)
+    if target is None or target.name not in f.enum:
+        raise FieldError(msg.name, f.name, f"{raw:#04x} is not one of {', '.join(f.enum)}")
+    return value, raw, target.name
+
+
+def _field_value(msg: MessageDef, f: FieldDef, raw_bytes: bytes) -> dict[str, Any]:
+    value, raw, meaning = _decoded(msg, f, raw_bytes)
+    out: dict[str, Any] = {"value": value}
+    if raw is not None:
+        out["raw"] = raw
+    out["unit"] = f.unit
+    if meaning is not None:
+        out["meaning"] = meaning
     return out
 
 
@@ -144,9 +156,37 @@ def decode_fields(frame: Frame) -> dict[str, dict[str, Any]]:
     return out
 
 
+_BAD = object()  # in a byte table: a byte that is no value of its field (_decoded says why)
+_BYTE_TABLES: dict[int, tuple[MessageDef, tuple]] = {}
+
+
+def _byte_tables(msg: MessageDef) -> tuple[tuple | None, ...]:
+    """For each field of msg, the values of its 256 bytes if it is a 1-byte field, else None; made
+    by _decoded, once per message."""
+    def one(f: FieldDef, b: int) -> Any:
+        try:
+            return _decoded(msg, f, bytes([b]))[0]
+        except FieldError:
+            return _BAD
+
+    hit = _BYTE_TABLES.get(msg.id)
+    if hit is None or hit[0] is not msg:  # keyed by ID, checked by identity: a MessageDef hashes slowly
+        tables = tuple(tuple(one(f, b) for b in range(256)) if f.size == 1 else None for f in msg.fields)
+        hit = _BYTE_TABLES[msg.id] = msg, tables
+    return hit[1]
+
+
 def values(frame: Frame) -> dict[str, Any]:
-    """Only the values of decode_fields."""
-    return {k: v["value"] for k, v in decode_fields(frame).items()}
+    """Only the values of decode_fields. The edge takes those of every reply it reads, so a 1-byte
+    field's value comes from its byte table."""
+    msg, payload, pos = frame.message, frame.payload, 0
+    out = {}
+    for f, table in zip(msg.fields, _byte_tables(msg)):
+        size = f.size if f.size is not None else len(payload) - pos
+        value = table[payload[pos]] if table and pos < len(payload) else _BAD
+        out[f.name] = _decoded(msg, f, payload[pos:pos + size])[0] if value is _BAD else value
+        pos += size
+    return out
 
 
 def parity_verdict(data: bytes) -> dict[str, str]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 from .. import schemas
 
@@ -30,7 +31,7 @@ class FieldDef:
     default: int | None = None
     doc: str = ""
 
-    @property
+    @cached_property
     def size(self) -> int | None:
         return FIELD_BYTES[self.type]
 
@@ -48,11 +49,11 @@ class MessageDef:
     def multi(self) -> bool:
         return self.id >= PROTOCOL["multi_byte_id_min"]
 
-    @property
+    @cached_property
     def fixed_length(self) -> int:
         return sum(f.size or 0 for f in self.fields)
 
-    @property
+    @cached_property
     def length_range(self) -> tuple[int, int]:
         """Allowed payload lengths (inclusive)."""
         extra = sum(f.max_bytes or 0 for f in self.fields if f.size is None)

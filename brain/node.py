@@ -85,11 +85,12 @@ class BrainNode:
 
     def _step(self, inputs) -> list:
         self.state, outs = core.step(self.state, inputs)
+        # serialised before the first put, so zenoh sends a step's outputs in one batch a peer
+        for pub, data in [(self._publishers[n], schemas.canonical_json(m)) for n, m in outs if n in self._publishers]:
+            pub.put(data)
         for name, msg in outs:
-            if name in self._publishers:
-                self._publishers[name].put(schemas.canonical_json(msg))
-                if name == "brain_decision" and msg["decision"] == "exited":
-                    self.write_map()
+            if name == "brain_decision" and msg["decision"] == "exited":
+                self.write_map()
             elif name == "params_refused":
                 self._refuse("params_brain", "schema", msg["reason"])
             elif name == "params_in_force":

@@ -65,18 +65,24 @@ class EdgeNode:
         self.inbox.put(Liveliness(str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT))
 
     def _emit(self, outs: list) -> None:
+        # every payload serialised before the first put, so the puts of one step follow each other
+        # closely enough for zenoh to send them in one batch (one write and one wake-up a peer)
+        ready = []
         for out in outs:
             if isinstance(out, Publish):
-                pub = self._publishers.get(out.key)
-                if pub is None:
-                    pub = self._publishers[out.key] = self.session.declare_publisher(
-                        out.key, encoding=zenoh.Encoding.APPLICATION_JSON)
-                data = schemas.canonical_json(out.payload)
-                pub.put(data)
-                if self.recorder is not None:
-                    self.recorder.write(out.key, data, time.time_ns())
+                ready.append((self._publisher(out.key), out.key, schemas.canonical_json(out.payload)))
             elif isinstance(out, Log):
                 log.log(logging.WARNING if out.level == "warning" else logging.INFO, "%s", out.text)
+        for pub, key, data in ready:
+            pub.put(data)
+            if self.recorder is not None:
+                self.recorder.write(key, data, time.time_ns())
+
+    def _publisher(self, key: str) -> zenoh.Publisher:
+        pub = self._publishers.get(key)
+        if pub is None:
+            pub = self._publishers[key] = self.session.declare_publisher(key, encoding=zenoh.Encoding.APPLICATION_JSON)
+        return pub
 
     def _drain(self, items: list) -> list:
         while True:

@@ -43,8 +43,10 @@ class EdgeRunner:
         next transaction starts) and returns [].
 
         `poll` (cfg.preempt; a live node's inbox): asked for inputs that came since, between
-        transactions: after the motor transaction, and inside the sensor poll, between its request
-        (ACKed) and its reply, which are then two transfers of the same bytes. When they leave a
+        transactions: after the motor transaction, and in manual mode inside the sensor poll,
+        between its request (ACKed) and its reply, which are then two transfers of the same bytes
+        (in auto mode the commands are the brain's, which come just after the ranges, between
+        polls: the poll stays one transfer, one wake-up less a poll). When they leave a
         command waiting (core.command_waiting), the command goes out there, so it waits for at
         most the motor transaction or the part of the sensor poll under way; a last look comes after
         the sensor poll, before its reply is published. At most one such command before the sensor
@@ -66,7 +68,7 @@ class EdgeRunner:
 
             def between() -> None:
                 box[0] = self._preempt(poll, emit, box[0])
-            sensor_outs = self._transaction("sensor", emit, [], between)
+            sensor_outs = self._transaction("sensor", emit, [], None if core.auto else between)
             # and once more before the sensor's reply is published (a walk first, then the JSON)
             outs = self._preempt(poll, None, box[0] + sensor_outs)
         else:

@@ -19,6 +19,10 @@ from hexwire.frame import to_v2
 MS = 1_000_000
 
 
+def mode_set(auto: bool) -> Message:
+    return Message("mode_set", {"stamp_ns": 0, "seq": 0, "auto": auto, "source": "console"})
+
+
 def walk(x: float, seq: int = 0) -> Message:
     return Message("cmd_walk", {"stamp_ns": 0, "seq": seq, "x": x, "y": 0.0, "rotation": 0.0, "source": "console"})
 
@@ -130,6 +134,17 @@ def test_a_stream_of_commands_leaves_the_default_schedule_its_sensor_rate():
     n0 = len(rig.ranges())
     rig.run(1.0, at=[(0.002 * i, walk(round(0.1 + 0.01 * (i % 80), 2), i)) for i in range(500)])
     assert len(rig.ranges()) - n0 >= 0.9 * rig.cfg.sensor_hz  # robot.json's promise, above the 20 Hz floor
+
+
+def test_a_sensor_poll_is_split_for_the_console_in_manual_mode_only():
+    # in auto mode the commands are the brain's, answers to the ranges: they come between polls
+    for auto, transfers_per_poll in ((False, 2), (True, 1)):
+        rig = Rig(preempt=True)
+        rig.run(0.3, at=[(0.0, mode_set(auto))])
+        n0, polls0 = len(rig.wire["sensor"]), rig.runner.link_stats()["sensor"].attempts
+        rig.run(1.0)
+        polls = rig.runner.link_stats()["sensor"].attempts - polls0
+        assert polls >= rig.cfg.sensor_hz and len(rig.wire["sensor"]) - n0 == transfers_per_poll * polls
 
 
 def test_without_commands_the_bytes_are_those_of_the_old_schedule():

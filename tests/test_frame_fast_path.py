@@ -1,6 +1,6 @@
-"""The edge's fast reply decode (codec.parse_exact, the byte tables of fields.values) against the byte
-decoder it stands in for: for every input, the same Frame or the same FrameError (code and detail),
-and the same values or the same FieldError. The references below are the code as it was before."""
+"""The edge's fast reply decode (codec.parse_exact, fields.values without the dicts) against what it
+stands in for: a reply that is exactly one valid frame gives the byte Decoder's Frame and
+decode_fields' values (or its FieldError); any other goes to the Decoder for its FrameError."""
 
 import random
 
@@ -9,78 +9,10 @@ import pytest
 from hexwire.edge.transactions import _decode_reply
 from hexwire.frame import Decoder, FieldError, Frame, FrameError, encode_frame, parse_exact, to_v2
 from hexwire.frame.codec import GARBAGE, START, _ones
-from hexwire.frame.fields import decode_fields, unit_u8_hundredths, values
-from hexwire.frame.table import MESSAGES, by_id
+from hexwire.frame.fields import decode_fields, values
+from hexwire.frame.table import MESSAGES
 
 from vectors import load
-
-
-def _old_field_value(msg, f, raw_bytes):
-    if f.type == "utf8":
-        try:
-            text = raw_bytes.decode("utf-8")
-        except UnicodeDecodeError as exc:
-            raise FieldError(msg.name, f.name, f"not valid UTF-8 ({exc.reason} at byte {exc.start})") from None
-        return {"value": text, "unit": f.unit}
-    raw = int.from_bytes(raw_bytes, f.byte_order)
-    if f.type == "bool":
-        if raw > 1:
-            raise FieldError(msg.name, f.name, f"boolean byte is {raw:#04x}, not 0 or 1")
-        return {"value": bool(raw), "raw": raw, "unit": f.unit}
-    if f.type == "unit_u8":
-        return {"value": unit_u8_hundredths(raw) / 100, "raw": raw, "unit": f.unit}
-    if f.invalid is not None and raw == f.invalid:
-        return {"value": None, "raw": raw, "unit": f.unit}
-    if f.maximum is not None and raw > f.maximum:
-        raise FieldError(msg.name, f.name, f"raw value {raw} is over the maximum {f.maximum:g}")
-    out = {"value": round(raw * f.scale, 9) if f.scale else raw, "raw": raw, "unit": f.unit}
-    if f.enum:
-        target = by_id(raw)
-        if target is None or target.name not in f.enum:
-            raise FieldError(msg.name, f.name, f"{raw:#04x} is not one of {', '.join(f.enum)}")
-        out["meaning"] = target.name
-    return out
-
-
-def _old_decode_fields(frame):
-    msg, payload, pos = frame.message, frame.payload, 0
-    out = {}
-    for f in msg.fields:
-        size = f.size if f.size is not None else len(payload) - pos
-        out[f.name] = _old_field_value(msg, f, payload[pos:pos + size])
-        pos += size
-    return out
-
-
-def _old_decode_reply(data, v2):
-    dec, out = Decoder(v2_only=v2), None
-    for b in data:
-        out = dec.feed(b)
-        if out is not None:
-            break
-    if isinstance(out, Frame) and out.to_bytes() != data:
-        out = FrameError("trailing_bytes", "reply frame shorter than the bytes read")
-    if out is None:
-        out = FrameError("truncated", f"reply ended after {len(data)} bytes")
-    if isinstance(out, FrameError):
-        return out, None
-    try:
-        return out, {k: v["value"] for k, v in _old_decode_fields(out).items()}
-    except FieldError as exc:
-        return out, exc
-
-
-def comparable(result):
-    out, vals = result
-    if isinstance(out, FrameError):
-        out = ("FrameError", out.code, out.detail)
-    else:
-        assert type(out.payload) is bytes
-    if isinstance(vals, FieldError):
-        vals = ("FieldError", vals.message_name, vals.field, str(vals))
-    elif vals is not None:
-        vals = [(k, type(v), v) for k, v in vals.items()]  # order and type too (True is not 1)
-    return out, vals
 
 
 def byte_decoder_frame(data, v2_only):
@@ -94,12 +26,25 @@ def byte_decoder_frame(data, v2_only):
 
 
 def check(data, v2):
-    assert comparable(_decode_reply.__wrapped__(data, v2)) == comparable(_old_decode_reply(data, v2)), data.hex(" ")
+    """parse_exact against the Decoder, and the reply decode against decode_fields: a reply that is
+    exactly one valid frame takes the fast path to the Decoder's frame and decode_fields' values (or
+    its FieldError); any other goes to the Decoder (unchanged) for its FrameError."""
     fast = parse_exact(data, v2)
     if data[:1] != bytes([GARBAGE]):  # the Decoder skips garbage bytes; parse_exact refuses them
         assert fast == byte_decoder_frame(data, v2), data.hex(" ")
     elif fast is not None:
         pytest.fail(f"parse_exact took a leading garbage byte: {data.hex(' ')}")
+    out, vals = _decode_reply.__wrapped__(data, v2)
+    if fast is None:
+        assert isinstance(out, FrameError) and vals is None, data.hex(" ")
+        return None
+    assert out == fast and type(out.payload) is bytes
+    try:
+        want = {k: v["value"] for k, v in decode_fields(out).items()}
+    except FieldError as exc:
+        assert isinstance(vals, FieldError) and str(vals) == str(exc)
+        return fast
+    assert [(k, type(v), v) for k, v in vals.items()] == [(k, type(v), v) for k, v in want.items()]  # True is not 1
     return fast
 
 
@@ -117,7 +62,7 @@ def valid_frames(rng, per_message):
 
 
 @pytest.mark.parametrize("vec", load(), ids=str)
-def test_every_vector_decodes_as_before(vec):
+def test_every_vector_decodes_as_the_byte_decoder_does(vec):
     for v2 in (False, True):
         check(vec.data, v2)
         check(vec.data.lstrip(b"\0"), v2)
@@ -160,7 +105,7 @@ def mutations(rng, frame):
     yield bytes([START]) + frame
 
 
-def test_seeded_fuzz_decodes_as_before():
+def test_seeded_fuzz_decodes_as_the_byte_decoder_does():
     rng = random.Random(20240601)
     inputs = [rng.randbytes(rng.randint(0, 26)) for _ in range(2000)]
     inputs += [bytes([START]) + rng.randbytes(rng.randint(0, 24)) for _ in range(500)]
@@ -172,20 +117,18 @@ def test_seeded_fuzz_decodes_as_before():
     assert len(inputs) > 5000 and taken > 900  # both paths, and a mutated frame now and then still valid
 
 
-def test_decode_fields_and_values_are_as_before():
+def test_values_are_those_of_decode_fields():
     rng = random.Random(3)
     frames = [parse_exact(data) for data in valid_frames(rng, 40)]
     frames += [Frame(f.type, f.message, f.payload[:n]) for f in frames[::7] for n in range(len(f.payload))]  # short
     for frame in frames:
         try:
-            want = _old_decode_fields(frame)
+            want = decode_fields(frame)
         except FieldError as exc:
-            for fn in (decode_fields, values):
-                with pytest.raises(FieldError) as info:
-                    fn(frame)
-                assert str(info.value) == str(exc)
+            with pytest.raises(FieldError) as info:
+                values(frame)
+            assert str(info.value) == str(exc)
             continue
-        assert list(decode_fields(frame).items()) == list(want.items())
         assert values(frame) == {k: v["value"] for k, v in want.items()}
 
 

@@ -156,35 +156,14 @@ def decode_fields(frame: Frame) -> dict[str, dict[str, Any]]:
     return out
 
 
-_BAD = object()  # in a byte table: a byte that is no value of its field (_decoded says why)
-_BYTE_TABLES: dict[int, tuple[MessageDef, tuple]] = {}
-
-
-def _byte_tables(msg: MessageDef) -> tuple[tuple | None, ...]:
-    """For each field of msg, the values of its 256 bytes if it is a 1-byte field, else None; made
-    by _decoded, once per message."""
-    def one(f: FieldDef, b: int) -> Any:
-        try:
-            return _decoded(msg, f, bytes([b]))[0]
-        except FieldError:
-            return _BAD
-
-    hit = _BYTE_TABLES.get(msg.id)
-    if hit is None or hit[0] is not msg:  # keyed by ID, checked by identity: a MessageDef hashes slowly
-        tables = tuple(tuple(one(f, b) for b in range(256)) if f.size == 1 else None for f in msg.fields)
-        hit = _BYTE_TABLES[msg.id] = msg, tables
-    return hit[1]
-
-
 def values(frame: Frame) -> dict[str, Any]:
-    """Only the values of decode_fields. The edge takes those of every reply it reads, so a 1-byte
-    field's value comes from its byte table."""
+    """Only the values of decode_fields (without building the dicts: the edge takes those of
+    every reply it reads)."""
     msg, payload, pos = frame.message, frame.payload, 0
     out = {}
-    for f, table in zip(msg.fields, _byte_tables(msg)):
+    for f in msg.fields:
         size = f.size if f.size is not None else len(payload) - pos
-        value = table[payload[pos]] if table and pos < len(payload) else _BAD
-        out[f.name] = _decoded(msg, f, payload[pos:pos + size])[0] if value is _BAD else value
+        out[f.name] = _decoded(msg, f, payload[pos:pos + size])[0]
         pos += size
     return out
 

@@ -48,7 +48,7 @@ def header_parity_ok(t: int) -> bool:
 
 
 def payload_parity_ok(t: int, covered: bytes) -> bool:
-    return bool(t & P_MASK) == bool(_ones(covered) & 1)
+    return bool(t & P_MASK) == bool(payload_parity_bit(covered))
 
 
 def is_multi(t: int) -> bool:

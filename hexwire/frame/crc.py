@@ -30,7 +30,7 @@ def crc_update(crc: int, b: int) -> int:
 
 
 def crc16(data: bytes, init: int = INIT) -> int:
-    c, table, mask, shift = init, TABLE, _MASK, WIDTH - 8  # crc_update inlined, in locals: a hot path
+    c = init
     for b in data:
-        c = ((c << 8) & mask) ^ table[(c >> shift) ^ b]
+        c = crc_update(c, b)
     return c

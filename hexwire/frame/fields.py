@@ -145,27 +145,24 @@ def _field_value(msg: MessageDef, f: FieldDef, raw_bytes: bytes) -> dict[str, An
     return out
 
 
+def _field_bytes(frame: Frame):
+    """(field, its bytes) for each field of a frame, in order; a variable field takes the rest."""
+    payload, pos = frame.payload, 0
+    for f in frame.message.fields:
+        size = f.size if f.size is not None else len(payload) - pos
+        yield f, payload[pos:pos + size]
+        pos += size
+
+
 def decode_fields(frame: Frame) -> dict[str, dict[str, Any]]:
     """Every field of a valid frame as {"value", "raw", "unit"}; raises FieldError on a bad field."""
-    msg, payload, pos = frame.message, frame.payload, 0
-    out = {}
-    for f in msg.fields:
-        size = f.size if f.size is not None else len(payload) - pos
-        out[f.name] = _field_value(msg, f, payload[pos:pos + size])
-        pos += size
-    return out
+    return {f.name: _field_value(frame.message, f, raw) for f, raw in _field_bytes(frame)}
 
 
 def values(frame: Frame) -> dict[str, Any]:
     """Only the values of decode_fields (without building the dicts: the edge takes those of
     every reply it reads)."""
-    msg, payload, pos = frame.message, frame.payload, 0
-    out = {}
-    for f in msg.fields:
-        size = f.size if f.size is not None else len(payload) - pos
-        out[f.name] = _decoded(msg, f, payload[pos:pos + size])[0]
-        pos += size
-    return out
+    return {f.name: _decoded(frame.message, f, raw)[0] for f, raw in _field_bytes(frame)}
 
 
 def parity_verdict(data: bytes) -> dict[str, str]:

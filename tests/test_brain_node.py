@@ -115,7 +115,9 @@ def test_hostile_payloads_on_every_input_are_refused_counted_and_the_node_serves
     sub = peer.declare_subscriber("hex/hex7/brain/stats", lambda s: stats.append(json.loads(s.payload.to_bytes())))
     for data in HOSTILE:
         for key in ("sensor/ranges", "motor/status", "mode", "params/brain"):
-            peer.put(f"hex/hex7/{key}", data)
+            # BLOCK: four 1 MB puts in a row must not be dropped in the peer's own queue (the count
+            # below is of what reached the node)
+            peer.put(f"hex/hex7/{key}", data, congestion_control=zenoh.CongestionControl.BLOCK)
         if data:  # a query with an empty payload is a plain get
             assert get(peer, data).err is not None
     total = len(HOSTILE) * 5 - 1

@@ -21,6 +21,13 @@ preempt on).
 --repeat N runs each schedule N times, alternating old and new, and prints medians (the profiles
 are the first run's).
 
+This VM's pace moves by 10-30 % within a minute (other tenants: a fixed loop of pure Python takes
+107-161 ms, idle, 2 s apart), and every figure with it. So a probe thread in this process times a
+fixed workload (the JSON of a sensor_ranges message, PROBE_ROUNDS times, its thread CPU time) every
+PROBE_EVERY_S; each run's pace is the median of the probe during its measurement, and edge + brain
+is printed once more adjusted to the run set's median pace (a run at a slow moment counts as at the
+typical one). The verdict is on the figures as measured.
+
     .venv/bin/python bench/bench_cpu.py [--sim-s 20] [--warmup-s 6] [--profile-s 10] [--top 10] [--repeat 1]
 """
 
@@ -156,7 +163,42 @@ def _wait(what: str, ready, procs: dict, timeout_s: float = 40.0) -> None:
         time.sleep(0.05)
 
 
-def measure(session, hub: Hub, flags: list[str], args, tmp: Path) -> dict:
+PROBE_ROUNDS = 1000   # about 5 ms of CPU on this machine
+PROBE_EVERY_S = 0.25
+
+
+class PaceProbe:
+    """The machine's pace: the thread CPU time of a fixed workload, timed every PROBE_EVERY_S."""
+
+    MESSAGE = {"ir_bl": 0.32, "ir_br": 0.32, "ir_down": None, "ir_fl": 0.32, "ir_fr": 0.32, "lidar": 1.9,
+               "seq": 5, "stamp_ns": 123456789012}
+
+    def __init__(self):
+        self.samples: list[tuple[float, float]] = []   # (monotonic s, CPU s of one workload)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, daemon=True)
+        self._thread.start()
+
+    def _work(self) -> float:
+        t = time.thread_time()
+        for _ in range(PROBE_ROUNDS):
+            json.loads(schemas.canonical_json(self.MESSAGE))
+        return time.thread_time() - t
+
+    def _loop(self) -> None:
+        while not self._stop.wait(PROBE_EVERY_S):
+            self.samples.append((time.monotonic(), self._work()))
+
+    def pace(self, start: float, end: float) -> float:
+        during = [cpu for t, cpu in self.samples if start <= t <= end]
+        return statistics.median(during) if during else float("nan")
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(5)
+
+
+def measure(session, hub: Hub, probe: PaceProbe, flags: list[str], args, tmp: Path) -> dict:
     """One schedule: start the stack, measure, profile, stop. Returns the figures and the profiles."""
     robot = args.robot
     spi = tmp / "spi"
@@ -202,7 +244,7 @@ def measure(session, hub: Hub, flags: list[str], args, tmp: Path) -> dict:
     frames_hz = ((stats[-1]["frames"] - stats[0]["frames"]) / ((stats[-1]["stamp_ns"] - stats[0]["stamp_ns"]) / 1e9)
                  if len(stats) > 1 else 0.0)  # each frame is a message of spi/<unit>/frame
     return {
-        "sim_s": sim_s, "wall_s": w1 - w0, "exited": exited,
+        "sim_s": sim_s, "wall_s": w1 - w0, "exited": exited, "pace_s": probe.pace(w0, w1),
         "cpu": {n: (c1[n] - c0[n]) / sim_s for n in c0},
         "switches": {n: (x1[n] - x0[n]) / sim_s for n in x0},
         "poll_hz": poll_hz,
@@ -251,6 +293,7 @@ def main() -> int:
     os.environ["HEXWIRE_ZENOH_PORT"] = str(free_port())
     session = open_session()  # the hub the children join
     hub = Hub(session, args.robot)
+    probe = PaceProbe()
     runs: dict[str, list] = {name: [] for name, *_ in SCHEDULES}
     try:
         with tempfile.TemporaryDirectory(prefix="hexwire-cpu-") as tmp:
@@ -258,29 +301,36 @@ def main() -> int:
                 for name, _, flags in SCHEDULES:
                     d = Path(tmp) / f"{name}-{rep}"
                     d.mkdir()
-                    r = measure(session, hub, flags, args, d)
+                    r = measure(session, hub, probe, flags, args, d)
                     if rep == 0 and args.profile_s > 0:
                         r["top"] = {(p, sort): top(path, sort, args.top) for p, path in r["profiles"].items()
                                     for sort in ("tottime", "cumulative")}
                     runs[name].append(r)
                     time.sleep(1.0)
     finally:
+        probe.stop()
         session.close()
-    results = {name: medians(rs) for name, rs in runs.items()}
+    typical = statistics.median(r["pace_s"] for rs in runs.values() for r in rs)
+    results = {name: medians(rs, typical) for name, rs in runs.items()}
     report(results, args)
     new = results["new"]
     ok = new["edge + brain"] <= TARGET_SHARE and new["per_sim_s"]["sensor/ranges"] >= MIN_RANGES_HZ
     return 0 if ok else 1
 
 
-def medians(rs: list[dict]) -> dict:
+def medians(rs: list[dict], typical_pace_s: float) -> dict:
     """One schedule's runs as one: the first run's profiles, each figure's median over the runs, and
-    edge + brain per run (its median is of the sums, not the sum of the medians)."""
+    edge + brain per run (its median is of the sums, not the sum of the medians), as measured and
+    adjusted to `typical_pace_s` (the probe's median over every run)."""
     out = dict(rs[0])
     for part in ("cpu", "switches", "per_sim_s", "poll_hz"):
         out[part] = {k: statistics.median(r[part][k] for r in rs) for k in rs[0][part]}
     out["edge + brain runs"] = [r["cpu"]["edge"] + r["cpu"]["brain"] for r in rs]
     out["edge + brain"] = statistics.median(out["edge + brain runs"])
+    out["paces"] = [r["pace_s"] for r in rs]
+    out["typical pace"] = typical_pace_s
+    out["edge + brain adjusted runs"] = [v * typical_pace_s / r["pace_s"] for v, r in zip(out["edge + brain runs"], rs)]
+    out["edge + brain adjusted"] = statistics.median(out["edge + brain adjusted runs"])
     out["exited"] = any(r["exited"] for r in rs)
     out["wall_s"] = sum(r["wall_s"] for r in rs)
     return out
@@ -306,6 +356,12 @@ def report(results: dict, args) -> None:
         for name in ("old", "new"):
             each = " ".join(f"{v:.4f}" for v in results[name]["edge + brain runs"])
             print(f"  {'edge + brain, ' + name + ' runs':<24} {each}")
+    o, n = old["edge + brain adjusted"], new["edge + brain adjusted"]
+    print(f"  {'edge + brain, at pace':<24} {o:8.4f} {n:8.4f} {n / o if o else float('nan'):8.2f}   "
+          f"(each run scaled to the typical pace, {old['typical pace'] * 1000:.2f} ms a probe)")
+    for name in ("old", "new"):
+        paces = " ".join(f"{v * 1000:.2f}" for v in results[name]["paces"])
+        print(f"  {'probe ms, ' + name + ' runs':<24} {paces}")
     print("\n  context switches per simulated second (sleeps and wake-ups, all threads / main thread)")
     print(f"  {'process':<24} {'old':>8} {'new':>8}")
     for p in PROCS:

@@ -331,6 +331,7 @@ def medians(rs: list[dict], typical_pace_s: float) -> dict:
     out["typical pace"] = typical_pace_s
     out["edge + brain adjusted runs"] = [v * typical_pace_s / r["pace_s"] for v, r in zip(out["edge + brain runs"], rs)]
     out["edge + brain adjusted"] = statistics.median(out["edge + brain adjusted runs"])
+    out["runs"] = rs
     out["exited"] = any(r["exited"] for r in rs)
     out["wall_s"] = sum(r["wall_s"] for r in rs)
     return out
@@ -356,6 +357,11 @@ def report(results: dict, args) -> None:
         for name in ("old", "new"):
             each = " ".join(f"{v:.4f}" for v in results[name]["edge + brain runs"])
             print(f"  {'edge + brain, ' + name + ' runs':<24} {each}")
+        # a run that did less work (the brain idle, a unit not answering) shows here, not in a median
+        for name in ("old", "new"):
+            each = " ".join(f"{r['per_sim_s']['brain inputs']:.0f}/{r['per_sim_s']['spi frames']:.0f}"
+                            for r in results[name]["runs"])
+            print(f"  {'brain inputs/spi frames, ' + name:<24} {each}")
     o, n = old["edge + brain adjusted"], new["edge + brain adjusted"]
     print(f"  {'edge + brain, at pace':<24} {o:8.4f} {n:8.4f} {n / o if o else float('nan'):8.2f}   "
           f"(each run scaled to the typical pace, {old['typical pace'] * 1000:.2f} ms a probe)")

@@ -10,9 +10,7 @@ The robot works tile by tile. At a tile centre it stands and observes; when thre
 decisions in a row agree it acts: it walks one tile (the LIDAR measures the way, the PID keeps it
 on the centre line), or it turns on the spot (a strict rotation of rotation*pi rad, reference 4.4)
 and finishes the turn on the motor's busy flag and the measured wall angle. A sensor frame drives
-each step and decides a walk; the walk command goes out when it changes, and a repeated one again
-every motion.walk_resend_s, so the edge's deadman never starves (and the edge, which sends the
-motor unit a walk frame only when it changes, is not woken 25 times a second for nothing)."""
+each step; one walk command goes out per frame, so the edge's deadman never starves."""
 
 from __future__ import annotations
 
@@ -98,8 +96,6 @@ class BrainState:
     prior: Prior | None = None
     said: str = ""           # the last reason said while squaring up (said once, not every frame)
     planned: Candidate | None = None   # a turn agreed on the move, made at the tile centre
-    walk_sent: tuple | None = None     # the last cmd_walk's axes (None: send the next one whatever it is)
-    walk_sent_ns: int = 0              # and its stamp
 
 
 def replace(obj, **changes):
@@ -228,10 +224,7 @@ def _on_ranges(s: BrainState, msg: dict, out: _Out) -> BrainState:
     s, cmd, terms = handler(s, seen, now, dt, out)
     x, y, rot = _cmd(cmd[0]), _cmd(cmd[1]), _cmd(cmd[2])
     off_t, head_t = terms
-    walk = (x, y, rot)
-    if walk != s.walk_sent or not 0 <= now - s.walk_sent_ns < s.params["motion"]["walk_resend_s"] * NS:
-        out.add("cmd_walk", now, {"x": x, "y": y, "rotation": rot, "source": "brain"})
-        s = replace(s, walk_sent=walk, walk_sent_ns=now)
+    out.add("cmd_walk", now, {"x": x, "y": y, "rotation": rot, "source": "brain"})
     # six decimals, + 0.0 making -0.0 a plain zero; written out, not a helper: this runs on every
     # reading, and ten calls of a helper were a tenth of a replay
     out.add("brain_regulation", now, {

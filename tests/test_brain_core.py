@@ -20,9 +20,8 @@ class Script:
 
     def __init__(self, p=None, squared=True, **motion):
         if p is None:       # the frame counts below assume these, whatever params.json says
-            p = params.load()   # (walk_resend_s 0: a walk every frame, which these tests count)
-            p["motion"].update({"settle_s": 0.6, "vote_interval_s": 0.05, "max_turn_corrections": 2,
-                                "walk_resend_s": 0.0, **motion})
+            p = params.load()
+            p["motion"].update(settle_s=0.6, vote_interval_s=0.05, max_turn_corrections=2, **motion)
             p["thresholds"].update(turn_tolerance_rad=0.12)
         self.state = initial_state(p)
         self.t = 0

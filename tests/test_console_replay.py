@@ -90,7 +90,7 @@ def test_a_golden_loads_bounded_with_zero_divergences_and_is_cached(served):
     assert status == 200, doc
     assert doc["robot"] == "hex1" and doc["maze_name"] == "corridor" and doc["maze"]["segments"]
     outputs = sum(1 for r in load(str(CORRIDOR)).records if replay.is_brain_output(r))
-    assert doc["divergence_count"] == 0 and doc["divergences"] == [] and doc["compared"] == outputs > 300
+    assert doc["divergence_count"] == 0 and doc["divergences"] == [] and doc["compared"] == outputs > 500
     for kind in ("sensor_ranges", "sim_truth", "brain_regulation", "brain_decision", "cmd_walk"):
         assert 0 < len(doc["series"][kind]) <= doc["max_samples"], kind
     for kind in ("brain_regulation", "brain_decision", "cmd_walk"):

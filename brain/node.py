@@ -25,6 +25,25 @@ SUBSCRIBED = ("sensor_ranges", "motor_status", "mode")
 PUBLISHED = ("cmd_walk", "cmd_servo_speed", "brain_decision", "brain_regulation", "brain_stats")
 STATS_EVERY_S = 1.0
 INBOX_LIMIT = 10_000  # inputs waiting for the loop; beyond it a flood is dropped and counted
+NEWEST_ONLY = frozenset({"sensor_ranges"})  # of these, a waiting input is passed over for a newer one
+
+
+def newest_only(batch: list) -> tuple[list, dict[str, int]]:
+    """The inputs of `batch` (in arrival order) the brain should act on: every one, except an
+    input of NEWEST_ONLY that a newer one of its key follows; and how many were passed over, by
+    key. After a stall the link delivers seconds of sensor frames at once: a walk computed from
+    any but the newest would be an old decision (DESIGN.md, fresh or nothing)."""
+    last = {}
+    for i, item in enumerate(batch):
+        if isinstance(item, tuple) and item[0] in NEWEST_ONLY:
+            last[item[0]] = i
+    kept, skipped = [], {}
+    for i, item in enumerate(batch):
+        if isinstance(item, tuple) and item[0] in NEWEST_ONLY and last[item[0]] != i:
+            skipped[item[0]] = skipped.get(item[0], 0) + 1
+        else:
+            kept.append(item)
+    return kept, skipped
 
 
 class BrainNode:
@@ -50,6 +69,7 @@ class BrainNode:
         self._stop = StopFlag()  # stop() runs in a signal handler
         self.refusals = Refusals()
         self.inputs: dict[str, int] = {}
+        self.skipped: dict[str, int] = {}
         self._stats_seq = 0
         self._stats_at = time.monotonic()
 
@@ -98,21 +118,30 @@ class BrainNode:
         return outs
 
     def handle(self, item) -> None:
+        """One input: a query is answered, a sample checked and stepped."""
         if isinstance(item, zenoh.Query):
             with item:   # the query is finalised on exit, so the asker's get returns at once
                 self._handle_query(item)
             return
+        parsed = self.check(item)
+        if parsed is not None:
+            self.take(parsed)
+
+    def check(self, item: tuple[str, bytes]) -> tuple[str, dict] | None:
+        """A sample's payload parsed and checked against its schema; None (refused, counted) if bad."""
         name, data = item
         try:
-            msg = payload.parse(data) if name == "params_brain" else payload.decode(name, data)
+            return name, (payload.parse(data) if name == "params_brain" else payload.decode(name, data))
         except payload.PayloadError as exc:
             self._refuse(name, exc.reason, str(exc))
-            return
         except schemas.MessageError as exc:
             self._refuse(name, exc.code, str(exc))
-            return
+        return None
+
+    def take(self, parsed: tuple[str, dict]) -> None:
+        name, msg = parsed
         self.inputs[name] = self.inputs.get(name, 0) + 1
-        self._step([(name, msg)])
+        self._step([parsed])
 
     def _refuse(self, name: str, reason: str, detail: str) -> None:
         line = self.refusals.refuse(name, reason, detail, time.monotonic_ns())
@@ -125,7 +154,7 @@ class BrainNode:
             return
         self._stats_at = now
         msg = {"stamp_ns": time.time_ns(), "seq": self._stats_seq, "inputs": dict(sorted(self.inputs.items())),
-               "refused": self.refusals.as_dict()}
+               "refused": self.refusals.as_dict(), "skipped": dict(sorted(self.skipped.items()))}
         self._stats_seq += 1
         self._publishers["brain_stats"].put(schemas.canonical_json(schemas.validate("brain_stats", msg)))
 
@@ -137,16 +166,32 @@ class BrainNode:
             if timeout <= 0:
                 break
             try:
-                item = self.inbox.get(timeout=timeout)
+                batch = [self.inbox.get(timeout=timeout)]
             except queue.Empty:
                 continue
-            try:
-                self.handle(item)
-            except Exception as exc:  # a bug must not take the node down: counted, logged, next input
-                name = "params_brain" if isinstance(item, zenoh.Query) else item[0]
-                self._refuse(name, "internal_error", f"{type(exc).__name__}: {exc}")
-                log.debug("input failed", exc_info=True)
-            del item
+            while True:  # everything waiting, so a frame that a newer one overtook is passed over
+                try:
+                    batch.append(self.inbox.get_nowait())
+                except queue.Empty:
+                    break
+            # every payload checked (a bad one is counted even if a newer frame overtakes it), then
+            # of the good sensor frames only the newest is acted on
+            checked = [item if isinstance(item, zenoh.Query) else self._safely(self.check, item) for item in batch]
+            batch, skipped = newest_only([item for item in checked if item is not None])
+            for name, n in skipped.items():
+                self.skipped[name] = self.skipped.get(name, 0) + n
+            for item in batch:
+                self._safely(self.handle if isinstance(item, zenoh.Query) else self.take, item)
+            del batch, checked
+
+    def _safely(self, step, item):
+        try:
+            return step(item)
+        except Exception as exc:  # a bug must not take the node down: counted, logged, next input
+            name = "params_brain" if isinstance(item, zenoh.Query) else item[0]
+            self._refuse(name, "internal_error", f"{type(exc).__name__}: {exc}")
+            log.debug("input failed", exc_info=True)
+            return None
 
     def stop(self) -> None:
         self._stop.set()

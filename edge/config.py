@@ -15,6 +15,7 @@ class EdgeConfig:
     robot: str
     spi_hz: int
     deadman_ms: int
+    walk_max_age_ms: int  # a walk from data older than this (or the deadman) is refused (arbiter.py, robot.json edge)
     sensor_hz: float
     corridor_hz: float
     busy_hz: float
@@ -71,6 +72,8 @@ class EdgeConfig:
                                  f"(robot.json spi.max_hz, measured by bench/bench_hil.py)")
         if self.deadman_ms <= 0:
             raise ValueError(f"deadman_ms {self.deadman_ms}: must be positive")
+        if self.walk_max_age_ms <= 0:
+            raise ValueError(f"walk_max_age_ms {self.walk_max_age_ms}: must be positive")
         for name in ("sensor_hz", "corridor_hz", "busy_hz", "busy_idle_hz", "servo_status_hz", "debug_hz"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} {getattr(self, name)}: a rate cannot be negative")

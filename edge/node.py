@@ -14,7 +14,7 @@ from hexwire import schemas
 from hexwire.roles import role_of_priority
 from hexwire.stopflag import StopFlag
 
-from .core import INPUTS, ButtonPress, Liveliness, Log, Message, Publish, TlsClient
+from .core import INPUTS, ButtonPress, LinkChange, Liveliness, Log, Message, Publish, TlsClient
 from .gpio_button import GpioButton
 from .runner import EdgeRunner
 
@@ -45,8 +45,7 @@ class EdgeNode:
         self._declared.append(self.session.liveliness().declare_subscriber(alive, self._on_alive, history=True))
         self._token = self.session.liveliness().declare_token(schemas.key("alive", self.robot, role="edge", id=self.node_id))
         self.subjects = subjects
-        if subjects is not None:
-            self._declared.append(self.session.info.declare_link_events_listener(self._on_link, history=True))
+        self._declared.append(self.session.info.declare_link_events_listener(self._on_link, history=True))
         self.button = GpioButton(button_pin, lambda: self.inbox.put(ButtonPress())) if button_pin else None
         self._stop = StopFlag()  # stop() runs in a signal handler
 
@@ -58,8 +57,11 @@ class EdgeNode:
 
     def _on_link(self, event) -> None:
         cn = event.link.auth_identifier
-        if cn:
-            self.inbox.put(TlsClient(cn, self.subjects.get(cn), event.kind == zenoh.SampleKind.PUT, event.link.dst))
+        opened = event.kind == zenoh.SampleKind.PUT
+        if cn and self.subjects is not None:
+            self.inbox.put(TlsClient(cn, self.subjects.get(cn), opened, event.link.dst))
+        else:
+            self.inbox.put(LinkChange(opened, str(event.link.dst)))
 
     def _on_alive(self, sample: zenoh.Sample) -> None:
         self.inbox.put(Liveliness(str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT))

@@ -85,11 +85,15 @@ def test_node_end_to_end(pair):
     peer.put("hex/hex7/mode", json.dumps({"stamp_ns": 0, "seq": 0, "auto": True, "stopped": False, "reason": "test"}))
     peer.put("hex/hex7/sensor/ranges", b"{not json")          # dropped with a warning, node lives on
     assert wait_for(lambda: node.state.auto)
-    for k in range(1, 20):
+    k = 0
+    while len(got["brain_decision"]) < 2 and k < 400:   # paced as the edge sends them (a frame the
+        k += 1                                          # node did not take in time is passed over)
         r = readings(0.0, 0.0, lidar=1.9)
         r.update(stamp_ns=k * 50_000_000, seq=k)
         peer.put("hex/hex7/sensor/ranges", json.dumps(r))
-    assert wait_for(lambda: len(got["cmd_walk"]) >= 19 and len(got["brain_decision"]) >= 2)
+        time.sleep(0.02)
+    assert wait_for(lambda: len(got["cmd_walk"]) + node.skipped.get("sensor_ranges", 0) == k)
+    assert len(got["brain_decision"]) >= 2
     for name, msgs in got.items():
         for m in msgs:
             schemas.validate(name, m)
@@ -152,3 +156,47 @@ def test_the_node_writes_its_map_when_the_robot_exits_and_when_it_closes(tmp_pat
     finally:
         node.close()
     assert mapfile.load(saved).visited == node.state.tile_map.visited
+
+
+def test_after_a_stall_the_brain_acts_on_the_newest_frame_only():
+    """Frames that queued while the node could not run (a stall that ends in a burst) are passed
+    over for the newest: one walk comes out, computed from the newest frame, and brain/stats counts
+    the rest as skipped."""
+    port = free_port()
+    node = BrainNode(initial_state(), zenoh.open(conf(listen=[f"tcp/127.0.0.1:{port}"])), "hex7", "t3")
+    peer = zenoh.open(conf(connect=[f"tcp/127.0.0.1:{port}"]))
+    walks, stats = [], []
+    subs = [peer.declare_subscriber("hex/hex7/cmd/walk", lambda s: walks.append(json.loads(s.payload.to_bytes()))),
+            peer.declare_subscriber("hex/hex7/brain/stats", lambda s: stats.append(json.loads(s.payload.to_bytes())))]
+    thread = None
+    try:
+        node._step([("mode", {"stamp_ns": 0, "seq": 0, "auto": True, "stopped": False, "reason": "test"})])
+        assert wait_for(lambda: bool(list(peer.liveliness().get("hex/hex7/alive/brain/*", timeout=1.0))))
+        for k in range(1, 41):       # 40 frames while the node's loop is not running
+            r = readings(0.0, 0.0, lidar=1.9)
+            r.update(stamp_ns=k * 40_000_000, seq=k)
+            peer.put("hex/hex7/sensor/ranges", json.dumps(r), congestion_control=zenoh.CongestionControl.BLOCK)
+        assert wait_for(lambda: node.inbox.qsize() >= 40)
+        thread = threading.Thread(target=node.run, daemon=True)
+        thread.start()
+        assert wait_for(lambda: walks and stats and stats[-1].get("skipped", {}).get("sensor_ranges") == 39)
+        time.sleep(0.3)
+        assert [w["stamp_ns"] for w in walks] == [40 * 40_000_000]
+        assert node.inputs["sensor_ranges"] == 1
+        schemas.validate("brain_stats", stats[-1])
+    finally:
+        node.stop()
+        if thread is not None:
+            thread.join(5)
+        node.close()
+        peer.close()
+        del subs
+
+
+def test_newest_only_keeps_every_other_input_in_order():
+    from hexwire.brain.node import newest_only
+    batch = [("sensor_ranges", b"1"), ("mode", b"m"), ("sensor_ranges", b"2"), ("motor_status", b"s"),
+             ("sensor_ranges", b"3"), "query"]
+    kept, skipped = newest_only(batch)
+    assert kept == [("mode", b"m"), ("motor_status", b"s"), ("sensor_ranges", b"3"), "query"]
+    assert skipped == {"sensor_ranges": 2}

@@ -17,8 +17,16 @@ MS = 1_000_000
 STOP_MANUAL = bytes.fromhex("7F 7F 7F 00")
 
 
-def walk(x=0.0, y=0.0, rotation=0.0, source="console", seq=0):
-    return Message("cmd_walk", {"stamp_ns": 0, "seq": seq, "x": x, "y": y, "rotation": rotation, "source": source})
+def walk(x=0.0, y=0.0, rotation=0.0, source="console", seq=0, stamp_ns=None):
+    """A walk command; stamp_ns None: stamped with the edge's clock when it is delivered (fresh)."""
+    return Message("cmd_walk", {"stamp_ns": stamp_ns, "seq": seq, "x": x, "y": y, "rotation": rotation, "source": source})
+
+
+def fresh(item, now_ns):
+    """`item` with a stamp_ns of None stamped `now_ns`, as a commander next to the edge stamps it."""
+    if isinstance(item, Message) and isinstance(item.payload, dict) and item.payload.get("stamp_ns", 0) is None:
+        return Message(item.name, {**item.payload, "stamp_ns": now_ns}, item.role)
+    return item
 
 
 def mode_set(auto, source="console"):
@@ -42,7 +50,7 @@ class Edge:
         end = start + int(seconds * 1e9)
         while self.clock.now_ns() < end:
             now = self.clock.now_ns()
-            inputs = [item for t, _, item in todo if t <= now]
+            inputs = [fresh(item, now) for t, _, item in todo if t <= now]
             todo = [e for e in todo if e[0] > now]
             seen = len(self.motor.received)
             self.out += self.runner.step(inputs)
@@ -131,7 +139,7 @@ def test_deadman_stops_within_deadman_plus_one_poll_period():
     assert stops, "the robot was never stopped"
     poll_period = max(e.cfg.keepalive_ms, 1000 / e.cfg.busy_hz) * MS
     assert last_cmd + e.cfg.deadman_ms * MS <= stops[0] <= last_cmd + e.cfg.deadman_ms * MS + poll_period
-    assert any("deadman: no walk command from the console for 500 ms" in m["reason"] for m in e.published("mode"))
+    assert any("deadman: no fresh walk command from the console for 500 ms" in m["reason"] for m in e.published("mode"))
     assert e.runner.core.errors["deadman_stop"] == 1
 
 
@@ -379,9 +387,9 @@ def test_stop_in_auto_goes_out_first_switches_to_manual_and_holds_every_walk():
     assert sum("the Stop is engaged" in t for t in e.logs()) == 2  # once per source
 
 
-def test_stop_latch_refuses_auto_neutral_and_the_button_until_released():
+def test_stop_latch_refuses_auto_and_neutral_until_released():
     e = Edge()
-    e.run(0.2, at=[(0.0, stop(source="cli")), (0.05, mode_set(True)), (0.1, ButtonPress()),
+    e.run(0.2, at=[(0.0, stop(source="cli")), (0.05, mode_set(True)),
                    (0.12, Message("cmd_neutral", {"stamp_ns": 0, "seq": 0, "source": "console"}))])
     assert e.runner.core.auto is False and e.runner.core.stopped is True
     assert "neutral" not in [name for name, _ in e.motor.received]
@@ -446,11 +454,11 @@ def test_under_the_secure_config_the_senders_role_decides_and_refusals_are_count
     e.run(1.0, at=[(0.1, by("observer", walk(1.0))), (0.2, by("observer", mode_set(True))), (0.3, walk(1.0)),
                    (0.4, by("operator", walk(1.0, source="brain"))), (0.5, by("brain", mode_set(True, "brain")))])
     assert not e.walk_log or all(p == STOP_MANUAL for _, p in e.walk_log)
-    assert not e.runner.core.auto and e.runner.core.last_walk_ns is None
+    assert not e.runner.core.auto and e.runner.core.arbiter.last_walk_ns is None
     errors = e.runner.core.errors
     assert errors["cmd_walk.refused.role"] == 2 and errors["mode_set.refused.role"] == 1  # observer + unmarked
     assert errors["cmd_walk.refused.source_role"] == 1
     assert sum(n for k, n in errors.items() if k.startswith("mode_set.refused.")) == 2  # the brain's too
     assert any("only operator and brain may put cmd_walk" in t for t in e.logs())
     e.run(0.3, at=[(0.0, by("operator", mode_set(True))), (0.1, by("brain", walk(0.8, source="brain")))])
-    assert e.runner.core.auto and e.runner.core.walk == (0.8, 0.0, 0.0) and e.runner.core.walk_source == "brain"
+    assert e.runner.core.auto and e.runner.core.arbiter.walk == (0.8, 0.0, 0.0) and e.runner.core.arbiter.walk_source == "brain"

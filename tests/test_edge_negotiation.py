@@ -34,7 +34,7 @@ class Rig:
             inputs = []
             if walk is not None:
                 x, y, rot = walk
-                inputs = [Message("cmd_walk", {"stamp_ns": 0, "seq": seq, "x": x, "y": y, "rotation": rot,
+                inputs = [Message("cmd_walk", {"stamp_ns": self.clock.now_ns(), "seq": seq, "x": x, "y": y, "rotation": rot,
                                                "source": "console"})]
                 seq += 1
             self.out += self.edge.step(inputs)

@@ -24,7 +24,14 @@ def mode_set(auto: bool) -> Message:
 
 
 def walk(x: float, seq: int = 0) -> Message:
-    return Message("cmd_walk", {"stamp_ns": 0, "seq": seq, "x": x, "y": 0.0, "rotation": 0.0, "source": "console"})
+    """Stamped when it is put (Rig.run): a console next to the edge, on its clock."""
+    return Message("cmd_walk", {"stamp_ns": None, "seq": seq, "x": x, "y": 0.0, "rotation": 0.0, "source": "console"})
+
+
+def stamped(item, t_ns: int):
+    if isinstance(item.payload, dict) and item.payload.get("stamp_ns", 0) is None:
+        return Message(item.name, {**item.payload, "stamp_ns": t_ns}, item.role)
+    return item
 
 
 class Tap:
@@ -58,7 +65,7 @@ class Rig:
         def due() -> list:
             nonlocal todo
             now = self.clock.now_ns()
-            items = [item for t, _, item in todo if t <= now]
+            items = [stamped(item, t) for t, _, item in todo if t <= now]
             todo = [e for e in todo if e[0] > now]
             return items
 

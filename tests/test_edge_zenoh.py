@@ -56,8 +56,8 @@ class Watcher:
             time.sleep(0.01)
         raise AssertionError(f"no {suffix} sample matching within {timeout} s")
 
-    def put(self, name, body):
-        msg = {"stamp_ns": time.monotonic_ns(), "seq": 0, **body}
+    def put(self, name, body, stamp_ns=None):
+        msg = {"stamp_ns": time.monotonic_ns() if stamp_ns is None else stamp_ns, "seq": 0, **body}
         self.session.put(schemas.key(name, "hex1"), schemas.canonical_json(msg))
 
 
@@ -133,6 +133,47 @@ def test_console_walk_moves_in_manual_brain_walk_is_dropped_and_deadman_stops(ed
     assert node.runner.cfg.deadman_ms / 1000 <= t - last_cmd < node.runner.cfg.deadman_ms / 1000 + poll_period + 0.1
     assert motor.walks()[-1] == STOP_MANUAL
     assert node.runner.core.dropped == dropped_before + 1
+
+
+def test_a_stale_walk_over_zenoh_moves_nothing_and_is_counted_in_edge_stats(edge):
+    """A walk computed from a frame 2 s old (as a WiFi stall delivers it) is refused; the stats say so."""
+    node, watcher, motor, _ = edge
+    set_mode(watcher, False)
+    seen = len(motor.walks())
+    for i in range(5):
+        watcher.put("cmd_walk", {"x": 0.9, "y": 0.0, "rotation": 0.0, "source": "console"},
+                    stamp_ns=time.monotonic_ns() - 2_000_000_000)
+    since = time.monotonic()
+    _, stats = watcher.wait_for("edge/stats", lambda m: m["errors"].get("cmd_walk.refused.stale", 0) >= 5,
+                                timeout=5.0, since=since)
+    assert bytes.fromhex("F2 7F 7F 00") not in motor.walks()[seen:]
+    assert not node.runner.core.arbiter.moving
+
+
+def test_edge_stats_counts_the_links_that_open_and_close(edge):
+    node, watcher, motor, endpoint = edge
+    before = dict(node.runner.core.errors)
+    laptop = zenoh.open(zconfig.load(connect=[endpoint]))
+    time.sleep(0.3)
+    laptop.close()
+    since = time.monotonic()
+    _, stats = watcher.wait_for("edge/stats", lambda m: m["errors"].get("link.closed", 0) > before.get("link.closed", 0),
+                                timeout=5.0, since=since)
+    assert stats["errors"]["link.opened"] > before.get("link.opened", 0)
+
+
+def test_the_brain_cannot_release_a_stop_over_zenoh(edge):
+    node, watcher, motor, _ = edge
+    since = time.monotonic()
+    watcher.put("cmd_stop", {"engaged": True, "source": "console"})
+    watcher.wait_for("mode", lambda m: m["stopped"], since=since)
+    watcher.put("cmd_stop", {"engaged": False, "source": "brain"})
+    _, stats = watcher.wait_for("edge/stats", lambda m: m["errors"].get("cmd_stop.refused.release_not_operator", 0) >= 1,
+                                timeout=5.0, since=since)
+    assert node.runner.core.stopped
+    since = time.monotonic()
+    watcher.put("cmd_stop", {"engaged": False, "source": "console"})
+    watcher.wait_for("mode", lambda m: not m["stopped"], since=since)
 
 
 def test_the_commanders_token_going_away_stops_the_robot(edge):

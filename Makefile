@@ -11,11 +11,12 @@ SUDO       := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 APT_PKGS   := gcc-avr avr-libc binutils-avr libcmocka-dev pkg-config make gcc
 APT_PKGS   += chromium  # the console's browser test (headless, driven over its DevTools pipe)
 APT_PKGS   += simavr libsimavr-dev  # the AVR images run under simavr (firmware/hil/, the SPI interrupt budget)
+APT_PKGS   += faketime  # libfaketime: the edge with its clock at 1970 (tests/test_offline_clock.py)
 SCHEMAS    := $(wildcard schemas/*.json)
 
 # ---- set-up --------------------------------------------------------------------------------
-.PHONY: setup apt venv
-setup: apt venv
+.PHONY: setup apt venv toxiproxy
+setup: apt venv toxiproxy
 
 apt: $(BUILD)/.apt-stamp
 $(BUILD)/.apt-stamp: Makefile
@@ -32,6 +33,19 @@ $(VENV)/.stamp: pyproject.toml
 	@$(PY) -m pip install -q --upgrade pip
 	@$(PY) -m pip install -q -e '.[test]'
 	@touch $@
+
+# the link rig's fault proxy (tests/link_rig/), built from the Go module proxy; the version is in the path,
+# so a new version builds once and an existing binary costs nothing
+TOXIPROXY_VERSION := v2.11.0
+TOXIPROXY := $(BUILD)/toxiproxy/$(TOXIPROXY_VERSION)/toxiproxy-server
+toxiproxy: $(TOXIPROXY)
+$(TOXIPROXY):
+	@command -v go >/dev/null || { echo "setup: toxiproxy needs Go (https://go.dev/dl/) on PATH"; exit 1; }
+	@echo "setup: building toxiproxy $(TOXIPROXY_VERSION) into $(@D)"
+	@mkdir -p $(@D)/gobin
+	@GOBIN=$(abspath $(@D))/gobin GOTOOLCHAIN=local GOFLAGS=-buildvcs=false \
+	  go install github.com/Shopify/toxiproxy/v2/cmd/server@$(TOXIPROXY_VERSION)
+	@mv $(@D)/gobin/server $@ && rmdir $(@D)/gobin
 
 # ---- generated C view of schemas/ ----------------------------------------------------------
 $(GEN)/.stamp: $(SCHEMAS) schemas/gen_c.py
@@ -90,7 +104,7 @@ help:
 	@echo "               FIRMWARE=avr: the AVR images under simavr (builds them first)"
 	@echo "make test      every test (C and Python); installs what it needs first"
 	@echo "make firmware  AVR images for the ATmega1284P in build/firmware/, with flash and RAM use"
-	@echo "make setup     apt packages and the .venv (idempotent)"
+	@echo "make setup     apt packages, the .venv and toxiproxy for the link rig (idempotent)"
 	@echo "make wheel     build/dist/hexwire-*.whl: pip install it anywhere (README \"Installing hexwire elsewhere\")"
 	@echo "make recordings  remake the golden recordings in recordings/ (then review and commit them)"
 	@echo "make bless     make recordings, then replay each with --check and print its figures to review"

@@ -5,8 +5,9 @@
 The messages of recordings/training.mcap (about 330 msg/s of a simulated run), at their recorded
 times, written (1) through McapLog with chunks closed every 1 s, 100 ms, 50 ms, 20 ms (file size
 and CPU per message: the price of closing chunks often instead of a journal), and (2) through
-`Recorder`, as `hexwire record` writes: hexwire.payload, 1 s chunks, the side journal (one write
-per message) and an fsync each second, with and without the journal's write; (3) the Foxglove
+`Recorder`, as `hexwire record` writes at a live run's pace: hexwire.payload, 1 s chunks, the side
+journal (one write per message here: at 330 msg/s the recorder takes them one by one; under a flood
+one write per batch) and an fsync each second, with and without the journal's write; (3) the Foxglove
 channels' share (record/foxglove.py): McapLog with 1 s chunks with and without them, with the
 training maze's walls."""
 
@@ -98,7 +99,7 @@ def main() -> int:
         size = os.path.getsize(os.path.join(d, "a.mcap"))
         print(f"Recorder (1 s chunks, journal, fsync each second): {size / 1e6:.2f} MB, "
               f"{cpu / len(recs) * 1e6:.1f} us per message")
-        journal.Journal.append = lambda *_a: None
+        journal.Journal.append_many = lambda *_a: None
         cpu = best_of(args.runs, record)
         print(f"Recorder without the journal's write: {cpu / len(recs) * 1e6:.1f} us per message")
     return 0

@@ -1,6 +1,6 @@
 """Replay speed and recorder throughput. Prints figures; it is not a test.
 
-    .venv/bin/python bench/bench_replay.py [--runs N] [--seconds S] [--no-before] [--replay-only]
+    .venv/bin/python bench/bench_replay.py [--runs N] [--seconds S] [--no-before] [--replay-only | --throughput-only]
 
 1. Replay of each golden recording through the brain's pure core: recorded time over wall time
    (median of N runs), as a multiple of real time: the old path (before) and the present one
@@ -33,7 +33,8 @@ from hexwire.zsession import open_session
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
-RATES = (1_000, 2_000, 5_000, 10_000, 20_000, 40_000, 80_000)
+RATES = (1_000, 2_000, 5_000, 10_000, 15_000, 20_000, 30_000, 40_000, 50_000, 60_000, 70_000, 80_000, 100_000,
+         120_000)
 MESSAGE = {"stamp_ns": 0, "seq": 0, "ir_down": 0.11, "ir_fl": 0.33, "ir_bl": 0.35, "ir_fr": 0.41, "ir_br": 0.4,
            "lidar": 2.7}
 
@@ -143,8 +144,8 @@ def throughput(seconds: float) -> None:
         n += 1
     time.sleep(0.5)
     print(f"  raw zenoh ceiling in this run: {n / seconds:.0f}/s offered, {len(got) / seconds:.0f}/s received")
-    print(f"  recorder sustained with zero loss: {sustained}/s offered "
-          f"({sustained / (len(got) / seconds):.2f} of the raw ceiling)")
+    print(f"  recorder sustained with zero loss: {sustained}/s offered, "
+          f"{sustained / (len(got) / seconds):.2f} of the raw ceiling measured in this run")
     counter.undeclare()
     counter_session.close()
     hub.close()
@@ -156,8 +157,10 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=2.0)
     ap.add_argument("--no-before", action="store_true", help="leave out the replay's before figure (the old path)")
     ap.add_argument("--replay-only", action="store_true", help="only the replay speed, not the recorder's throughput")
+    ap.add_argument("--throughput-only", action="store_true", help="only the recorder's throughput, not the replay")
     args = ap.parse_args()
-    replay_speed(args.runs, before=not args.no_before)
+    if not args.throughput_only:
+        replay_speed(args.runs, before=not args.no_before)
     if not args.replay_only:
         throughput(args.seconds)
 

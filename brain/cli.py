@@ -42,7 +42,8 @@ def run_brain(args) -> int:
     except (ValueError, params.ParamError) as exc:
         return fail(args.command, str(exc))
     try:
-        node = BrainNode(state, open_session(args.zenoh_config), args.robot, args.node_id, save_map=args.save_map)
+        # a client of a robot's router waits for it, however long (hexwire/zsession.py)
+        node = BrainNode(state, open_session(args.zenoh_config, wait=True, who="hexwire brain"), args.robot, args.node_id, save_map=args.save_map)
     except Exception as exc:  # ZenohSessionError names the cause; zenoh's own errors too
         return fail(args.command, f"cannot start the zenoh session: {exc}")
     signal.signal(signal.SIGTERM, lambda *_: node.stop())

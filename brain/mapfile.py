@@ -14,8 +14,6 @@ import math
 import os
 from pathlib import Path
 
-import jsonschema
-
 from hexwire import schemas
 
 from .tilemap import NAMES, Tile, TileMap, edge_key
@@ -31,6 +29,8 @@ class MapFileError(ValueError):
 
 @functools.cache
 def _validator():
+    import jsonschema  # noqa: PLC0415 - only for --map: not held by every brain (issue 26, memory)
+
     schema = schemas.load("map.schema.json")
     cls = jsonschema.validators.validator_for(schema)
     cls.check_schema(schema)

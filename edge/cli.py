@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import logging
 import signal
 
@@ -13,12 +14,15 @@ from hexwire.edge.buses import BusError, open_buses
 from hexwire.edge.clock import MonotonicClock
 from hexwire.edge.node import EdgeNode
 from hexwire.edge.runner import EdgeRunner
-from hexwire.record.recorder import Recorder, default_metadata
 from hexwire.tlsconfig import TlsFileError, prepare
 from hexwire.usage import fail
 from hexwire.zsession import open_session
 
 from .config import EdgeConfig, poll_schedules
+
+# `--record` only: the recorder brings mcap, zstandard and foxglove-sdk (the `edge` extra), which an
+# edge that records nothing neither loads nor needs installed
+RECORDER = "hexwire.record.recorder"
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -74,7 +78,7 @@ def register(sub) -> None:
 
 
 def run_edge(args) -> int:
-
+    rec = importlib.import_module(RECORDER) if args.record else None  # first: a missing package, hexwire.cli names its extra
     logging.basicConfig(level=logging.INFO, format="%(asctime)s edge %(levelname)s %(message)s")
     try:
         # robot.json5 of `hexwire keys` turns zenoh's access control on: then each command's source
@@ -95,7 +99,7 @@ def run_edge(args) -> int:
     clock = MonotonicClock()
     recorder = None
     if args.record:
-        recorder = Recorder(args.record.rstrip("/") + "/", default_metadata(cfg.robot, {"source": "hexwire edge --record",
+        recorder = rec.Recorder(args.record.rstrip("/") + "/", rec.default_metadata(cfg.robot, {"source": "hexwire edge --record",
                             "bus": args.bus, "spi_hz": str(cfg.spi_hz)}), int(args.rotate_mb * 1e6))
     try:
         node = EdgeNode(EdgeRunner(buses, clock, cfg), open_session(args.zenoh_config), args.node_id,

@@ -10,7 +10,10 @@ import importlib
 import sys
 
 from . import __version__
+from .extras import missing_package_message
 from .usage import fail
+
+MISSING_PACKAGE = 1  # exit code of a command whose extra is not installed
 
 # command -> the module whose register(subparsers) adds it
 COMMANDS = {
@@ -49,9 +52,27 @@ def build_parser(commands: list[str]) -> argparse.ArgumentParser:
     for command in commands:
         module = COMMANDS[command]
         if module not in done:
-            importlib.import_module(module).register(sub)
+            try:
+                importlib.import_module(module).register(sub)
+            except ModuleNotFoundError as exc:  # a package of an extra this install lacks
+                why = missing_package_message(exc)
+                if why is None:
+                    raise
+                for name in (c for c, m in COMMANDS.items() if m == module):
+                    _register_missing(sub, name, why)
             done.add(module)
     return parser
+
+
+def _missing(command: str, why: str) -> int:
+    print(f"hexwire {command}: {why}", file=sys.stderr, flush=True)
+    return MISSING_PACKAGE
+
+
+def _register_missing(sub, command: str, why: str) -> None:
+    """`command` in the list, and when run (with any arguments, --help too) one line saying what to install."""
+    p = sub.add_parser(command, help=f"(not installed: {why})", add_help=False)
+    p.set_defaults(run=lambda args: _missing(args.command, why), missing_package=why)
 
 
 def _chosen(parser: argparse.ArgumentParser, args: argparse.Namespace) -> argparse.ArgumentParser:
@@ -69,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     command = _command_of(argv)
     parser = build_parser([command] if command in COMMANDS else list(COMMANDS))
     args, unknown = parser.parse_known_args(argv)
-    if unknown:  # the subcommand's usage, not the top level's
+    if unknown and not getattr(args, "missing_package", None):  # the subcommand's usage, not the top level's
         _chosen(parser, args).error(f"unrecognized arguments: {' '.join(unknown)}")
     if getattr(args, "zenoh_config", None):  # its TLS files, checked before any command starts
         tls = importlib.import_module("hexwire.tlsconfig")  # zenoh and cryptography: only when asked for
@@ -79,7 +100,13 @@ def main(argv: list[str] | None = None) -> int:
             return fail(args.command, str(exc))
         except ValueError:
             pass  # the command reports a config zenoh cannot read in its own words
-    return args.run(args)
+    try:
+        return args.run(args)
+    except ModuleNotFoundError as exc:  # a package a command imports only when it needs it (--record, ...)
+        why = missing_package_message(exc)
+        if why is None:
+            raise
+        return _missing(args.command, why)
 
 
 if __name__ == "__main__":

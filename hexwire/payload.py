@@ -120,6 +120,66 @@ def _decoder() -> json.JSONDecoder:
     return dec
 
 
+def _fast_scanner():
+    """The C scanner with only the hooks that are called rarely (an object's fields, NaN/Infinity):
+    numbers parsed natively and checked after (_numbers_allowed), one per thread."""
+    scan = getattr(_decoders, "scan", None)
+    if scan is None:
+        scan = _decoders.scan = json.scanner.make_scanner(
+            json.JSONDecoder(parse_constant=_constant, object_pairs_hook=_object))
+    return scan
+
+
+def _numbers_allowed(value) -> bool:
+    """Whether every number in a parsed value is within the limits: finite, and an integer within
+    [INT_MIN, INT_MAX] (which has at most 19 digits, MAX_DIGITS)."""
+    t = type(value)
+    if t is dict:
+        values = value.values()
+    elif t is list:
+        values = value
+    elif t is float:
+        return math.isfinite(value)
+    elif t is int:
+        return INT_MIN <= value <= INT_MAX
+    else:
+        return True
+    for v in values:
+        t = type(v)
+        if t is float:
+            if not math.isfinite(v):
+                return False
+        elif t is int:
+            if not INT_MIN <= v <= INT_MAX:
+                return False
+        elif (t is dict or t is list) and not _numbers_allowed(v):
+            return False
+    return True
+
+
+_UNSURE = object()
+_WHITESPACE = " \t\n\r"  # JSON's
+# every integer the range allows has at most MAX_DIGITS digits: else the fast path could pass one the limits refuse
+_FAST = max(len(str(INT_MAX)), len(str(-INT_MIN))) <= MAX_DIGITS
+
+
+def _parse_fast(text: str):
+    """The value parse() gives, through the C scanner without a Python call per number (what made a
+    small message cost twice json.loads), or _UNSURE: then the full path decides, and says why it
+    refuses. Only a value the full path returns equal is returned: the same scanner, grammar and
+    object hook; numbers as float() and int() make them, then held to the same limits; no
+    surrounding whitespace (the full path strips it); any error -> _UNSURE."""
+    if not _FAST or not text or text[0] in _WHITESPACE:
+        return _UNSURE
+    try:
+        value, end = _fast_scanner()(text, 0)
+    except Exception:  # StopIteration, ValueError, PayloadError of the hooks, RecursionError: the full path says
+        return _UNSURE
+    if end != len(text) or not _numbers_allowed(value):
+        return _UNSURE
+    return value
+
+
 def parse(data: bytes | bytearray | memoryview | str) -> Any:
     """The JSON value of a payload, or PayloadError."""
     if isinstance(data, str):
@@ -137,6 +197,9 @@ def parse(data: bytes | bytearray | memoryview | str) -> Any:
     depth = _depth(raw)
     if depth > MAX_DEPTH:
         raise PayloadError("too_deep", f"nested {depth} deep (at most {MAX_DEPTH})")
+    value = _parse_fast(text)
+    if value is not _UNSURE:
+        return value
     try:
         if text.startswith("\ufeff"):  # what json.loads says of it
             raise json.JSONDecodeError("Unexpected UTF-8 BOM (decode using utf-8-sig)", text, 0)

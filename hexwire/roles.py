@@ -17,7 +17,7 @@ Zenoh does not tell a subscriber who put a sample, so the edge's config binds an
 
 from __future__ import annotations
 
-ROLES = ("operator", "observer", "brain", "sim")
+ROLES = ("operator", "observer", "brain", "sim", "recorder")
 
 # seeing hex/<r>/**: subscribing (and to liveliness), getting the samples and the tokens
 _SEE = [("ingress", ("declare_subscriber", "declare_liveliness_subscriber", "liveliness_query"), ("**",)),
@@ -36,14 +36,17 @@ def _writer(keys: tuple[str, ...]) -> list:
 # the edge's input keys: every role may put them through zenoh (an observer's put reaches the edge,
 # which refuses and counts it by role), the router marks each with its role's priority
 COMMAND_KEYS = ("cmd/*", "mode/set")
+# a recorder's files (`hexwire record --serve`, `hexwire record pull`: recordings/list, recordings/file)
+RECORDINGS = "recordings/**"
 
 RIGHTS: dict[str, list] = {
     # every hex/<r>/** sample and token; its commands reach the edge only to be refused there
     "observer": _SEE + _writer(COMMAND_KEYS),
-    # the console, button, stop, tune: drive, switch mode, Stop, read and change the gains
+    # the console, button, stop, tune: drive, switch mode, Stop, read and change the gains, pull the
+    # robot's recordings (`hexwire record pull`)
     "operator": _SEE + _writer(COMMAND_KEYS + ("params/brain",)) + [
-        ("ingress", ("query",), ("params/brain",)),
-        ("egress", ("declare_queryable", "reply"), ("params/brain",)),
+        ("ingress", ("query",), ("params/brain", RECORDINGS)),
+        ("egress", ("declare_queryable", "reply"), ("params/brain", RECORDINGS)),
         ("ingress", ("liveliness_token",), ("alive/console/*", "alive/recorder/*", "alive/run/*")),
     ],
     # walk commands, the Stop, its own outputs and the gains' queryable
@@ -54,6 +57,15 @@ RIGHTS: dict[str, list] = {
     ],
     # the simulator's true pose (a simulated robot with the secure config: tests, demos)
     "sim": _SEE + _writer(COMMAND_KEYS + ("sim/truth",)),
+    # the recorder on the robot's Pi (deploy/hexwire-recorder.service): records everything, asks the
+    # brain's gains for its metadata, serves its closed files to the operators; it moves nothing
+    "recorder": _SEE + _writer(COMMAND_KEYS) + [
+        ("ingress", ("query",), ("params/brain",)),
+        ("egress", ("declare_queryable", "reply"), ("params/brain",)),
+        ("ingress", ("liveliness_token",), ("alive/recorder/*",)),
+        ("ingress", ("declare_queryable", "reply"), (RECORDINGS,)),
+        ("egress", ("query",), (RECORDINGS,)),
+    ],
 }
 
 # the `source` values each role's programs put in their commands
@@ -72,7 +84,7 @@ def allowed_sources(name: str) -> frozenset[str]:
 # the priority the edge's router gives each role's commands (hexwire's own publishers all use
 # zenoh's default, "data", which no role has: a command still at "data" came from no role's id)
 ROLE_PRIORITY = {"operator": "interactive_high", "brain": "interactive_low", "observer": "background",
-                 "sim": "data_low"}
+                 "sim": "data_low", "recorder": "data_high"}
 PRIORITY_ROLE = {p: r for r, p in ROLE_PRIORITY.items()}
 # zenoh's priorities by number (int(zenoh.Priority.X), as a sample carries it)
 PRIORITIES = {"real_time": 1, "interactive_high": 2, "interactive_low": 3, "data_high": 4, "data": 5, "data_low": 6,

@@ -10,10 +10,12 @@ import math
 import os
 import re
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import jsonschema
 import jsonschema_rs
+
+if TYPE_CHECKING:
+    import jsonschema
 
 
 def schemas_dir() -> Path:
@@ -85,6 +87,10 @@ class MessageError(ValueError):
 
 @functools.cache
 def _validator(schema_name: str) -> jsonschema.protocols.Validator:
+    # jsonschema (with referencing, rpds, attrs: about 8 MB a process) only explains what the compiled
+    # validator refuses: loaded at the first refusal, not by every process on the Pi (issue 26)
+    import jsonschema  # noqa: PLC0415
+
     schema = load(f"zenoh/{schema_name}.schema.json")
     cls = jsonschema.validators.validator_for(schema)
     cls.check_schema(schema)

@@ -3,10 +3,14 @@
 A config written by `hexwire keys` names its files relative to its own folder; `prepare` reads the
 config, resolves those names against that folder (zenoh alone would take them from the working
 directory) and checks each file: it exists and is a readable file, parses (a PEM certificate or
-private key), the certificate is valid now (neither expired nor not yet valid), is signed by the
-config's root CA, matches its private key, and is not revoked in the keys.json that `hexwire keys`
+private key), the certificate has not expired, is signed by the config's root CA, matches its private key, and is not revoked in the keys.json that `hexwire keys`
 keeps beside the config. The first failure is a TlsFileError naming the file and the reason; the
 command line turns it into `hexwire <command>: <file>: <reason>`, exit code 2.
+
+A certificate not valid yet by this machine's clock is only a warning (logged once per file): a Pi
+without a real-time clock reads 1970 until NTP answers, and refusing then would leave the edge in a
+restart loop. `hexwire keys` makes certificates valid from 1970 (keys/pki.py), so a clock that is
+wrong that way changes nothing for them.
 
 Zenoh has no certificate revocation list to rely on: a revoked certificate is refused here (by its
 own holder's hexwire) and by the edge's access control, from which `hexwire keys revoke` takes its
@@ -16,6 +20,7 @@ from __future__ import annotations
 
 import datetime as dt
 import json
+import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,6 +33,8 @@ TLS = "transport/link/tls"
 CERT_KEYS = ("root_ca_certificate", "listen_certificate", "listen_private_key", "connect_certificate",
              "connect_private_key")
 STATE_FILE = "keys.json"
+log = logging.getLogger("hexwire.tls")
+_warned: set[str] = set()  # the files whose not-before was logged (hexwire/cli.py checks them, then the command)
 
 
 class TlsFileError(ValueError):
@@ -89,8 +96,13 @@ def common_name(cert: x509.Certificate) -> str:
 def _check_dates(path: Path, cert: x509.Certificate, now: dt.datetime) -> None:
     if now > cert.not_valid_after_utc:
         raise TlsFileError(path, f"certificate expired on {cert.not_valid_after_utc:%Y-%m-%d %H:%M} UTC")
-    if now < cert.not_valid_before_utc:
-        raise TlsFileError(path, f"certificate not valid before {cert.not_valid_before_utc:%Y-%m-%d %H:%M} UTC")
+    if now < cert.not_valid_before_utc and str(path) not in _warned:
+        _warned.add(str(path))
+        log.warning("%s: certificate not valid before %s UTC, and this machine's clock reads %s UTC: going on (a Pi "
+                    "without a real-time clock reads 1970 until NTP answers); until the clock is set, this "
+                    "machine's TLS refuses the certificates of its peers that are not valid yet by it (`hexwire "
+                    "keys` issues them valid from 1970)",
+                    path, f"{cert.not_valid_before_utc:%Y-%m-%d %H:%M}", f"{now:%Y-%m-%d %H:%M}")
 
 
 def _revoked_serials(folder: Path) -> dict[int, str]:

@@ -19,6 +19,11 @@ from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
 CA_DAYS = 3650
 LEAF_DAYS = 825
+# every certificate is valid from the epoch: a Pi without a real-time clock reads 1970 (or the time
+# fake-hwclock saved at its last shutdown) until NTP answers, and the edge's TLS (rustls) judges the
+# laptops' certificates by that clock; valid from the day of issue, they would be "not valid yet"
+# and every laptop refused (keys/README.md, "Validity")
+NOT_BEFORE = dt.datetime(1970, 1, 1, tzinfo=dt.timezone.utc)
 
 
 def new_key() -> ec.EllipticCurvePrivateKey:
@@ -55,7 +60,7 @@ def make_ca(robot: str, key: ec.EllipticCurvePrivateKey, now: dt.datetime | None
     pub = key.public_key()
     return (x509.CertificateBuilder().subject_name(name).issuer_name(name).public_key(pub)
             .serial_number(x509.random_serial_number())
-            .not_valid_before(now - dt.timedelta(minutes=5)).not_valid_after(now + dt.timedelta(days=CA_DAYS))
+            .not_valid_before(NOT_BEFORE).not_valid_after(now + dt.timedelta(days=CA_DAYS))
             .add_extension(x509.BasicConstraints(ca=True, path_length=0), critical=True)
             .add_extension(x509.KeyUsage(digital_signature=True, key_cert_sign=True, crl_sign=True,
                                          content_commitment=False, key_encipherment=False, data_encipherment=False,
@@ -75,9 +80,9 @@ def make_leaf(robot: str, cn: str, key: ec.EllipticCurvePrivateKey, ca_cert: x50
               ca_key: ec.EllipticCurvePrivateKey, hosts: list[str] = (), not_before: dt.datetime | None = None,
               not_after: dt.datetime | None = None) -> x509.Certificate:
     """A certificate for `cn`, signed by the CA, good as a TLS server (with `hosts` as SANs) and
-    as a TLS client; the validity may be given (the tests make expired ones)."""
+    as a TLS client, valid from NOT_BEFORE; the validity may be given (the tests make expired ones)."""
     now = dt.datetime.now(dt.timezone.utc)
-    not_before = not_before or now - dt.timedelta(minutes=5)
+    not_before = not_before or NOT_BEFORE
     not_after = not_after or now + dt.timedelta(days=LEAF_DAYS)
     pub = key.public_key()
     b = (x509.CertificateBuilder().subject_name(_name(cn, robot)).issuer_name(ca_cert.subject).public_key(pub)

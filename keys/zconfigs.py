@@ -11,6 +11,25 @@ import json
 
 from hexwire.roles import COMMAND_KEYS, RIGHTS, ROLE_PRIORITY, ROLES, zid_slots
 
+# The link's liveness and reconnection, the same on both ends (keys/README.md, "Link timing"): a
+# link silent for LEASE_MS is closed (keep-alives every LEASE_MS / KEEP_ALIVE when nothing else is
+# sent); a client then tries again at once and every RETRY_MS after (250 ms, doubling to 1 s), each
+# attempt (TCP, TLS, zenoh's handshake) given OPEN_TIMEOUT_MS; a one-shot command waits
+# CONNECT_TIMEOUT_MS for the robot at its start (the brain, the console and the recorder, as long
+# as it takes: hexwire/zsession.py).
+LEASE_MS = 5000
+KEEP_ALIVE = 4
+OPEN_TIMEOUT_MS = 4000
+RETRY_MS = {"period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 2}
+CONNECT_TIMEOUT_MS = 10000
+SIM_CONNECT_TIMEOUT_MS = 30000  # the simulator starts before the edge, which needs its SPI bus first
+
+
+def transport(tls: dict) -> dict:
+    """The transport section of both ends: TLS only, with the link timing above."""
+    return {"unicast": {"open_timeout": OPEN_TIMEOUT_MS},
+            "link": {"tx": {"lease": LEASE_MS, "keep_alive": KEEP_ALIVE}, "protocols": ["tls"], "tls": tls}}
+
 
 def access_control(robot: str, members: dict[str, list[tuple[str, str]]]) -> dict:
     """The edge's access_control section: `members` maps a role to the (certificate common name,
@@ -57,14 +76,14 @@ def robot_config(robot: str, listen: str, members: dict[str, list[tuple[str, str
         "listen": {"endpoints": [listen]},
         "connect": {"endpoints": []},
         "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}},
-        "transport": {"link": {"protocols": ["tls"], "tls": {
+        "transport": transport({
             "root_ca_certificate": "ca.pem",
             "listen_certificate": f"{robot}.pem",
             "listen_private_key": f"{robot}.key",
             "enable_mtls": True,
             "verify_name_on_connect": True,
             "close_link_on_expiration": True,
-        }}},
+        }),
         "access_control": access_control(robot, members),
         "qos": {"network": role_marks(robot, members)},
     }
@@ -73,23 +92,21 @@ def robot_config(robot: str, listen: str, members: dict[str, list[tuple[str, str
 def client_config(name: str, connect: str, role: str = "operator", zid: str | None = None) -> dict:
     """`zid`: the certificate's first zenoh id (hexwire takes the next ones of it when that one is
     in use by another process with the same certificate: hexwire/zsession.py)."""
-    # the simulator serves the SPI bus the edge needs at its start, so it starts first and waits
-    # for the edge's router (up to 30 s); every other client fails at once when the edge is not there
-    wait = {"timeout_ms": 30000} if role == "sim" else {}
+    wait = SIM_CONNECT_TIMEOUT_MS if role == "sim" else CONNECT_TIMEOUT_MS
     return {
         **({"id": zid} if zid else {}),
         "mode": "client",
-        "connect": {"endpoints": [connect], **wait},
+        "connect": {"endpoints": [connect], "timeout_ms": wait, "exit_on_failure": True, "retry": dict(RETRY_MS)},
         "listen": {"endpoints": []},
         "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}},
-        "transport": {"link": {"protocols": ["tls"], "tls": {
+        "transport": transport({
             "root_ca_certificate": "ca.pem",
             "connect_certificate": f"{name}.pem",
             "connect_private_key": f"{name}.key",
             "enable_mtls": True,  # without it zenoh sends no client certificate
             "verify_name_on_connect": True,
             "close_link_on_expiration": True,
-        }}},
+        }),
     }
 
 

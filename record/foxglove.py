@@ -71,7 +71,7 @@ def _yaw(heading: float) -> Quaternion:
     return Quaternion(x=0.0, y=0.0, z=math.sin(heading / 2), w=math.cos(heading / 2))
 
 
-def _colour(rgb, a: float = 1.0) -> Color:
+def colour(rgb, a: float = 1.0) -> Color:
     return Color(r=rgb[0], g=rgb[1], b=rgb[2], a=a)
 
 
@@ -99,20 +99,23 @@ def transform(truth: dict, time_ns: int) -> FrameTransform:
                           rotation=_yaw(float(truth["heading"])))
 
 
+def ray(m: Mount, r: float) -> tuple[tuple, tuple]:
+    """(start, end) in base_link of a range r measured by the sensor mounted at m."""
+    start = (m.x, m.y, SENSOR_Z_M)
+    if m.down:
+        end = (m.x, m.y, SENSOR_Z_M - float(r))
+    else:
+        end = (m.x + float(r) * math.cos(m.yaw), m.y + float(r) * math.sin(m.yaw), SENSOR_Z_M)
+    return start, tuple(round(v, 4) for v in end)  # 0.1 mm: smaller zstd chunks, nothing lost to see
+
+
 def ray_ends(ranges: dict, sensor_mounts: dict[str, Mount]) -> dict[str, tuple[tuple, tuple]]:
     """field -> (start, end) in base_link of each range measured (null or the LIDAR's no echo: no ray)."""
     out = {}
     for name in RANGES:
         r = measured(name, ranges.get(name))
-        if r is None:
-            continue
-        m = sensor_mounts[name]
-        start = (m.x, m.y, SENSOR_Z_M)
-        if m.down:
-            end = (m.x, m.y, SENSOR_Z_M - float(r))
-        else:
-            end = (m.x + float(r) * math.cos(m.yaw), m.y + float(r) * math.sin(m.yaw), SENSOR_Z_M)
-        out[name] = (start, tuple(round(v, 4) for v in end))  # 0.1 mm: smaller zstd chunks, nothing lost to see
+        if r is not None:
+            out[name] = ray(sensor_mounts[name], r)
     return out
 
 
@@ -120,7 +123,7 @@ def rays(ranges: dict, time_ns: int, sensor_mounts: dict[str, Mount]) -> SceneUp
     """sensor/ranges -> one entity `rays` in base_link (frame-locked), a line per range measured."""
     lines = [LinePrimitive(type=LinePrimitiveLineType.LineStrip, thickness=RAY_THICKNESS_M, scale_invariant=False,
                            points=[Point3(x=a[0], y=a[1], z=a[2]), Point3(x=b[0], y=b[1], z=b[2])],
-                           color=_colour(RAY_COLOURS[name]))
+                           color=colour(RAY_COLOURS[name]))
              for name, (a, b) in ray_ends(ranges, sensor_mounts).items()]
     return SceneUpdate(entities=[SceneEntity(timestamp=stamp(time_ns), frame_id=BASE_LINK, id="rays",
                                              frame_locked=True, lines=lines)])
@@ -176,14 +179,20 @@ class Mapper:
         """The scene again with the next message of each robot (live: a client has just subscribed)."""
         self._scene_at.clear()
 
+    def scene_due(self, robot: str, time_ns: int) -> bool:
+        """Whether a message of `robot` at time_ns brings the scene (noted as sent if so)."""
+        last = self._scene_at.get(robot)
+        if last is None or time_ns - last >= SCENE_EVERY_NS:
+            self._scene_at[robot] = time_ns
+            return True
+        return False
+
     def map(self, name: str | None, robot: str | None, message: dict | None, time_ns: int) -> list[tuple[str, object]]:
         """(topic, message) pairs; nothing for a message that is not mapped or is malformed."""
         if robot is None or message is None:
             return []
         out = []
-        last = self._scene_at.get(robot)
-        if last is None or time_ns - last >= SCENE_EVERY_NS:
-            self._scene_at[robot] = time_ns
+        if self.scene_due(robot, time_ns):
             out.append((topic(robot, "scene"), scene(time_ns, self.walls, self._footprint)))
         try:
             if name == "sim_truth":

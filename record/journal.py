@@ -1,6 +1,7 @@
-"""The recorder's side journal: every message, the moment it is written to the MCAP file's open
-chunk, is also appended to `<file>.journal` with one write() (no buffering in this process), so
-a kill -9 loses only what had not reached the recorder yet. The journal is emptied each time the
+"""The recorder's side journal: every message the recorder takes is appended to `<file>.journal`
+before it goes to the MCAP file's open chunk, with one write() for all the messages taken at once
+(recorder.py takes what its inbox holds, a batch; no buffering in this process beyond it), so a
+kill -9 loses only what had not reached the recorder yet. The journal is emptied each time the
 MCAP file's chunks have all been handed to the OS, and removed when the file is finished; so it
 holds at most the messages of the last flush period. `hexwire record --recover` reads it after
 the file's complete chunks and adds the messages they lack.
@@ -44,12 +45,24 @@ class Journal:
     def __init__(self, path: str):
         self.path = path
         self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        self._keys: dict[str, bytes] = {}  # key -> its UTF-8, made once
         _write_all(self._fd, MAGIC)
 
     def append(self, index: int, log_time_ns: int, key: str, data: bytes) -> None:
-        k = key.encode()
-        entry = _HEAD.pack(len(data), len(k), index, log_time_ns) + k + data
-        _write_all(self._fd, entry + _CRC.pack(zlib.crc32(entry)))
+        self.append_many(index, [(key, data, log_time_ns)])
+
+    def append_many(self, first_index: int, messages) -> None:
+        """Messages (key, payload, log time) with indexes first_index, first_index + 1, ..., in one write()."""
+        out = bytearray()
+        keys = self._keys
+        for i, (key, data, log_time_ns) in enumerate(messages, first_index):
+            k = keys.get(key)
+            if k is None:
+                k = keys[key] = key.encode()
+            entry = _HEAD.pack(len(data), len(k), i, log_time_ns) + k + data
+            out += entry
+            out += _CRC.pack(zlib.crc32(entry))
+        _write_all(self._fd, out)
 
     def reset(self) -> None:
         """Empty it: everything it held is in the MCAP file's complete chunks."""

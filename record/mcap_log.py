@@ -18,10 +18,10 @@ from collections import Counter
 from typing import BinaryIO
 
 from mcap.records import Channel, Schema
-from mcap.writer import CompressionType, Writer
 
 from hexwire import __version__, payload, schemas
-from hexwire.record import foxglove
+from hexwire.record import foxglove, foxglove_protobuf
+from hexwire.record.mcap_writer import ChunkedWriter
 
 CHUNK_SIZE = 256 * 1024
 FOXGLOVE_ENCODING = "protobuf"             # the Foxglove channels (foxglove.py), topics under /foxglove/
@@ -60,7 +60,7 @@ class McapLog:
     def __init__(self, stream: BinaryIO, metadata: dict[str, str] | None, library: str | None = None,
                  walls: list | None = None, foxglove_on: bool = True):
         self._stream = stream
-        self._w = Writer(stream, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
+        self._w = ChunkedWriter(stream, CHUNK_SIZE)
         self._w.start(profile="", library=library or f"hexwire {__version__}")
         if metadata is not None:
             self.add_metadata("hexwire", metadata)
@@ -70,9 +70,11 @@ class McapLog:
         self._raw_of: dict[int, str] = {}              # raw channel id -> "<key> <reason>"
         self.refused: Counter = Counter()              # "<key> <reason>" -> messages written
         self.messages = 0
-        self._mapper = foxglove.Mapper(walls) if foxglove_on else None
+        self._mapper = foxglove_protobuf.Mapper(walls) if foxglove_on else None
         self._fox_channels: dict[str, int] = {}        # Foxglove topic -> channel id
-        self._key_of: dict[str, tuple[str, str | None] | None] = {}  # key -> (key-table name, robot)
+        self._fox_ids: set[int] = set()
+        # key -> (its JSON channel, its Foxglove mapping or None), made at the key's first message
+        self._keys: dict[str, tuple[int, object]] = {}
         self.foxglove_messages = 0
 
     def add_metadata(self, name: str, data: dict) -> None:
@@ -101,33 +103,40 @@ class McapLog:
             self._raw_of[cid] = f"{key} {reason}"
         return self._raw_channels[(key, reason)]
 
+    def _key(self, key: str) -> tuple[int, object]:
+        found = schemas.match_key(key)
+        mapping = self._mapper.encoder(found[0]["name"], found[1].get("robot")) if found and self._mapper else None
+        state = self._keys[key] = (self._json_channel(key), mapping)
+        return state
+
     def write(self, key: str, data: bytes, log_time_ns: int) -> tuple[str, str] | None:
         """Writes one message; returns (reason, detail) when it went to a raw channel, else None."""
+        if type(data) is not bytes:
+            data = bytes(data)
         message, reason, detail = classify(data)
         if message is None:
-            self.add(self._raw_channel(key, reason), log_time_ns, bytes(data), log_time_ns, 0)
+            self.add(self._raw_channel(key, reason), log_time_ns, data, log_time_ns, 0)
             return reason, detail
         stamp, seq = message.get("stamp_ns"), message.get("seq")
         publish = stamp if isinstance(stamp, int) and 0 <= stamp < 2**64 else log_time_ns
         sequence = seq & 0xFFFFFFFF if isinstance(seq, int) and seq >= 0 else 0
-        self.add(self._json_channel(key), log_time_ns, bytes(data), publish, sequence)
-        if self._mapper is not None:
-            if key not in self._key_of:  # the key table's name and the robot of a key, looked up once
-                found = schemas.match_key(key)
-                self._key_of[key] = (found[0]["name"], found[1].get("robot")) if found else None
-            found = self._key_of[key]
-            if found:
-                for topic, msg in self._mapper.map(found[0], found[1], message, log_time_ns):
-                    self._w.add_message(self._fox_channel(topic, msg), log_time_ns, msg.encode(), log_time_ns, 0)
-                    self.foxglove_messages += 1
+        channel, mapping = self._keys.get(key) or self._key(key)
+        add = self._w.add_message
+        add(channel, log_time_ns, data, publish, sequence)
+        self.messages += 1
+        if mapping is not None:
+            for topic, kind, encoded in mapping(message, log_time_ns):
+                add(self._fox_channels.get(topic) or self._fox_channel(topic, kind), log_time_ns, encoded, log_time_ns, 0)
+                self.foxglove_messages += 1
         return None
 
-    def _fox_channel(self, topic: str, msg) -> int:
+    def _fox_channel(self, topic: str, kind) -> int:
         if topic not in self._fox_channels:
-            schema = msg.get_schema()
+            schema = kind.get_schema()
             if schema.name not in self._schema_ids:
                 self._schema_ids[schema.name] = self._w.register_schema(schema.name, schema.encoding, schema.data)
             self._fox_channels[topic] = self._w.register_channel(topic, FOXGLOVE_ENCODING, self._schema_ids[schema.name])
+            self._fox_ids.add(self._fox_channels[topic])
         return self._fox_channels[topic]
 
     def add(self, channel_id: int, log_time_ns: int, data: bytes, publish_time_ns: int, sequence: int) -> None:
@@ -155,15 +164,12 @@ class McapLog:
                 self._json_channels.setdefault(c.topic, new)
             elif foxglove.is_foxglove_topic(c.topic):
                 self._fox_channels.setdefault(c.topic, new)
+                self._fox_ids.add(new)
             else:  # a raw channel; one of an older recorder has the key as topic and no reason
                 key, reason = c.metadata.get("key", c.topic), c.metadata.get("reason", NOT_OBJECT)
                 self._raw_channels.setdefault((key, reason), new)
                 self._raw_of[new] = f"{key} {reason}"
         return out
-
-    @property
-    def _fox_ids(self):
-        return self._fox_channels.values()
 
     @property
     def channels(self) -> int:
@@ -172,7 +178,6 @@ class McapLog:
     def flush(self) -> None:
         """Close the open chunk and hand everything to the OS (no fsync)."""
         self._w.flush()
-        self._stream.flush()
 
     def finish(self, extra_metadata: dict[str, dict] | None = None) -> None:
         for name, data in (extra_metadata or {}).items():

@@ -1,11 +1,22 @@
 """The simulator: the robot in a maze with both firmwares in the loop (hexwire.sim).
 
 `Simulator` is the in-process fast mode; `hexwire sim` (sim/cli.py) serves it on the virtual SPI
-bus in real time."""
+bus in real time.
+
+`Simulator` and `SimError` are loaded on first use (PEP 562), so a module that needs only the maze
+files (hexwire.sim.maze: `hexwire record` finds a maze's walls with it, on the Pi too) does not
+load the simulator and numpy (issue 26: the Pi's memory, and an install without the laptop extra)."""
+
+import importlib
 
 from .maze import Maze, MazeError
 from .maze import load as load_maze
 from .maze import parse as parse_maze
-from .simulator import SimError, Simulator
 
 __all__ = ["Maze", "MazeError", "SimError", "Simulator", "load_maze", "parse_maze"]
+
+
+def __getattr__(name: str):
+    if name in ("Simulator", "SimError"):
+        return getattr(importlib.import_module(f"{__name__}.simulator"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

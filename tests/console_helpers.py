@@ -7,6 +7,7 @@ import http.client
 import json
 import queue
 import socket
+import threading
 import time
 
 import zenoh
@@ -27,10 +28,15 @@ def ranges(seq: int = 0, **values) -> dict:
     return schemas.validate("sensor_ranges", msg)
 
 
-class Robotside:
-    """A zenoh session standing in for the edge: publishes telemetry, collects what the console sends."""
+STREAM_HZ = 25   # the edge publishes sensor frames at 25 Hz: without them the console calls the link lost
 
-    def __init__(self, robot: str = "hex1", edge_token: bool = False):
+
+class Robotside:
+    """A zenoh session standing in for the edge: publishes telemetry, collects what the console sends.
+    With stream, it keeps publishing sensor/corridor at STREAM_HZ as an edge does (the page does not
+    show it; the console's link health counts it), until pause_stream() or close()."""
+
+    def __init__(self, robot: str = "hex1", edge_token: bool = False, stream: bool = False):
         self.robot = robot
         self.session = open_session()  # first on the private hub port: the hub
         # the edge's liveliness token, as the real edge holds it (the page shows the mode only while it is there)
@@ -39,6 +45,19 @@ class Robotside:
         self.got: dict[str, queue.SimpleQueue] = {n: queue.SimpleQueue() for n in
                                                   ("cmd_walk", "mode_set", "cmd_neutral", "cmd_servo_speed", "cmd_stop")}
         self._subs = [self.session.declare_subscriber(schemas.key(n, robot), self._collect(n)) for n in self.got]
+        self.streaming = threading.Event()
+        self._closing = threading.Event()
+        self._stream = threading.Thread(target=self._keep_streaming, daemon=True) if stream else None
+        if stream:
+            self.streaming.set()
+            self._stream.start()
+
+    def _keep_streaming(self) -> None:
+        seq = 0
+        while not self._closing.wait(1 / STREAM_HZ):
+            if self.streaming.is_set():
+                self.put("sensor_corridor", {"stamp_ns": 1, "seq": seq, "lidar": 1.0, "down": 0.1, "left": 0.3, "right": 0.3})
+                seq += 1
 
     def _collect(self, name):
         return lambda s: self.got[name].put(json.loads(s.payload.to_bytes()))
@@ -65,6 +84,9 @@ class Robotside:
                 return out
 
     def close(self) -> None:
+        self._closing.set()
+        if self._stream is not None:
+            self._stream.join(2)
         if self.token is not None:
             self.token.undeclare()
         for s in self._subs:
@@ -73,10 +95,11 @@ class Robotside:
 
 
 class ServedConsole:
-    def __init__(self, robot: str = "hex1", maze: str | None = None, recordings: str | None = None):
+    def __init__(self, robot: str = "hex1", maze: str | None = None, recordings: str | None = None, tokens=None,
+                 run_control: str | None = None):
         self.session = open_session()
         self.console = Console(self.session, robot, maze_view(maze) if maze else None, node_id="test")
-        self.server = ConsoleServer(self.console, "127.0.0.1", 0, recordings)
+        self.server = ConsoleServer(self.console, "127.0.0.1", 0, recordings, tokens, run_control)
         self.server.start()
         self.port = self.server.server_address[1]
         self.url = self.server.url
@@ -86,7 +109,8 @@ class ServedConsole:
         data = body if isinstance(body, bytes) else json.dumps(body).encode()
         conn.request("POST", path, data, {"Content-Type": "application/json", **(headers or {})})
         r = conn.getresponse()
-        out = (r.status, json.loads(r.read()))
+        raw = r.read()
+        out = (r.status, json.loads(raw) if raw else {})
         conn.close()
         return out
 

@@ -30,6 +30,8 @@ class LiveConsole:
     browser: Browser
     url: str
     line: str                # the first line `hexwire run` printed (the console's address)
+    out: str = ""            # after the stack stopped: the rest of its stdout and its stderr
+    err: str = ""
 
 
 @contextlib.contextmanager
@@ -47,7 +49,7 @@ def live_console(tmp_path, monkeypatch, *run_args: str, watch: bool = True, comm
                              "--record-dir", str(tmp_path / "rec")],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=dict(os.environ, PYTHONUNBUFFERED="1"))
-    session = watcher = browser = None
+    session = watcher = browser = live = None
     commanders = commanders if commanders is not None else []
     try:
         line = proc.stdout.readline()
@@ -61,9 +63,12 @@ def live_console(tmp_path, monkeypatch, *run_args: str, watch: bool = True, comm
                  timeout=15, what="the page connected")
         if watcher:
             wait_for(lambda: watcher.truth, timeout=10, what="the simulator's truth")
-        yield LiveConsole(proc, session, watcher, browser, found[1], line)
+        live = LiveConsole(proc, session, watcher, browser, found[1], line)
+        yield live
     finally:
         if browser:
             browser.close()
         code, err = shut_down(proc, session, watcher, commanders)
+        if live is not None:
+            live.err = err
     assert code == 0, err[-3000:]

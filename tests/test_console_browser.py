@@ -142,7 +142,7 @@ def page(tmp_path_factory):
         pytest.fail(f"{CHROMIUM} is missing: `make setup` installs the Debian package chromium")
     with pytest.MonkeyPatch.context() as mp:
         use_private_hub(mp)
-        robot = Robotside(edge_token=True)
+        robot = Robotside(edge_token=True, stream=True)
         served = ServedConsole(maze=str(MAZES / "l-turn.maze"))
         wait_for(lambda: {"console", "edge"} <= set(served.console.hub.alive_view()), what="the liveliness tokens")
         time.sleep(0.3)

@@ -61,7 +61,7 @@ def station(tmp_path_factory):
         pytest.fail(f"{CHROMIUM} is missing: `make setup` installs the Debian package chromium")
     with pytest.MonkeyPatch.context() as mp:
         use_private_hub(mp)
-        robot = Robotside()
+        robot = Robotside(stream=True)
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         brain = subprocess.Popen([sys.executable, "-m", "hexwire.cli", "brain", "--robot", "hex1"], env=env,
                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

@@ -55,6 +55,9 @@ def served(tmp_path_factory):
     data = CORRIDOR.read_bytes()
     (folder / "truncated.mcap").write_bytes(data[: len(data) // 2])
     (folder / "readme.txt").write_text("not listed")
+    (folder / "live").mkdir()   # hexwire run's recordings/live/
+    shutil.copy(CORRIDOR, folder / "live" / "hexwire-20260101-000000-000.mcap")
+    (folder / "live" / "hexwire-20260101-000100-000.mcap").write_bytes(data[: len(data) // 3])  # a run still recording
     with pytest.MonkeyPatch.context() as mp:
         use_private_hub(mp)
         robot = Robotside(edge_token=True)
@@ -75,7 +78,12 @@ def test_the_folder_s_recordings_are_listed(served):
     status, answer = get_json(served, "/api/recordings")
     assert status == 200
     by = {f["name"]: f for f in answer["recordings"]}
-    assert set(by) == {"corridor.mcap", "tampered.mcap", "notes.mcap", "truncated.mcap"}
+    assert set(by) == {"corridor.mcap", "tampered.mcap", "notes.mcap", "truncated.mcap",
+                       "live/hexwire-20260101-000000-000.mcap", "live/hexwire-20260101-000100-000.mcap"}
+    assert [f["name"] for f in answer["recordings"]][-2:] == ["live/hexwire-20260101-000100-000.mcap",
+                                                               "live/hexwire-20260101-000000-000.mcap"]  # newest first
+    assert by["live/hexwire-20260101-000000-000.mcap"]["maze"] == "corridor"
+    assert "not a readable MCAP file" in by["live/hexwire-20260101-000100-000.mcap"]["error"]
     c = by["corridor.mcap"]
     assert c["size"] == CORRIDOR.stat().st_size and c["robot"] == "hex1" and c["maze"] == "corridor"
     golden = load(str(CORRIDOR))
@@ -103,6 +111,12 @@ def test_a_golden_loads_bounded_with_zero_divergences_and_is_cached(served):
     assert again == doc and time.monotonic() - t0 < first  # deterministic, and from the cache
 
 
+def test_a_live_recording_replays_like_any_other(served):
+    status, doc = get_json(served, "/api/replay?file=" + urllib.parse.quote("live/hexwire-20260101-000000-000.mcap"))
+    assert status == 200, doc
+    assert doc["file"] == "live/hexwire-20260101-000000-000.mcap" and doc["divergence_count"] == 0 and doc["compared"] > 500
+
+
 def test_a_tampered_output_is_a_divergence_with_both_values(served):
     status, doc = get_json(served, "/api/replay?file=tampered.mcap")
     assert status == 200, doc
@@ -113,10 +127,13 @@ def test_a_tampered_output_is_a_divergence_with_both_values(served):
 
 
 @pytest.mark.parametrize("name, status, says", [
-    ("../x.mcap", 400, "no folder, no '..'"),
-    ("/etc/passwd", 400, "no folder"),
-    ("%2Fetc%2Fpasswd", 400, "no folder"),
-    ("..%2F..%2Frecordings%2Fcorridor.mcap", 400, "no folder"),
+    ("../x.mcap", 400, "no other folder, no '..'"),
+    ("/etc/passwd", 400, "no other folder"),
+    ("%2Fetc%2Fpasswd", 400, "no other folder"),
+    ("..%2F..%2Frecordings%2Fcorridor.mcap", 400, "no other folder"),
+    ("live/..%2Fcorridor.mcap", 400, "no other folder"),
+    ("live/sub%2Fx.mcap", 400, "no other folder"),
+    ("live/missing.mcap", 404, "no such recording"),
     ("readme.txt", 400, "not an MCAP recording"),
     ("missing.mcap", 404, "no such recording"),
     ("notes.mcap", 422, "not a readable MCAP file"),
@@ -125,7 +142,7 @@ def test_a_tampered_output_is_a_divergence_with_both_values(served):
 def test_a_bad_file_is_refused_with_a_clear_error_and_the_console_still_serves(served, name, status, says):
     got, answer = get_json(served, f"/api/replay?file={name}")
     assert got == status and says in answer["error"], answer
-    assert "/" not in answer["error"].split(":")[0] or name.startswith(("/", "..", "%")), answer  # no path leaked
+    assert "/" not in answer["error"].split(":")[0] or name.startswith(("/", "..", "%", "live/")), answer  # no path leaked
     assert get_json(served, "/api/recordings")[0] == 200
     assert served.state()["pump"]
 

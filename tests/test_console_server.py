@@ -45,6 +45,10 @@ def rig(shared_rig):
     for name in robot.got:
         robot.drain(name)
     served.console.last_walk = None
+    # the robot side here sends samples only when a test does: the console's estimate of the edge's
+    # clock (tests/test_console_edge_clock.py) is given one, as an edge's 25 Hz ranges would
+    now = time.monotonic_ns()
+    served.console.hub.edge_clock.observe(now, now)
     return robot, served
 
 

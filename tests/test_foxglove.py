@@ -23,7 +23,8 @@ from mcap_protobuf.decoder import DecoderFactory
 from zenoh_helpers import use_private_hub, wait_for
 
 from hexwire import schemas
-from hexwire.record import foxglove
+from hexwire.ranges import LIDAR_NO_RETURN_M
+from hexwire.record import foxglove, foxglove_protobuf
 from hexwire.record import recorder as record
 from hexwire.record.cli import shipped_maze_walls
 from hexwire.record.mcap_log import McapLog
@@ -113,6 +114,71 @@ def test_a_malformed_message_maps_to_nothing(bad):
     m.map("mode", "hex1", {}, T0)  # the scene is out of the way
     assert m.map("sim_truth", "hex1", bad, T0 + 1) == []
     assert m.map("sensor_ranges", "hex1", {"lidar": "far"}, T0 + 1)[0][0] == "/foxglove/hex1/rays"  # no ray
+
+
+def _generated_ranges(rng):
+    values = [None, True, False, "far", float("nan"), float("inf"), 0, 0.0, -0.0, 1, -3, 1e300, 0.05, 0.05001,
+              LIDAR_NO_RETURN_M, 0.13, 2.7]
+    out = {}
+    for name in foxglove.RANGES:
+        c = rng.random()
+        if c < 0.3:
+            out[name] = rng.choice(values)
+        elif c < 0.6:
+            out[name] = round(rng.uniform(-1, 5), 2)   # centimetres, as the edge sends them
+        elif c < 0.9:
+            out[name] = rng.uniform(-1, 5)
+    return out
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_rays_and_transforms_as_bytes_are_the_sdks_own_encoding(seed):
+    """foxglove_protobuf (what the recorder writes, without the SDK's objects) against the SDK's
+    encode() of foxglove.rays and foxglove.transform: nulls, booleans, strings, non-finite and
+    negative ranges, -0.0, whole numbers, values seen again (its cache), times at second boundaries
+    and at the Timestamp's 32-bit limit (where both refuse with OverflowError)."""
+    import random
+
+    rng = random.Random(seed)
+    mounts = foxglove.mounts()
+    rays = foxglove_protobuf.Rays(mounts)
+    times = [0, 1, 10**9, 10**9 - 1, 2**32 * 10**9 - 1, T0, T0 + 999_999_999]
+    for i in range(3000):
+        t = times[i] if i < len(times) else rng.randrange(0, 2**32 * 10**9)
+        r = _generated_ranges(rng)
+        assert rays.encode(r, t) == foxglove.rays(r, t, mounts).encode(), (r, t)
+        assert rays.encode(r, t) == foxglove.rays(r, t, mounts).encode(), (r, t)  # the second time from the cache
+        tr = {"x": rng.choice([0, 0.0, -0.0, 3, rng.uniform(-5, 5)]), "y": rng.uniform(-5, 5),
+              "heading": rng.choice([0.0, math.pi, -math.pi / 2, rng.uniform(-10, 10), 7])}
+        assert foxglove_protobuf.transform(tr, t) == foxglove.transform(tr, t).encode(), (tr, t)
+    for t in (2**32 * 10**9, -1):
+        for fn in (lambda: foxglove.rays({}, t, mounts), lambda: rays.encode({}, t),
+                   lambda: foxglove.transform(truth(0, 0, 0), t), lambda: foxglove_protobuf.transform(truth(0, 0, 0), t)):
+            with pytest.raises(OverflowError):
+                fn()
+
+
+def test_the_encoded_mapper_gives_what_the_mapper_gives_encoded():
+    """foxglove_protobuf.Mapper.encoded, message by message, equals foxglove.Mapper.map with each
+    message's encode() and class: the scene's schedule per robot, malformed messages, other keys."""
+    import random
+
+    rng = random.Random(5)
+    walls = load_maze(MAZES_DIR / "l-turn.maze").segments
+    objects, encoded = foxglove.Mapper(walls), foxglove_protobuf.Mapper(walls)
+    t = T0
+    for _ in range(2000):
+        t += rng.randrange(0, 2 * 10**9)
+        name = rng.choice(["sim_truth", "sensor_ranges", "mode", "brain_decision"])
+        robot = rng.choice(["hex1", "hex2", None])
+        if name == "sim_truth":
+            message = rng.choice([truth(rng.uniform(0, 2), rng.uniform(0, 2), rng.uniform(-4, 4)), {"x": 1.0}, {"x": "a", "y": 0, "heading": 0}])
+        elif name == "sensor_ranges":
+            message = _generated_ranges(rng)
+        else:
+            message = rng.choice([{}, None])
+        want = [(topic, type(m), m.encode()) for topic, m in objects.map(name, robot, message, t)]
+        assert encoded.encoded(name, robot, message, t) == want, (name, robot, message, t)
 
 
 def foxglove_messages(data: bytes):

@@ -119,3 +119,42 @@ def test_the_priority_numbers_are_zenohs():
     assert {p: int(getattr(zenoh.Priority, p.upper())) for p in PRIORITIES} == PRIORITIES
     assert role_of_priority(zenoh.Priority.INTERACTIVE_HIGH) == "operator"
     assert role_of_priority(zenoh.Priority.DEFAULT) is None  # what every hexwire publisher uses
+
+
+def _rules(acl: dict, role: str) -> set[tuple[str, str, str]]:
+    """(flow, message, key expression) of every rule of a role's policy."""
+    rules = {r["id"]: r for r in acl["rules"]}
+    return {(rules[i]["flows"][0], m, k) for p in acl["policies"] if p["id"] == f"{role}-policy" for i in p["rules"]
+            for m in rules[i]["messages"] for k in rules[i]["key_exprs"]}
+
+
+def test_the_recorder_role_records_serves_its_files_and_moves_nothing(tmp_path):
+    members = {role: [(role[:3], f"{k + 1}0")] for k, role in enumerate(("operator", "observer", "brain", "sim",
+                                                                           "recorder"))}
+    acl = zconfigs.access_control("hex1", members)
+    rec = _rules(acl, "recorder")
+    assert ("ingress", "declare_subscriber", "hex/hex1/**") in rec and ("egress", "put", "hex/hex1/**") in rec
+    assert ("ingress", "liveliness_token", "hex/hex1/alive/recorder/*") in rec
+    assert ("ingress", "query", "hex/hex1/params/brain") in rec  # the gains, for its metadata
+    assert {("ingress", "declare_queryable", "hex/hex1/recordings/**"), ("ingress", "reply", "hex/hex1/recordings/**"),
+            ("egress", "query", "hex/hex1/recordings/**")} <= rec
+    # it puts the edge's inputs only to have them refused and counted by its role, like an observer
+    assert {k for f, m, k in rec if f == "ingress" and m == "put"} == {"hex/hex1/cmd/*", "hex/hex1/mode/set"}
+    assert refusal("cmd_walk", "recorder", "console") == "role" and refusal("cmd_stop", "recorder", "cli") == "role"
+    assert role_of_priority(getattr(zenoh.Priority, ROLE_PRIORITY["recorder"].upper())) == "recorder"
+    # only an operator may ask for the recordings; nobody but the recorder serves them
+    askers = {role for role in members if ("ingress", "query", "hex/hex1/recordings/**") in _rules(acl, role)}
+    servers = {role for role in members if ("ingress", "declare_queryable", "hex/hex1/recordings/**") in _rules(acl, role)}
+    assert askers == {"operator"} and servers == {"recorder"}
+    # `hexwire keys issue --role recorder` writes it into robot.json5 with its own priority mark
+    d = Deployment(tmp_path / "k")
+    d.init("hex1", "tls/127.0.0.1:7447")
+    r = subprocess.run(HEXWIRE + ["keys", "issue", str(d.dir), "pi-rec", "--role", "recorder", "--connect",
+                                  "tls/localhost:7447"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    robot = json.loads(_json5((d.dir / "robot.json5").read_text()))
+    assert [p["subjects"] for p in robot["access_control"]["policies"] if p["id"] == "recorder-policy"] == [["cert-pi-rec"]]
+    marks = {m["id"]: m for m in robot["qos"]["network"]}
+    assert marks["recorder-mark"]["overwrite"] == {"priority": "data_high"}
+    client = json.loads(_json5((d.dir / "pi-rec.json5").read_text()))
+    assert client["connect"]["endpoints"] == ["tls/localhost:7447"]

@@ -237,6 +237,28 @@ def test_the_inbox_is_bounded_in_messages_and_bytes_and_counts_what_it_drops():
     assert inbox.take(0.01) is None and inbox.dropped == 3
 
 
+def test_the_inbox_pulls_a_subscribers_samples_within_the_same_bounds(session):
+    """The recorder's inbox pulls zenoh's samples itself (a FifoChannel, no callback thread): the
+    same bounds in messages and bytes, the drops counted with their bytes, nothing lost after the
+    subscriber is undeclared but what it held still taken."""
+    key = schemas.key("cmd_walk", "hex1")
+    sub = session.declare_subscriber(key, zenoh.handlers.FifoChannel(record.PULL_FIFO))
+    inbox = record.Inbox(max_messages=3, max_bytes=1000, subscriber=sub)
+    pub = session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
+    for size in (400, 400, 400, 100, 2000):
+        pub.put(b"x" * size)
+    batch = []
+    wait_for(lambda: batch.extend(inbox.take_batch(0.05)) or inbox.dropped + len(batch) == 5, what="five samples")
+    assert [len(p) for _, p, _ in batch] == [400, 400, 100] and {k for k, _, _ in batch} == {key}
+    assert (inbox.dropped, inbox.dropped_bytes) == (2, 2400)   # 1200 bytes would not fit; then full
+    pub.put(b"y" * 900)
+    pub.put(b"z")
+    sub.undeclare()
+    later = []
+    wait_for(lambda: later.extend(inbox.take_batch(0.05)) or len(later) == 2, what="what zenoh held")
+    assert [p for _, p, _ in later] == [b"y" * 900, b"z"] and inbox.take_batch(0) == []
+
+
 def test_the_recorder_survives_bad_payloads_and_reports_them(tmp_path, session):
     from hexwire.record.recording import load
 
@@ -400,3 +422,89 @@ def read_all_json(path):
                 for _, c, m in reader.iter_messages() if c.message_encoding == "json"]
         meta = {r.name: dict(r.metadata) for r in reader.iter_metadata()}
     return summary, msgs, meta
+
+
+def test_a_batch_is_in_the_journal_before_the_chunk_has_it(tmp_path, monkeypatch):
+    """Recorder.write_batch writes the batch's journal entries (one write) before the messages go to
+    the MCAP chunk: a recorder dying in the middle of a batch (here: its MCAP write raising at the
+    40th message, the files then as a kill -9 leaves them) loses none of it; and a batch that runs
+    past --rotate-s goes to two files, each message in the journal of its own file."""
+    key = "hex/hex1/cmd/walk"
+    t0 = 1_000_000_000_000
+    rec = record.Recorder(str(tmp_path / "a.mcap"), {"robot": "hex1"})
+    rec.write_batch([(key, json.dumps(walk(i, t0 + i)).encode(), t0 + i) for i in range(100)])
+    real_write, written = McapLog.write, []
+
+    class Killed(BaseException):
+        pass
+
+    def dies_at_the_40th(self, k, data, t):
+        if len(written) == 40:
+            raise Killed()
+        written.append(t)
+        return real_write(self, k, data, t)
+
+    monkeypatch.setattr(McapLog, "write", dies_at_the_40th)
+    with pytest.raises(Killed):
+        rec.write_batch([(key, json.dumps(walk(i, t0 + i)).encode(), t0 + i) for i in range(100, 200)])
+    monkeypatch.setattr(McapLog, "write", real_write)
+    assert len(written) == 40
+    mcap_copy = _snapshot(tmp_path / "a.mcap", tmp_path / "k.mcap")
+    _snapshot(tmp_path / "a.mcap.journal", tmp_path / "k.mcap.journal")
+    result = recover(str(mcap_copy), str(tmp_path / "fixed.mcap"))
+    assert (result.messages, result.from_journal, result.missing) == (200, 200, 0)
+    _, msgs, _ = read_all(tmp_path / "fixed.mcap")
+    assert [m[3] for m in msgs] == list(range(200))
+
+    rec = record.Recorder(str(tmp_path / "r.mcap"), {"robot": "hex1"}, rotate_ns=1_000_000)
+    rec.write_batch([(key, json.dumps(walk(i, t0 + i)).encode(), t0 + i * 10_000) for i in range(150)])  # 1.5 ms
+    first, second = [Path(f) for f in rec.summary()["files"]]
+    assert (first.name, second.name) == ("r.mcap", "r.001.mcap")
+    assert [m[3] for m in read_all(first)[1]] == list(range(100))  # its age ran out at 1 ms: finished
+    fixed = _snapshot(second, tmp_path / "k2.mcap")
+    _snapshot(Path(f"{second}.journal"), Path(f"{fixed}.journal"))
+    result = recover(str(fixed), str(tmp_path / "fixed2.mcap"))
+    assert (result.messages, result.from_journal, result.missing) == (50, 50, 0)
+    assert [m[3] for m in read_all(tmp_path / "fixed2.mcap")[1]] == list(range(100, 150))
+    rec.close()
+
+
+def test_kill_9_under_a_flood_loses_at_most_a_second(tmp_path, session):
+    """3 trials: `hexwire record` taking 3000 msg/s (its journal written a batch at a time), kill -9
+    at a seeded random moment, --recover: no message missing before the last one kept, which was
+    sent at most a second before the kill (the figures printed are far below it)."""
+    import random
+    import threading
+
+    rng = random.Random(7)
+    pub = session.declare_publisher(schemas.key("cmd_walk", "hex1"), congestion_control=zenoh.CongestionControl.BLOCK)
+    figures = []
+    for trial in range(3):
+        out = tmp_path / f"f{trial}.mcap"
+        proc = start_recorder(out)
+        wait_recording(proc)
+        wait_for(lambda: list(session.liveliness().get("hex/hex1/alive/recorder/*", timeout=0.5)), what="recorder")
+        wait_for(lambda: pub.matching_status.matching, what="the recorder's subscriber matched")
+        stop, sent = threading.Event(), []
+        thread = threading.Thread(target=_publish_at, args=(pub, 3000, stop, sent))
+        thread.start()
+        time.sleep(rng.uniform(0.5, 1.8))
+        killed_ns = time.time_ns()
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+        stop.set()
+        thread.join()
+        while list(session.liveliness().get("hex/hex1/alive/recorder/*", timeout=0.5)):
+            time.sleep(0.05)
+        r = subprocess.run([TOOL, "record", "--recover", str(out), str(tmp_path / f"f{trial}.fixed.mcap")],
+                           capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+        walks = [m for m in read_all(tmp_path / f"f{trial}.fixed.mcap")[1] if m[0] == "hex/hex1/cmd/walk"]
+        seqs = [m[3] for m in walks]
+        assert seqs and seqs == list(range(len(seqs))), f"trial {trial}: gaps in what was recovered"
+        lost_s = (killed_ns - walks[-1][4]["stamp_ns"]) / 1e9
+        figures.append((lost_s, len(seqs), sum(1 for t in sent if t < killed_ns), json.loads(r.stdout)["from_journal"]))
+        assert lost_s <= 1.0, f"trial {trial}: the last message kept was sent {lost_s:.3f} s before the kill"
+    for i, (lost_s, kept, sent_before, journal) in enumerate(figures):
+        print(f"trial {i}: kept {kept} of {sent_before} sent before the kill ({journal} from the journal), "
+              f"last kept sent {lost_s * 1000:.1f} ms before it")

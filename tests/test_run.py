@@ -611,3 +611,46 @@ def test_slip_and_start_pose_reach_the_simulator_child_only_when_given():
     assert argv[len(base):] == ["--slip", "0.05", "--start-pose=0.5,0.45,-0.3"]
     args = build_parser(["sim"]).parse_args(argv)  # and hexwire sim reads them back as given
     assert (args.slip, args.start_pose) == (0.05, "0.5,0.45,-0.3")
+
+
+def test_after_the_exit_the_stack_stays_up_a_new_run_starts_from_the_page_and_the_recording_has_the_params(
+        tmp_path, monkeypatch):
+    """Auto on the corridor: the robot leaves, `hexwire run` stays up and the page says "out in N s";
+    New run on the page restarts the robot at the start; the first run's recording holds the
+    brain's parameters; a normal shutdown afterwards prints no warning of the edge's."""
+    from live_console import live_console  # noqa: PLC0415 - a browser test helper; the other tests here need none
+    from test_console_browser import text  # noqa: PLC0415
+
+    with live_console(tmp_path, monkeypatch, "--maze", str(MAZES / "corridor.maze")) as live:
+        port = int(URL.search(live.url)[1])
+        browser = live.browser
+        assert post(port, {"kind": "mode", "auto": True}) == 200
+        wait_for(lambda: text(browser, "speed-in-force") == "511 (auto: the brain's)", timeout=20,
+                 what="the brain's servo speed in force on the page")
+        assert browser.js("document.getElementById('btn-speed').disabled")
+        wait_for(lambda: "out in" in (text(browser, "run-text") or ""), timeout=120, what="the page saying the robot is out")
+        status = json.loads(urllib.request.urlopen(f"http://127.0.0.1:{port}/api/run", timeout=5).read())
+        (hex1,) = status["robots"]
+        assert hex1["state"] == "out" and hex1["exited"] is True and hex1["collisions"] == 0, hex1
+        assert f"hex1 out in {hex1['out_s']:.0f} s" in text(browser, "run-text")
+        live.browser.screenshot(tmp_path / "run-out.png")
+        assert live.proc.poll() is None  # the stack stays up
+        time.sleep(1.5)
+        assert live.proc.poll() is None and urllib.request.urlopen(f"http://127.0.0.1:{port}/api/state", timeout=5).status == 200
+        out_at = time.monotonic()
+        browser.click("#btn-new-run")
+        wait_for(lambda: json.loads(urllib.request.urlopen(f"http://127.0.0.1:{port}/api/run", timeout=5).read())
+                 ["robots"][0]["run"] == 2, timeout=40, what="the second run")
+        start_x = 0.4   # corridor.maze: the start tile's centre
+        wait_for(lambda: any(t > out_at and abs(m["x"] - start_x) < 0.05 and not m["exited"] for t, m in live.watcher.truth),
+                 timeout=20, what="the new run's truth at the start")
+        wait_for(lambda: browser.js("document.getElementById('run').hidden"), timeout=5, what="the run box gone")
+        wait_for(lambda: text(browser, "mode-chip") == "MANUAL", timeout=20, what="the new run in manual")
+        live.browser.screenshot(tmp_path / "run-again.png")
+    files = sorted((tmp_path / "rec").glob("*.mcap"))
+    assert len(files) == 2, files   # a file per run
+    first = load(str(files[0]))
+    params = json.loads(first.metadata["hexwire"]["brain_params"])
+    assert params["motion"]["servo_speed"] == 511 and "offset_pid" in params
+    shutdown = live.err.partition("hexwire run: stopping")[2]
+    assert shutdown and not any(w in shutdown for w in ("Broken pipe", "no simulator SPI bus", "Traceback")), shutdown[-3000:]

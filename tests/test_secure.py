@@ -7,8 +7,8 @@ a revoked one, with another robot's or with its own certificate under another ze
 nothing. The edge knows who put a command by the priority its router marks it with."""
 
 import json
+import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -17,62 +17,25 @@ import zenoh
 
 from hexwire import schemas
 from hexwire.keys.store import Deployment
-from hexwire.sim.maze import MAZES_DIR
+from hexwire.record.recording import load as load_recording
 from hexwire.roles import ROLE_PRIORITY, zid_slots
-from hexwire.tlsconfig import Prepared, TlsFileError, prepare
+from hexwire.tlsconfig import TlsFileError, prepare
 from hexwire.zsession import open_prepared
 
+from secure_helpers import HEXWIRE, REPO, Client, Lines, keys, start_robot, stop
 from zenoh_helpers import free_port
-
-HEXWIRE = [sys.executable, "-m", "hexwire.cli"]
-LIBS = Path(__file__).resolve().parents[1] / "build" / "host"
-
-
-def keys(*args) -> subprocess.CompletedProcess:
-    return subprocess.run(HEXWIRE + ["keys", *map(str, args)], capture_output=True, text=True, timeout=30)
 
 
 def unchecked(config: Path) -> zenoh.Config:
-    """The config as zenoh would take it with hexwire's file checks bypassed (names resolved only)."""
+    """The config as zenoh would take it with hexwire's file checks bypassed (names resolved only), and
+    one try to connect, as each of hexwire's own attempts is (hexwire/zsession.py)."""
     conf = zenoh.Config.from_file(str(config))
+    conf.insert_json5("connect/timeout_ms", "0")
     for name in ("root_ca_certificate", "connect_certificate", "connect_private_key"):
         value = json.loads(conf.get_json(f"transport/link/tls/{name}"))
         if value:
             conf.insert_json5(f"transport/link/tls/{name}", json.dumps(str(config.parent / value)))
     return conf
-
-
-class Client:
-    """A client session of one role, recording every hex/hex1/** sample."""
-
-    def __init__(self, conf: zenoh.Config | Prepared):
-        # a prepared config as hexwire opens it: the certificate's first free zenoh id
-        self.session = open_prepared(conf) if isinstance(conf, Prepared) else zenoh.open(conf)
-        self.samples, self.marks = [], []
-        self.sub = self.session.declare_subscriber("hex/hex1/**", self._on)
-
-    def _on(self, s):
-        self.samples.append((time.monotonic(), str(s.key_expr), s.payload.to_bytes()))
-        self.marks.append((time.monotonic(), str(s.key_expr), int(s.priority)))
-
-    def of(self, suffix, since=0.0):
-        return [json.loads(p) for t, k, p in list(self.samples) if k == f"hex/hex1/{suffix}" and t >= since]
-
-    def wait_for(self, suffix, pred=lambda m: True, timeout=10.0, since=0.0):
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            for m in self.of(suffix, since):
-                if pred(m):
-                    return m
-            time.sleep(0.02)
-        raise AssertionError(f"no {suffix} sample matching within {timeout} s")
-
-    def put(self, name, body, seq=0):
-        self.session.put(schemas.key(name, "hex1"),
-                         schemas.canonical_json({"stamp_ns": time.monotonic_ns(), "seq": seq, **body}))
-
-    def close(self):
-        self.session.close()
 
 
 @pytest.fixture(scope="module")
@@ -94,44 +57,17 @@ def deployment(tmp_path_factory):
 @pytest.fixture(scope="module")
 def robot(deployment, tmp_path_factory):
     d, _, _ = deployment
-    if not (LIBS / "libsensor.so").exists():
-        pytest.fail("the firmware host libraries are missing: run `make host-libs` first")
-    spi = tmp_path_factory.mktemp("spi")
-    # the simulator first (it serves the SPI bus; its client waits for the edge's router), then the edge
-    sim = subprocess.Popen(HEXWIRE + ["sim", "--maze", str(MAZES_DIR / "l-turn.maze"), "--spi-dir", str(spi),
-                                      "--duration", "90", "--zenoh-config", str(d / "simulator.json5")],
-                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 20
-    while not (spi / "spi1.0.sock").exists():
-        assert time.monotonic() < deadline and sim.poll() is None, sim.stderr.read()
-        time.sleep(0.05)
-    edge = subprocess.Popen(HEXWIRE + ["edge", "--bus", "sim", "--spi-dir", str(spi), "--no-button", "--node-id", "tls",
-                                       "--zenoh-config", str(d / "robot.json5")], stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 20
-    while True:  # until the edge's router listens
-        try:
-            op = Client(prepare(d / "op.json5"))
-            break
-        except zenoh.ZError:
-            if time.monotonic() > deadline or edge.poll() is not None:
-                sim.terminate()
-                edge.terminate()
-                raise AssertionError(edge.stderr.read()) from None
-            time.sleep(0.2)
+    sim, edge, op = start_robot(d, tmp_path_factory.mktemp("spi"))
     obs = Client(prepare(d / "obs.json5"))
     try:
         obs.wait_for("sensor/ranges", timeout=20)
     except AssertionError:
-        for p in (sim, edge):
-            p.terminate()
+        stop(sim, edge)
         raise AssertionError(edge.stderr.read() + sim.stderr.read()) from None
     yield op, obs
     op.close()
     obs.close()
-    for p in (sim, edge):
-        p.terminate()
-    for p in (sim, edge):
-        p.wait(10)
+    stop(sim, edge)
     log = edge.stderr.read()
     assert edge.returncode == 0 and "Traceback" not in log, log
 
@@ -345,8 +281,8 @@ def test_clients_check_the_robots_name_against_its_certificate(tmp_path):
     wrong.issue("lap", "observer", connect=f"tls/localhost:{port}")
     router = zenoh.open(prepare(wrong.dir / "robot.json5").config)
     try:
-        with pytest.raises(zenoh.ZError):
-            zenoh.open(prepare(wrong.dir / "lap.json5").config)
+        with pytest.raises(zenoh.ZError):  # the router answers and TLS refuses: no waiting
+            open_prepared(prepare(wrong.dir / "lap.json5"))
     finally:
         router.close()
     right = Deployment(tmp_path / "b")
@@ -399,3 +335,53 @@ def test_the_router_marks_each_command_with_its_senders_role_before_its_own_subs
             s.close()
         sub.undeclare()
         router.close()
+
+
+def test_the_recorder_as_deploy_readme_gives_it_records_every_message_the_edge_publishes(deployment, robot, tmp_path):
+    """`hexwire record --zenoh-config alice.json5` as deploy/README.md gives it, nothing added: its
+    default keys are the robot's (hex/hex1/**), all the access control grants, and it records every
+    message of the edge's from its start to its end."""
+    d, _, _ = deployment
+    op, obs = robot
+    assert "hexwire record --zenoh-config ~/hex1-keys/alice.json5\n" in (REPO / "deploy" / "README.md").read_text()
+    rec = subprocess.Popen(HEXWIRE + ["record", "--zenoh-config", str(d / "op.json5")], cwd=tmp_path,
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    err = Lines(rec.stderr)
+    try:
+        err.wait_for("hexwire record: hex/hex1/** -> recordings/live/", proc=rec)
+        t0 = time.monotonic()
+        obs.wait_for("edge/stats", since=t0 + 0.5, timeout=10)  # a second of everything the edge publishes
+        time.sleep(1.0)
+    finally:
+        rec.send_signal(signal.SIGTERM)
+        out, _ = rec.communicate(timeout=20)
+    assert rec.returncode == 0 and "Traceback" not in err.text(), err.text()
+    summary = json.loads(out.strip().splitlines()[-1])
+    assert summary["messages"] > 0 and summary["dropped"] == 0 and "nothing received" not in err.text(), err.text()
+    [path] = sorted((tmp_path / "recordings" / "live").glob("*.mcap"))
+    records = load_recording(str(path)).records
+    keys = {r.key for r in records}
+    assert {"hex/hex1/sensor/ranges", "hex/hex1/mode", "hex/hex1/edge/stats", "hex/hex1/motor/status",
+            "hex/hex1/sim/truth"} <= keys, keys
+    # every ranges message between its first and its last, as the observer saw them in that time
+    seqs = [r.message["seq"] for r in records if r.key == "hex/hex1/sensor/ranges"]
+    assert len(seqs) >= 20 and seqs == list(range(seqs[0], seqs[-1] + 1)), seqs
+    seen = [m["seq"] for m in obs.of("sensor/ranges") if seqs[0] <= m["seq"] <= seqs[-1]]
+    assert seen == seqs
+
+
+def test_a_recorder_that_receives_nothing_says_so_and_why(deployment, robot, tmp_path):
+    """--keys wider than the access control grants: zenoh drops the subscription without a word, and the
+    recorder says so, at its start and again when nothing has come for a few seconds."""
+    d, _, _ = deployment
+    rec = subprocess.Popen(HEXWIRE + ["record", "--zenoh-config", str(d / "obs.json5"), "--keys", "hex/**",
+                                      "--out", f"{tmp_path}/"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    err = Lines(rec.stderr)
+    try:
+        err.wait_for("--keys hex/** is wider than hex/hex1/**", proc=rec)
+        err.wait_for("nothing received on hex/** in 5 s: is robot hex1 up and reachable?", timeout=30, proc=rec)
+        assert "access control grants hex/<r>/** only" in err.text()
+    finally:
+        rec.send_signal(signal.SIGTERM)
+        out, _ = rec.communicate(timeout=20)
+    assert rec.returncode == 0 and json.loads(out.strip().splitlines()[-1])["messages"] == 0, err.text()

@@ -3,13 +3,14 @@ bad file is refused at start naming the file and the reason, `hexwire <command>:
 exit code 2, never a traceback. The certificates come from `hexwire keys` (hexwire.keys)."""
 
 import datetime as dt
+import logging
 import subprocess
 import sys
 
 import pytest
 
 from hexwire.keys.store import Deployment
-from hexwire.tlsconfig import TlsFileError, prepare
+from hexwire.tlsconfig import TlsFileError, check_files, prepare
 from hexwire.zsession import ZenohSessionError, open_session
 
 HEXWIRE = [sys.executable, "-m", "hexwire.cli"]
@@ -58,12 +59,29 @@ def test_a_malformed_pem(d):
     refused(d / "op.json5", f"{d / 'ca.pem'}: not a PEM certificate")
 
 
-def test_an_expired_and_a_not_yet_valid_certificate(d):
+def test_an_expired_certificate_is_refused_and_a_not_yet_valid_one_only_warned_of(d, caplog):
     Deployment(d).issue("old", "observer", not_before=NOW - dt.timedelta(days=30), not_after=NOW - dt.timedelta(days=1))
     e = refused(d / "old.json5", "certificate expired on")
     assert e.path == str(d / "old.pem")
+    # a clock behind the not-before (a Pi without RTC reads 1970 until NTP answers) is no reason to exit
     Deployment(d).issue("soon", "observer", not_before=NOW + dt.timedelta(days=1), not_after=NOW + dt.timedelta(days=30))
-    refused(d / "soon.json5", "not valid before")
+    with caplog.at_level(logging.WARNING, logger="hexwire.tls"):
+        assert prepare(d / "soon.json5").common_names == ["soon"]
+        prepare(d / "soon.json5")
+    warned = [r.getMessage() for r in caplog.records if r.name == "hexwire.tls"]
+    assert len(warned) == 1, warned  # once per file, though hexwire/cli.py and the command both check it
+    assert warned[0].startswith(f"{d / 'soon.pem'}: certificate not valid before ") and "going on" in warned[0]
+
+
+def test_the_certificates_of_hexwire_keys_are_valid_from_1970(d, caplog):
+    """So that the edge's clock at 1970 judges none of them not valid yet (keys/README.md, "Validity")."""
+    files = {"root_ca_certificate": d / "ca.pem", "connect_certificate": d / "op.pem", "connect_private_key": d / "op.key"}
+    boot = dt.datetime(1970, 1, 1, 0, 0, 30, tzinfo=dt.timezone.utc)
+    with caplog.at_level(logging.WARNING, logger="hexwire.tls"):
+        assert check_files(files, d, now=boot) == ["op"]
+        assert check_files({"listen_certificate": d / "hex1.pem", "listen_private_key": d / "hex1.key"}, d,
+                           now=boot) == ["hex1"]
+    assert not [r for r in caplog.records if r.name == "hexwire.tls"]
 
 
 def test_a_key_of_another_certificate(d):

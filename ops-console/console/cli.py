@@ -1,6 +1,7 @@
-"""`hexwire console [--robot ID] [--port N] [--host ADDR] [--maze FILE] [--zenoh-config FILE] [--node-id ID]
-[--recordings DIR]`:
-serve the web ops console (server.py) until SIGTERM or Ctrl-C."""
+"""`hexwire console [--robot ID] [--port N] [--host ADDR] [--tokens] [--maze FILE] [--zenoh-config FILE]
+[--node-id ID] [--recordings DIR] [--run-control PATH]`:
+serve the web ops console (server.py) until SIGTERM or Ctrl-C. Beyond loopback (or with --tokens)
+it prints two links with their tokens: the operator's, and a read-only one (auth.py)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import signal
 from pathlib import Path
 
 from hexwire import schemas
+from hexwire.ops.console import auth
 from hexwire.ops.console.server import Console, ConsoleServer
 from hexwire.sim.maze import load
 from hexwire.stopflag import StopFlag
@@ -39,14 +41,19 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "sends walk, mode, neutral and servo-speed commands (source \"console\").")
     p.add_argument("--robot", default="hex1", metavar="ID", help="robot id (default hex1)")
     p.add_argument("--port", type=int, default=8470, metavar="N", help="HTTP port (default 8470; 0 = any free one)")
-    p.add_argument("--host", metavar="ADDR", default="127.0.0.1", help="address to serve on (default 127.0.0.1; the page has no "
-                   "login, so anyone who reaches it can drive the robot)")
+    p.add_argument("--host", metavar="ADDR", default="127.0.0.1", help="address to serve on (default 127.0.0.1); beyond "
+                   "loopback every request needs a token: the console prints an operator's link and a read-only one")
+    p.add_argument("--tokens", action="store_true", help="ask for a token on loopback too")
     p.add_argument("--maze", metavar="FILE", help="maze file to draw under the simulator's truth pose")
     p.add_argument("--zenoh-config", metavar="FILE", help="a zenoh config file (default: peer mode, loopback only)")
     p.add_argument("--recordings", metavar="DIR", default=default_recordings(),
                    help="the folder of MCAP recordings the Replay view opens (default: the repository's recordings/ "
                    "when it exists, else ./recordings)")
+    p.add_argument("--live-recordings", metavar="DIR", help="the live recordings the Replay view lists too, as "
+                   "live/NAME.mcap (default: the recordings folder's live/; `hexwire run` passes its --record-dir)")
     p.add_argument("--node-id", metavar="ID", help="id in the liveliness token hex/<r>/alive/console/<id> (default: the process id)")
+    p.add_argument("--run-control", metavar="PATH", help="the Unix socket of `hexwire run` (it passes this): the page "
+                   "offers a new run when a robot has left the maze")
     p.set_defaults(run=run_console)
 
 
@@ -65,23 +72,28 @@ def run_console(args) -> int:
         except (OSError, ValueError) as exc:  # MazeError is a ValueError with file:line:column
             return fail("console", f"--maze: {exc}")
     try:
-        session = open_session(args.zenoh_config)
+        session = open_session(args.zenoh_config, wait=True, who="hexwire console")  # waits for the robot
     except Exception as exc:  # ZenohSessionError names the cause; zenoh's own errors too
         return fail("console", f"cannot start the zenoh session: {exc}")
+    tokens = auth.Tokens() if args.tokens or auth.needs_tokens(args.host) else None
     console = Console(session, args.robot, maze, args.node_id or str(os.getpid()))
     try:
-        server = ConsoleServer(console, args.host, args.port, args.recordings)
+        server = ConsoleServer(console, args.host, args.port, args.recordings, tokens, args.run_control,
+                               args.live_recordings)
     except OSError as exc:
         console.close()
         session.close()
         return fail("console", f"cannot serve on {args.host}:{args.port}: {exc.strerror or exc}")
-    if args.host not in ("127.0.0.1", "localhost", "::1"):
-        log.warning("serving on %s: anyone who reaches this address can drive the robot", args.host)
     done = StopFlag()
     for s in (signal.SIGTERM, signal.SIGINT):
         signal.signal(s, done.set)
     server.start()
-    print(f"hexwire console: {server.url}", flush=True)
+    if tokens is None:
+        print(f"hexwire console: {server.url}", flush=True)
+    else:  # plain HTTP: whoever can read the traffic can read the token (an ssh tunnel or a trusted network)
+        print(f"hexwire console: {server.url}?token={tokens.operator} (the operator's link: it drives)\n"
+              f"hexwire console: {server.url}?token={tokens.viewer} (read-only: it watches and cannot command)",
+              flush=True)
     try:
         done.wait()
     finally:

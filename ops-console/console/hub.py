@@ -12,6 +12,8 @@ import threading
 import time
 
 from hexwire import payload, schemas
+from hexwire.ops.console.edgeclock import EdgeClock
+from hexwire.ops.console.link import ROBOT_SIDE, LinkHealth
 from hexwire.refusals import Refusals
 from hexwire.roles import refusal, role_of_priority
 
@@ -34,6 +36,9 @@ ROBOT_CLOCK = frozenset({"sensor_ranges", "sensor_corridor", "mode", "edge_stats
 # (an observer's walk, an operator claiming the brain's source) is counted, never shown in force
 EDGE_INPUTS = frozenset({"cmd_walk"})
 UNEXPECTED = "unexpected"      # the refusal reason of a sample the pump failed on in a way it did not foresee
+LINK_EVERY_S = 0.25            # the link's health goes to the page this often (it says "lost" within a second)
+# stamped by the edge at the time it made them: the console's estimate of the edge's clock (edgeclock.py)
+EDGE_STAMPED = frozenset({"sensor_ranges", "sensor_corridor", "mode"})
 
 
 class EventHub:
@@ -57,17 +62,25 @@ class EventHub:
         self._lock = threading.Lock()   # latest, alive, refusals, clients: the pump writes, HTTP threads read
         self._pending: dict[str, dict] = {}
         self._sent_at: dict[str, float] = {}
+        self.link = LinkHealth()
+        self.edge_clock = EdgeClock()
+        self._link_sent = -math.inf
 
     # zenoh threads: enqueue only
     def on_sample(self, name: str):
+        robot_side = name in ROBOT_SIDE
+
         def callback(sample) -> None:
+            received_ns = time.monotonic_ns()  # before any queue: the link's health, the edge's clock
+            if robot_side:
+                self.link.sample(received_ns / 1e9)
             size = len(sample.payload)
             if size > payload.MAX_BYTES:  # not even copied: the pump only counts it
                 self._enqueue(name, ("too_large", name, size))
             else:
                 # under the secure config the edge's router marks a command with its sender's role
                 role = role_of_priority(sample.priority) if name in EDGE_INPUTS else None
-                self._enqueue(name, ("msg", name, sample.payload.to_bytes(), role))
+                self._enqueue(name, ("msg", name, sample.payload.to_bytes(), role, received_ns))
         return callback
 
     def on_alive(self, sample) -> None:
@@ -93,13 +106,18 @@ class EventHub:
             try:
                 now = time.monotonic()
                 waits = [self._sent_at[n] + self.rate_limit_s - now for n in self._pending]
+                waits.append(self._link_sent + LINK_EVERY_S - now)
                 try:
-                    item = self.inbox.get(timeout=max(0.0, min(waits, default=0.25)))
+                    item = self.inbox.get(timeout=max(0.0, min(waits)))
                 except queue.Empty:
                     item = None
                 if item is not None:
                     self.handle(item)
-                self.flush(time.monotonic())
+                now = time.monotonic()
+                self.flush(now)
+                if now - self._link_sent >= LINK_EVERY_S:
+                    self._link_sent = now
+                    self.broadcast(self.link_event(now))
             except Exception as exc:  # noqa: BLE001 - handle() catches per sample; this keeps the pump up whatever else fails
                 self.refuse("pump", UNEXPECTED, f"{type(exc).__name__}: {exc}", exc_info=True)
                 self._pending.clear()
@@ -128,6 +146,8 @@ class EventHub:
                 elif had:
                     self.gone_at[parts[3]] = time.monotonic()
             return self.broadcast(self.alive_event())
+        if kind == "new_run":
+            return self._new_run()
         if kind == "too_large":
             return self.refuse(name, "too_large", f"{item[2]} bytes (at most {payload.MAX_BYTES})")
         try:
@@ -138,6 +158,8 @@ class EventHub:
         why = refusal(name, role, msg.get("source")) if role is not None else None
         if why is not None:
             return self.refuse(name, why, f"put by the {role} with source {msg.get('source')!r}: the edge refuses it")
+        if name in EDGE_STAMPED and len(item) > 4:
+            self.edge_clock.observe(msg["stamp_ns"], item[4])
         with self._lock:
             self.latest[name] = msg
             first = self.origin_ns is None and name in ROBOT_CLOCK
@@ -169,6 +191,24 @@ class EventHub:
     def alive_event(self) -> dict:
         return {"type": "alive", "alive": self.alive_view(), "gone": self.gone_view()}
 
+    def link_event(self, now: float | None = None) -> dict:
+        return {"type": "link", **self.link.view(time.monotonic() if now is None else now)}
+
+    def new_run(self) -> None:
+        """The robot's run starts again (hexwire run's new run): what the page shows of the last
+        one goes (latest messages, the run time's origin, the link's counts), and the pages are told.
+        The pump does it, in order with the samples (an HTTP thread only enqueues it)."""
+        self.inbox.put(("new_run", "new_run"))
+
+    def _new_run(self) -> None:
+        with self._lock:
+            self.latest.clear()
+            self.origin_ns = None
+        self._pending.clear()
+        self.link.reset()
+        self.edge_clock.reset()
+        self.broadcast({"type": "new_run"})
+
     def snapshot(self) -> dict:
         """What /api/state shows of the hub, taken under the lock (the pump keeps writing)."""
         with self._lock:
@@ -193,6 +233,7 @@ class EventHub:
         """A new client's queue, primed with the snapshot; None when MAX_EVENT_STREAMS are open."""
         q: queue.Queue = queue.Queue(CLIENT_QUEUE)
         q.put_nowait(_event_text(self.alive_event()))
+        q.put_nowait(_event_text(self.link_event()))
         with self._lock:
             if len(self._clients) >= self.max_streams:
                 return None

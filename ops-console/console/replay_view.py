@@ -1,5 +1,5 @@
-"""The console's Replay view: the recordings of one folder, and one of them as the timeline the
-page plays (GET /api/recordings, GET /api/replay?file=NAME). The brain's outputs are recomputed
+"""The console's Replay view: the recordings of one folder and of its live recordings (`hexwire
+run`'s, listed as live/NAME.mcap), and one of them as the timeline the page plays (GET /api/recordings, GET /api/replay?file=NAME). The brain's outputs are recomputed
 by the replay core (hexwire.brain.replay, the brain's pure core over the recorded inputs) and
 shown beside the recorded ones with every divergence. A document is bounded: each series is
 decimated to MAX_SAMPLES, the divergences listed are at most MAX_DIVERGENCES (all are counted);
@@ -57,34 +57,48 @@ SHOWN = {  # the fields of each message the page shows
 }
 
 
+LIVE = "live/"
+
+
 class Recordings:
-    def __init__(self, folder: str | Path):
+    def __init__(self, folder: str | Path, live: str | Path | None = None):
         self.folder = Path(folder)
+        self.live = Path(live) if live is not None else self.folder / "live"
         self._cache: dict[str, tuple[tuple[int, int], dict]] = {}
         self._lock = threading.Lock()
 
     def _path(self, name: str) -> Path:
         if not isinstance(name, str) or not name:
             raise ReplayError(400, "name a recording: file=NAME.mcap")
+        folder, given = self.folder, name
+        if name.startswith(LIVE):
+            folder, name = self.live, name[len(LIVE):]
         if "/" in name or "\\" in name or name.startswith(".") or ".." in name:
-            raise ReplayError(400, f"{name[:80]!r}: only the name of a recording in {self.folder} (no folder, no '..')")
+            raise ReplayError(400, f"{given[:80]!r}: only the name of a recording in {self.folder} or live/NAME.mcap "
+                              f"(no other folder, no '..')")
         if not name.endswith(".mcap"):
             raise ReplayError(400, f"{name[:80]!r}: not an MCAP recording (the name ends with .mcap)")
         if not _NAME.fullmatch(name):
             raise ReplayError(400, f"{name[:80]!r}: letters, digits, '.', '_' and '-' only")
-        path = self.folder / name
-        if not path.is_file() or path.resolve().parent != self.folder.resolve():
-            raise ReplayError(404, f"{name}: no such recording in {self.folder}")
+        path = folder / name
+        if not path.is_file() or path.resolve().parent != folder.resolve():
+            raise ReplayError(404, f"{name}: no such recording in {folder}")
         return path
 
     def listing(self) -> list[dict]:
         out = []
-        if not self.folder.is_dir():
-            return out
-        for p in sorted(self.folder.glob("*.mcap")):
+        for prefix, folder in (("", self.folder), (LIVE, self.live)):
+            if folder.is_dir():
+                out += self._listing(folder, prefix)
+        return out
+
+    @staticmethod
+    def _listing(folder: Path, prefix: str) -> list[dict]:
+        out = []
+        for p in sorted(folder.glob("*.mcap"), reverse=bool(prefix)):  # live: the newest first
             if not _NAME.fullmatch(p.name) or not p.is_file():
                 continue
-            entry = {"name": p.name, "size": p.stat().st_size, "duration_s": None, "robot": None, "maze": None}
+            entry = {"name": prefix + p.name, "size": p.stat().st_size, "duration_s": None, "robot": None, "maze": None}
             try:
                 entry.update(_summary(p))
             except Exception as exc:  # noqa: BLE001 - mcap raises several types for a damaged file
@@ -104,6 +118,7 @@ class Recordings:
                 return hit[1]
             try:
                 doc = self._build(path)
+                doc["file"] = name   # live/NAME.mcap for a live one
             except RecordingError as exc:
                 raise ReplayError(422, str(exc).replace(str(path), name)) from None
             if len(self._cache) >= MAX_CACHED:

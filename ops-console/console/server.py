@@ -8,7 +8,11 @@ The server answers only requests made to it by its own name (Host) and, when a b
 a request comes from (Origin, Sec-Fetch-Site), only its own pages: another web page cannot drive
 the robot, and a DNS-rebound name cannot read it. Bodies have a hard limit that no Content-Length
 can talk around, every request must arrive whole within REQUEST_DEADLINE_S, and the number of
-connections and of event streams is capped."""
+connections and of event streams is capped.
+
+Served beyond loopback, every request needs a token (auth.py): the operator's drives, the
+viewer's only watches (every POST refuses it). Under `hexwire run` the console asks the
+supervisor for a robot's new run over --run-control (runcontrol.py)."""
 
 from __future__ import annotations
 
@@ -26,10 +30,12 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 
 from hexwire import payload, schemas
+from hexwire.ops.console import auth
 from hexwire.ops.console.commands import COMMANDS, MAX_BODY, CommandError, build_command, parse_request
 from hexwire.ops.console.hub import SUBSCRIBED, EventHub
 from hexwire.ops.console.params import ParamsAnalysis, ParamsError, build_change, params_fields
 from hexwire.ops.console.replay_view import Recordings, ReplayError
+from hexwire.ops.console.runcontrol import RunControlError, ask
 
 log = logging.getLogger("hexwire.ops")
 
@@ -42,14 +48,22 @@ REQUEST_TIMEOUT_S = 5.0        # any one read or write on a connection (an idle 
 REQUEST_DEADLINE_S = 10.0      # a request line, its headers and its body arrive within this, or the connection is cut
 MAX_CONNECTIONS = 64           # open connections at once; more are answered 503 and closed
 PARAMS_TIMEOUT_S = 2.0        # a query on the brain's params/brain
+RTT_EVERY_S = 1.0             # the round trip to the robot side is measured this often
+RTT_TIMEOUT_S = 1.0
 _ROBOT_ID = re.compile(r"[a-z0-9-]{1,32}")
 _LENGTH = re.compile(r"[0-9]{1,9}")
 _JSON_TYPE = re.compile(r"application/json\s*(;.*)?", re.IGNORECASE)
 
 
+class DroppedByEdge(CommandError):
+    """A command the edge would drop in the mode in force (a console servo speed in auto): refused
+    here, so the page never shows it as sent."""
+
+
 class Console:
     """The zenoh side: subscriptions into the hub, validated command publishing, a liveliness
-    token hex/<r>/alive/console/<id> (the edge stops the robot when the commanding console goes)."""
+    token hex/<r>/alive/console/<id> (the edge stops the robot when the commanding console goes),
+    and the round trip of a query to the robot side, measured every RTT_EVERY_S."""
 
     def __init__(self, session, robot: str = "hex1", maze: dict | None = None, node_id: str | None = None):
         import zenoh  # noqa: PLC0415
@@ -73,13 +87,50 @@ class Console:
         self._stop = threading.Event()
         self._pump = threading.Thread(target=self.hub.pump, args=(self._stop,), name="console-pump", daemon=True)
         self._pump.start()
+        self._prober = threading.Thread(target=self._probe_rtt, name="console-rtt", daemon=True)
+        self._prober.start()
+
+    def _probe_rtt(self) -> None:
+        """The round trip of a get on params/brain, the one queryable of the robot side: a liveliness
+        get is answered from the console's own table (0.01 ms on loopback) and says nothing of the link."""
+        key = schemas.key("params_brain", self.robot)
+        while not self._stop.wait(RTT_EVERY_S):
+            start = time.monotonic()
+            rtt, error = None, f"no answer to a get on {key} within {RTT_TIMEOUT_S:g} s"
+            try:
+                for reply in self.session.get(key, timeout=RTT_TIMEOUT_S):
+                    rtt, error = time.monotonic() - start, ""
+                    break
+            except Exception as exc:  # noqa: BLE001 - a closed session at shutdown, zenoh's own errors
+                error = f"the get on {key} failed: {exc}"
+            self.hub.link.rtt(time.monotonic(), rtt, "the brain (params/brain)", error)
+
+    def _check_edge_takes(self, kind) -> None:
+        if kind == "servo_speed" and (self.hub.latest.get("mode") or {}).get("auto") is True:
+            raise DroppedByEdge("cmd_servo_speed: in auto mode the brain owns the servo speed and the edge drops a "
+                                "console's: switch to Manual to set it")
+
+    def _stamp(self, kind, request: dict) -> int:
+        """The edge's clock now as estimated from its samples (edgeclock.py): the edge judges a walk's
+        freshness by it. Before any edge sample, a moving walk cannot be stamped and is refused; the
+        other commands (a Stop above all) go out with this machine's clock."""
+        local = time.monotonic_ns()
+        edge = self.hub.edge_clock.now(local)
+        if edge is not None:
+            return edge
+        if kind == "walk" and any(request.get(k) not in (0, 0.0, None) for k in ("x", "y", "rotation")):
+            raise CommandError("cmd_walk: no sample from the robot's edge in the last "
+                               f"{self.hub.edge_clock.window_ns / 1e9:g} s, so the walk cannot carry the edge's "
+                               "time and the edge would refuse it: is the robot up and reachable?")
+        return local
 
     def command(self, request: dict) -> tuple[str, dict]:
         """Build, validate and publish one page command; raises CommandError or MessageError."""
         with self._lock:
             kind = request.get("kind")
+            self._check_edge_takes(kind)
             seq = self._seq.get(COMMANDS.get(kind) if isinstance(kind, str) else None, 0)
-            name, msg = build_command(request, seq, time.monotonic_ns())
+            name, msg = build_command(request, seq, self._stamp(kind, request))
             self._publishers[name].put(schemas.canonical_json(msg))
             self._seq[name] += 1
             if name == "cmd_walk":
@@ -98,11 +149,12 @@ class Console:
         return True
 
     def state(self) -> dict:
-        """/api/state: the robot, the nodes alive, the latest message of each kind, and the
-        samples refused by key and reason ("sensor_ranges.non_finite": 3)."""
+        """/api/state: the robot, the nodes alive, the latest message of each kind, the link's
+        health, and the samples refused by key and reason ("sensor_ranges.non_finite": 3)."""
         speed = schemas.load("zenoh/cmd_servo_speed.schema.json")["properties"]["speed"]
         return {"robot": self.robot, "node_id": self.node_id, "maze": self.maze is not None,
                 "alive": self.hub.alive_view(), "gone": self.hub.gone_view(), "pump": self._pump.is_alive(),
+                "link": self.hub.link_event(), "servo_speed_default": schemas.robot()["motor"]["servo_speed"]["default"],
                 "servo_speed": {"min": speed["minimum"], "max": speed["maximum"]},
                 "lidar_no_return_m": schemas.robot()["sensors"]["lidar"]["no_return_cm"] / 100, **self.hub.snapshot()}
 
@@ -139,6 +191,7 @@ class Console:
         finally:
             self._stop.set()
             self._pump.join(2)
+            self._prober.join(RTT_TIMEOUT_S + 1)
             self._token.undeclare()
             for d in self._declared:
                 d.undeclare()
@@ -241,7 +294,7 @@ class _Handler(BaseHTTPRequestHandler):
     timeout = REQUEST_TIMEOUT_S  # per read or write (StreamRequestHandler sets it on the socket)
 
     def log_message(self, fmt, *args) -> None:
-        log.debug("%s %s", self.address_string(), fmt % args)
+        log.debug("%s %s", self.address_string(), auth.redact(fmt % args))
 
     def handle_one_request(self) -> None:
         # The request (line, headers, body) must be in within REQUEST_DEADLINE_S, however slowly
@@ -269,7 +322,7 @@ class _Handler(BaseHTTPRequestHandler):
         self._send(status, json.dumps(obj, separators=(",", ":"), allow_nan=False).encode(), "application/json")
 
     def _refuse(self, exc: Refused) -> None:
-        log.warning("refused %s %s from %s: %d %s", self.command, self.path[:120], self.address_string(),
+        log.warning("refused %s %s from %s: %d %s", self.command, auth.redact(self.path)[:120], self.address_string(),
                     exc.status, exc.reason)
         try:
             self._json(exc.status, {"error": exc.reason})
@@ -328,19 +381,54 @@ class _Handler(BaseHTTPRequestHandler):
         anything unforeseen answered 500 (never a connection closed without an answer)."""
         try:
             self._check_caller()
-            serve()
+            if self._authorize():
+                serve()
         except Refused as exc:
             self.close_connection = True  # a refused request may leave its body unread
             self._refuse(exc)
         except (BrokenPipeError, ConnectionResetError, TimeoutError):
             self.close_connection = True
         except Exception as exc:  # noqa: BLE001 - the server must answer every request
-            log.exception("%s %s failed", self.command, self.path[:120])
+            log.exception("%s %s failed", self.command, auth.redact(self.path)[:120])
             self.close_connection = True
             try:
                 self._json(HTTPStatus.INTERNAL_SERVER_ERROR, {"error": f"internal error: {type(exc).__name__}: {exc}"})
             except OSError:
                 pass
+
+    def _authorize(self) -> bool:
+        """Sets self.access (auth.OPERATOR, VIEWER or OPEN). With tokens, a request without a valid
+        one is refused (401); a link's ?token= is turned into the cookie and the same address
+        without it (303; False: answered). Every POST is a command and refuses the viewer (403)."""
+        tokens = self.server.tokens
+        if tokens is None:
+            self.access = auth.OPEN
+            return True
+        path, _, query = self.path.partition("?")
+        try:
+            pairs = urllib.parse.parse_qsl(query, keep_blank_values=True, max_num_fields=8) if query else []
+        except ValueError as exc:
+            raise Refused(HTTPStatus.BAD_REQUEST, f"the query is not name=value pairs: {exc}") from None
+        from_link = [v for k, v in pairs if k == "token"]
+        if from_link:
+            if self.command != "GET" or len(from_link) != 1 or tokens.access(from_link[0]) is None:
+                raise Refused(HTTPStatus.UNAUTHORIZED, "that link's token is not this console's: use a link it "
+                              "printed at its start")
+            rest = urllib.parse.urlencode([(k, v) for k, v in pairs if k != "token"])
+            path = path if re.fullmatch(r"/[A-Za-z0-9._/-]*", path) and not path.startswith("//") else "/"
+            self.close_connection = True
+            self._send(HTTPStatus.SEE_OTHER, b"", "text/plain", {"Location": path + (f"?{rest}" if rest else ""),
+                                                                    "Set-Cookie": auth.set_cookie(from_link[0])})
+            return False
+        presented = auth.bearer_token(self.headers.get("Authorization")) or auth.cookie_token(self.headers.get_all("Cookie") or [])
+        access = tokens.access(presented)
+        if access is None:
+            raise Refused(HTTPStatus.UNAUTHORIZED, "this console asks for a token: open the link with ?token=... that "
+                          "`hexwire console` printed at its start (or send Authorization: Bearer TOKEN)")
+        if self.command != "GET" and access != auth.OPERATOR:
+            raise Refused(HTTPStatus.FORBIDDEN, "a read-only link: this page watches and cannot command the robot")
+        self.access = access
+        return True
 
     def do_GET(self) -> None:  # noqa: N802 - the stdlib's naming
         self._guarded(self._get)
@@ -376,6 +464,10 @@ class _Handler(BaseHTTPRequestHandler):
         path = self.path.split("?", 1)[0]
         if path == "/api/robots":
             return self._json(HTTPStatus.OK, {"robots": self.server.station.robots(), "default": self.server.console.robot})
+        if path == "/api/ping":  # the page measures its round trip to the server with it
+            return self._json(HTTPStatus.OK, {"ok": True})
+        if path == "/api/run":
+            return self._json(HTTPStatus.OK, self._run_control({"op": "status"}))
         if path in ("/api/recordings", "/api/replay"):
             return self._replay(path)
         if path.startswith("/api/"):
@@ -384,7 +476,8 @@ class _Handler(BaseHTTPRequestHandler):
         if path == "/api/events":
             return self._events()
         if path == "/api/state":
-            return self._json(HTTPStatus.OK, console.state())
+            return self._json(HTTPStatus.OK, {**console.state(), "access": self.access,
+                                              "run_control": self.server.run_control is not None})
         if path == "/api/params":
             return self._params_get()
         if path == "/api/tune":
@@ -452,19 +545,48 @@ class _Handler(BaseHTTPRequestHandler):
 
     def _post(self) -> None:
         path = self.path.split("?", 1)[0]
-        if path not in ("/api/command", "/api/params"):
+        if path not in ("/api/command", "/api/params", "/api/run"):
             raise Refused(HTTPStatus.NOT_FOUND, f"{self.path[:120]}: nothing to POST to here")
         self.console = self._target()
         body = self._read_body()
         self.server.unwatch(self.connection)
         if path == "/api/params":
             return self._post_params(body)
+        if path == "/api/run":
+            return self._post_run(body)
         try:
             name, msg = self.console.command(parse_request(body))
+        except DroppedByEdge as exc:
+            log.warning("refused a command from %s: %s", self.address_string(), exc)
+            return self._json(HTTPStatus.CONFLICT, {"error": str(exc)})
         except (CommandError, schemas.MessageError) as exc:
             log.warning("refused a command from %s: %s", self.address_string(), exc)
             return self._json(HTTPStatus.BAD_REQUEST, {"error": str(exc)})
         self._json(HTTPStatus.OK, {"ok": True, "name": name, "message": msg})
+
+    def _run_control(self, request: dict) -> dict:
+        if self.server.run_control is None:
+            raise Refused(HTTPStatus.NOT_FOUND, "not under hexwire run: this console cannot start a new run")
+        try:
+            return ask(self.server.run_control, request)
+        except RunControlError as exc:
+            raise Refused(HTTPStatus.BAD_GATEWAY, str(exc)) from None
+
+    def _post_run(self, body: bytes) -> None:
+        """POST /api/run {"new_run": true}: the robot of the page (?robot=) runs again (hexwire run
+        restarts its simulator, edge and brain); the page is told by a new_run event."""
+        try:
+            request = parse_request(body)
+        except CommandError as exc:
+            return self._json(HTTPStatus.BAD_REQUEST, {"error": str(exc)})
+        if request != {"new_run": True}:
+            return self._json(HTTPStatus.BAD_REQUEST, {"error": 'a run request is {"new_run": true}'})
+        answer = self._run_control({"op": "new_run", "robot": self.console.robot})
+        if "error" in answer:
+            return self._json(HTTPStatus.CONFLICT, answer)
+        log.info("a new run of %s asked by %s", self.console.robot, self.address_string())
+        self.console.hub.new_run()
+        self._json(HTTPStatus.OK, answer)
 
     def _page_gone(self) -> bool:
         """The page closed its end (an EventSource never sends anything after its request)."""
@@ -524,9 +646,12 @@ class ConsoleServer(ThreadingHTTPServer):
     allow_reuse_address = True
     request_queue_size = 32
 
-    def __init__(self, console: Console, host: str = "127.0.0.1", port: int = 8470, recordings: str | None = None):
+    def __init__(self, console: Console, host: str = "127.0.0.1", port: int = 8470, recordings: str | None = None,
+                 tokens: auth.Tokens | None = None, run_control: str | None = None, live_recordings: str | None = None):
         self.console = console
-        self.recordings = Recordings(recordings) if recordings is not None else None
+        self.tokens = tokens
+        self.run_control = run_control
+        self.recordings = Recordings(recordings, live_recordings) if recordings is not None else None
         self.station = Station(console)
         self.stopping = threading.Event()
         self.static = {p.name: p for p in WEB_DIR.iterdir() if p.suffix in STATIC_TYPES}
@@ -557,6 +682,7 @@ class ConsoleServer(ThreadingHTTPServer):
     @property
     def url(self) -> str:
         host, port = self.server_address[:2]
+        host = socket.gethostname() if host in WILDCARD else f"[{host}]" if ":" in host else host
         return f"http://{host}:{port}/"
 
     # ---- connection limits ---------------------------------------------------------------------

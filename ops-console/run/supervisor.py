@@ -2,7 +2,10 @@
 (private SPI socket folder), the edge on its virtual bus, the brain, the recorder and the ops
 console. This process opens the zenoh hub first (the others join it), waits until each child is
 up, prints the console's address on stdout, and stops them all in order on Ctrl-C or SIGTERM.
-A child that dies is reported with its exit code and the rest are stopped; so is a child that
+A robot's simulator ending with 0 (the robot left the maze) ends that robot's run only: its brain
+and edge stop, the stack stays up, and the console's page can ask for a new run over the control
+socket (robots.py, console/runcontrol.py). Any other child that dies is reported with its exit
+code and the rest are stopped; so is a child that
 stops answering (no sign of work for STALL_S: the simulator's truth, the edge's statistics and
 ranges, the brain's answer to a params query, the recorder's status file, the console's HTTP
 answer). The children's temporary folder lives under a per-user parent folder with a lock held
@@ -15,6 +18,7 @@ import collections
 import fcntl
 import json
 import os
+import queue
 import shutil
 import signal
 import socket
@@ -27,6 +31,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hexwire import schemas
+from hexwire.ops.console.runcontrol import RunControlServer
+from hexwire.ops.run.robots import RobotRuns
 from hexwire.sim.firmware import host_lib_dir
 from hexwire.sim.maze import MAZES_DIR, MazeError
 from hexwire.sim.maze import load as load_maze
@@ -136,6 +142,12 @@ class Stall:
     silent_s: float
 
 
+@dataclass(frozen=True)
+class NewRun:
+    """A new run of this robot, asked from the console's page (the control socket)."""
+    robot: str
+
+
 class Heartbeats:
     """When each child last showed that it works. Callers report signs (beat); stalled() names the
     children silent for longer than the bound."""
@@ -146,9 +158,16 @@ class Heartbeats:
         self._lock = threading.Lock()
 
     def beat(self, name: str, age_s: float = 0.0) -> None:
-        """A sign of work from `name`, shown age_s ago."""
+        """A sign of work from `name`, shown age_s ago (ignored while `name` is not expected)."""
         with self._lock:
-            self._seen[name] = max(self._seen.get(name, float("-inf")), self._clock() - age_s)
+            if name in self._seen:
+                self._seen[name] = max(self._seen[name], self._clock() - age_s)
+
+    def forget(self, names) -> None:
+        """These children are no longer expected to show signs (their robot's run is over)."""
+        with self._lock:
+            for n in names:
+                self._seen.pop(n, None)
 
     def start(self, names) -> None:
         """From now on, these children are expected to show signs (each gets a first one now)."""
@@ -202,6 +221,8 @@ class Supervisor:
 
     def __init__(self, log=sys.stderr):
         self.children: dict[str, Child] = {}
+        self.ended: dict[str, int] = {}    # children stopped or ended while the stack stays up: exit codes
+        self.requests: queue.SimpleQueue = queue.SimpleQueue()   # NewRun from the control socket
         self.log = log
         self.stopping = StopFlag()  # set by the signal handlers
 
@@ -226,15 +247,29 @@ class Supervisor:
             time.sleep(0.05)
         return True
 
-    def watch(self, beats: Heartbeats | None = None, stall_s: float = STALL_S) -> Child | Stall | None:
-        """Block until asked to stop (None), a child exits (that child) or one has shown no sign of
-        work in `beats` for more than stall_s (a Stall). When this process itself was held up (Ctrl-Z,
-        a starved machine), the children get a fresh start rather than the blame."""
+    def retire(self, names) -> dict[str, int]:
+        """Stops these children in this order and keeps their exit codes; the rest go on."""
+        codes = {}
+        for n in names:
+            child = self.children.pop(n, None)
+            if child is not None:
+                codes[n] = self.ended[n] = child.stop()
+        return codes
+
+    def watch(self, beats: Heartbeats | None = None, stall_s: float = STALL_S) -> Child | Stall | NewRun | None:
+        """Block until asked to stop (None), a child exits (that child), one has shown no sign of
+        work in `beats` for more than stall_s (a Stall) or a new run is asked (NewRun). When this
+        process itself was held up (Ctrl-Z, a starved machine), the children get a fresh start
+        rather than the blame."""
         last = beats.now() if beats else 0.0
         while not self.stopping.wait(0.1):
             child = self.dead()
             if child is not None:
                 return child
+            try:
+                return self.requests.get_nowait()
+            except queue.Empty:
+                pass
             if beats is None:
                 continue
             now = beats.now()
@@ -298,6 +333,15 @@ class _Watch:
         with self._lock:
             return bool(self.roles.get(role))
 
+    def ids(self, role: str) -> set[str]:
+        with self._lock:
+            return set(self.roles.get(role, ()))
+
+    def fresh(self) -> None:
+        """A new run: truth and ranges are to come again."""
+        self.truth.clear()
+        self.ranges.clear()
+
     def close(self) -> None:
         for s in self._subs:
             s.undeclare()
@@ -315,6 +359,20 @@ def _console_answers(port: int) -> bool:
 
 def _brain_answers(session, robot: str) -> bool:
     return any(reply.ok is not None for reply in session.get(schemas.key("params_brain", robot), timeout=1.0))
+
+
+def _brain_params(session, robot: str, timeout_s: float = 5.0) -> str | None:
+    """The brain's parameters in force (its params/brain answer), asked until it answers. The
+    recorder's own query comes from a session opened a moment before, whose first get goes out
+    before the brain's queryable is known to it and finds nothing: so `hexwire run` asks, from its
+    hub that knows the brain, and gives the answer to the recorder as --meta brain_params=..."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        for reply in session.get(schemas.key("params_brain", robot), timeout=1.0):
+            if reply.ok is not None:
+                return reply.ok.payload.to_bytes().decode("utf-8", "replace")
+        time.sleep(0.1)
+    return None
 
 
 def _status_age(path: Path) -> float | None:
@@ -444,6 +502,7 @@ def run(args) -> int:
     suffix = {r: "" if k == 0 else f"-{r}" for k, r in enumerate(robots)}
     watches = {r: _Watch(session, r, beats, suffix[r]) for r in robots}
     watch = watches[robots[0]]
+    runs = RobotRuns(robots)
     probes: list[Probe] = []
     recorded: list[dict] = []
 
@@ -459,41 +518,132 @@ def run(args) -> int:
     tmp = run_dir.path
     spi_dirs = {r: tmp / f"spi{suffix[r]}" for r in robots}
     summaries = {r: tmp / f"summary{suffix[r]}.json" for r in robots}
-    summary_file = summaries[robots[0]]
     status_file = tmp / "recorder-status.json"
     robot = ["--robot", args.robot]
+    # With one robot a new run is a new recording too (the Replay view replays a file through a brain
+    # that starts once); with several, one recorder records them all and goes on.
+    own_recorder = len(robots) == 1
     stop_order = (["console"] + [f"brain{suffix[r]}" for r in robots] + [f"edge{suffix[r]}" for r in robots] + ["recorder"]
                   + [f"sim{suffix[r]}" for r in robots])
+
+    def robot_children(r: str) -> list[str]:
+        """A robot's children in the order they stop (the edge while the simulator still answers)."""
+        return [f"brain{suffix[r]}", f"edge{suffix[r]}"] + (["recorder"] if own_recorder else []) + [f"sim{suffix[r]}"]
+
+    def robot_of(name: str) -> str | None:
+        return next((r for r in robots if name in robot_children(r) and not name.startswith("recorder")), None)
+
+    def wait_all(steps) -> bool:
+        """sup.wait for each step; another robot's simulator ending meanwhile is that robot's end of run."""
+        for ready, what in steps:
+            while True:
+                try:
+                    if not sup.wait(ready, what):
+                        return False
+                    break
+                except ChildDied as exc:
+                    other = robot_of(exc.child.name)
+                    if other is None or exc.child.name != f"sim{suffix[other]}" or exc.child.proc.returncode != 0:
+                        raise
+                    robot_out(other, exc.child)
+        return True
+
+    def start_sim_and_brain(r: str) -> list:
+        for sock in ("spi0.0.sock", "spi1.0.sock"):  # a socket the last simulator left must not pass for the new one's
+            (spi_dirs[r] / sock).unlink(missing_ok=True)
+        brains = watches[r].ids("brain")
+        sup.start(f"sim{suffix[r]}", HEXWIRE + sim_argv(maze, spi_dirs[r], args.seed + robots.index(r), summaries[r],
+                                                        args.firmware, **world) + ["--robot", r])
+        sup.start(f"brain{suffix[r]}", HEXWIRE + ["brain", "--robot", r])
+        return [(lambda d=spi_dirs[r]: (d / "spi0.0.sock").exists() and (d / "spi1.0.sock").exists(), f"the simulator's SPI sockets ({r})"),
+                (lambda w=watches[r]: bool(w.ids("brain") - brains), f"the brain's liveliness token ({r})")]
+
+    def start_recorder() -> None:
+        params = _brain_params(session, args.robot)
+        meta = {"maze": maze.stem, "seed": args.seed, "firmware": args.firmware, "started_by": "hexwire run"}
+        if params is not None:
+            meta["brain_params"] = params
+        sup.start("recorder", HEXWIRE + ["record", "--out", f"{record_dir}{os.sep}", "--status", str(status_file)]
+                  + [a for k, v in meta.items() for a in ("--meta", f"{k}={v}")] + robot, on_line=recorder_line)
+
+    def start_edge(r: str) -> list:
+        edges = watches[r].ids("edge")
+        sup.start(f"edge{suffix[r]}", HEXWIRE + ["edge", "--bus", "sim", "--spi-dir", str(spi_dirs[r]), "--no-button",
+                                                 "--robot", r])
+        w = watches[r]
+        return [(w.truth.is_set, f"the simulator's truth on zenoh ({r})"),
+                (lambda: bool(w.ids("edge") - edges), f"the edge's liveliness token ({r})"),
+                (w.ranges.is_set, f"the edge's sensor ranges ({r})")]
+
+    def robot_out(r: str, sim: Child) -> None:
+        """The robot's simulator ended with 0: its run is over, the stack stays up."""
+        summary = _summary(summaries[r])
+        sup.children.pop(sim.name)
+        sup.ended[sim.name] = sim.stop()
+        names = robot_children(r)
+        beats.forget(names)
+        sup.retire(names)
+        out = runs.out(r, summary)
+        print(f"hexwire run: {r}: {out.why} after {out.out_s or 0:.1f} s ({out.collisions} collisions); the stack stays "
+              f"up: the console offers a new run", file=sys.stderr, flush=True)
+
+    def new_run(r: str) -> None:
+        """The robot's simulator, brain and edge (and with one robot the recorder) start again."""
+        names = robot_children(r)
+        beats.forget(names)
+        sup.retire(names)   # mid-run, its children stop as at the end of a run
+        watches[r].fresh()
+        print(f"hexwire run: {r}: a new run", file=sys.stderr, flush=True)
+        try:
+            if wait_all(start_sim_and_brain(r)):
+                if own_recorder:
+                    start_recorder()
+                steps = start_edge(r)
+                if own_recorder:
+                    steps.append((lambda: watch.alive("recorder"), "the recorder's liveliness token"))
+                if wait_all(steps):
+                    beats.start(names)
+                    runs.running(r)
+        except ChildDied as exc:
+            if exc.child.name not in names:
+                raise
+            runs.failed(r, f"the {exc.child.name} exited with code {exc.child.proc.returncode}")
+            _report_exit(exc.child, summaries[r])
+            sup.retire(names)
+        except TimeoutError as exc:
+            runs.failed(r, str(exc))
+            print(f"hexwire run: {r}: the new run did not come up: {exc}", file=sys.stderr, flush=True)
+            sup.retire(names)
+
+    def control(request: dict) -> dict:
+        op = request.get("op")
+        if op == "status":
+            return {"robots": runs.view(), "restarts": ["simulator", "brain", "edge"] + (["recorder"] if own_recorder else [])}
+        if op == "new_run":
+            why = runs.ask_new_run(str(request.get("robot")))
+            if why:
+                return {"error": why}
+            sup.requests.put(NewRun(str(request["robot"])))
+            return {"ok": True}
+        return {"error": f"unknown op {str(op)[:40]!r}: status or new_run"}
+
     code = 0
+    controller = None
     try:
+        controller = RunControlServer(str(tmp / "control.sock"), control)
         steps = []
-        for k, r in enumerate(robots):
-            sup.start(f"sim{suffix[r]}", HEXWIRE + sim_argv(maze, spi_dirs[r], args.seed + k, summaries[r], args.firmware, **world)
-                      + ["--robot", r])
-            sup.start(f"brain{suffix[r]}", HEXWIRE + ["brain", "--robot", r])
-            steps += [
-                (lambda d=spi_dirs[r]: (d / "spi0.0.sock").exists() and (d / "spi1.0.sock").exists(), f"the simulator's SPI sockets ({r})"),
-                (lambda w=watches[r]: w.alive("brain"), f"the brain's liveliness token ({r})"),
-            ]
-        if all(sup.wait(ready, what) for ready, what in steps):
-            for r in robots:
-                sup.start(f"edge{suffix[r]}", HEXWIRE + ["edge", "--bus", "sim", "--spi-dir", str(spi_dirs[r]), "--no-button",
-                                                         "--robot", r])
-            sup.start("recorder", HEXWIRE + ["record", "--out", f"{record_dir}{os.sep}", "--meta", f"maze={maze.stem}",
-                                             "--meta", f"seed={args.seed}", "--meta", f"firmware={args.firmware}",
-                                             "--meta", "started_by=hexwire run",
-                                             "--status", str(status_file)] + robot,
-                      on_line=recorder_line)
-            sup.start("console", HEXWIRE + ["console", "--port", str(args.port), "--maze", str(maze)] + robot)
+        for r in robots:
+            steps += start_sim_and_brain(r)
+        if wait_all(steps):
             steps = []
             for r in robots:
-                w = watches[r]
-                steps += [(w.truth.is_set, f"the simulator's truth on zenoh ({r})"),
-                          (lambda w=w: w.alive("edge"), f"the edge's liveliness token ({r})"),
-                          (w.ranges.is_set, f"the edge's sensor ranges ({r})")]
+                steps += start_edge(r)
+            start_recorder()
+            sup.start("console", HEXWIRE + ["console", "--port", str(args.port), "--maze", str(maze),
+                                            "--run-control", controller.path, "--live-recordings", str(record_dir)] + robot)
             steps += [(lambda: watch.alive("recorder"), "the recorder's liveliness token"),
                       (lambda: _console_answers(args.port), "the console answering HTTP")]
-            if all(sup.wait(ready, what) for ready, what in steps):
+            if wait_all(steps):
                 beats.start(sup.children)
                 probes += [Probe(f"brain{suffix[r]}", lambda r=r: _brain_answers(session, r), beats) for r in robots]
                 probes += [Probe("console", lambda: _console_answers(args.port), beats),
@@ -501,21 +651,34 @@ def run(args) -> int:
                 which = f"robot {args.robot}" if len(robots) == 1 else f"robots {', '.join(robots)}"
                 print(f"hexwire run: {maze.stem} maze, {which}, {args.firmware} firmware; ops console at "
                       f"http://127.0.0.1:{args.port}/ (Ctrl-C stops everything)", flush=True)
-                ended = sup.watch(beats)
-                if isinstance(ended, Stall):
-                    code = _report_stall(ended)
-                elif ended is not None:
-                    code = _report_exit(ended, summaries.get(ended.name.partition("-")[2], summary_file))
+                while True:
+                    ended = sup.watch(beats)
+                    if ended is None:
+                        break
+                    if isinstance(ended, NewRun):
+                        new_run(ended.robot)
+                        continue
+                    if isinstance(ended, Stall):
+                        code = _report_stall(ended)
+                        break
+                    r = robot_of(ended.name)
+                    if r is not None and ended.name == f"sim{suffix[r]}" and ended.proc.returncode == 0:
+                        robot_out(r, ended)
+                        continue
+                    code = _report_exit(ended, summaries.get(r, summaries[robots[0]]))
+                    break
     except ChildDied as exc:
-        code = _report_exit(exc.child, summaries.get(exc.child.name.partition("-")[2], summary_file))
+        code = _report_exit(exc.child, summaries.get(robot_of(exc.child.name), summaries[robots[0]]))
     except TimeoutError as exc:
         print(f"hexwire run: {exc}; stopping", file=sys.stderr, flush=True)
         code = 1
     finally:
         for p in probes:
             p.close()
+        if controller is not None:
+            controller.close()
         print("hexwire run: stopping " + ", ".join(n for n in stop_order if n in sup.children), file=sys.stderr, flush=True)
-        codes = sup.stop_all(stop_order)
+        codes = {**sup.ended, **sup.stop_all(stop_order)}
         for w in watches.values():
             w.close()
         session.close()
@@ -528,15 +691,23 @@ def run(args) -> int:
             print(f"hexwire run: recorded {r.get('messages')} messages to {', '.join(r.get('files', []))} "
                   f"({refused} refused payloads kept raw, {dropped} dropped)", flush=True)
         for r, file in summaries.items():
-            if not file.is_file():
+            s = _summary(file)
+            if s is None:
                 continue
-            s = json.loads(file.read_text())
             which = "" if len(robots) == 1 else f" of {r}"
             print(f"hexwire run: simulator{which} ({s.get('firmware', args.firmware)} firmware): {s.get('sim_time_s', 0):.1f} s, "
                   f"exited {s.get('exited')}, "
                   f"collisions {s.get('collisions')}, path {s.get('path_length_m', 0):.2f} m", file=sys.stderr, flush=True)
         run_dir.close()
     return code
+
+
+def _summary(file: Path) -> dict | None:
+    """The simulator's summary JSON (None: not written, or not readable)."""
+    try:
+        return json.loads(file.read_text())
+    except (OSError, ValueError):
+        return None
 
 
 def sim_argv(maze: Path, spi_dir: Path, seed: int, summary_file: Path, firmware: str, slip: float = 0.0,

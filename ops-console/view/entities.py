@@ -80,6 +80,12 @@ def _edge_stats(m: dict) -> list[Item]:
     return items
 
 
+def _gap(m: dict) -> list[Item]:
+    """A gap mark of the recorder (record/gaps.py): where messages may be missing."""
+    return [Item("log/gaps", "text", ("WARN", f"{m['reason']}: messages may be missing for "
+                                               f"{(m['end_ns'] - m['start_ns']) / 1e9:.1f} s from here"))]
+
+
 def _truth(m: dict) -> list[Item]:
     return [Item(POSE, "pose", (float(m["x"]), float(m["y"]), float(m["heading"])))] + \
         _scalar("truth/collisions", m.get("collisions"))
@@ -94,6 +100,7 @@ SHOWN = {
     "motor_debug": _motor_debug,
     "edge_stats": _edge_stats,
     "sim_truth": _truth,
+    "record_gap": _gap,
 }
 
 

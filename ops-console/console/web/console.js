@@ -11,6 +11,8 @@ const STOP_TRIES = 5;
 const DEADZONE = 0.15;         // a gamepad stick within this of its centre is at rest
 const PAD_POLL_MS = 50;        // the gamepad is read this often (the Gamepad API has no events for axes)
 const PAD_STOP_BUTTON = 1;     // standard mapping: the right face button (B / circle) is the Stop
+const SERVER_SILENT_MS = 1000; // the server sends the link's health every 250 ms: a second without any event is a lost server
+const PING_MS = 1000;          // the page's round trip to the console server is measured this often
 const KEYS = { w: { x: 1 }, s: { x: -1 }, a: { y: 1 }, d: { y: -1 }, q: { rotation: 1 }, e: { rotation: -1 } };
 const RANGES = [  // name, label, full scale of the bar (m)
   ["ir_down", "IR down", 0.3], ["ir_fl", "IR front-left", 1.5], ["ir_bl", "IR back-left", 1.5],
@@ -27,9 +29,12 @@ const api = (path) => (ROBOT ? `api/${path}?robot=${encodeURIComponent(ROBOT)}` 
 const state = { auto: null, stopped: false, stopReason: "", stopWanted: null, stopTimer: null, stopUnconfirmed: false,
                 held: new Set(), walking: false, timer: null, inflight: 0, seenAt: {}, alive: {},
                 trail: [], maze: null, decisions: [], debug: [], gone: {}, origin: null,
-                pad: { x: 0, y: 0, rotation: 0 }, padIndex: null, padStopDown: false, replay: false };
+                pad: { x: 0, y: 0, rotation: 0 }, padIndex: null, padStopDown: false, replay: false,
+                server: { up: false, lastEvent: 0, rttMs: null }, link: null, readonly: false, speedEdited: false,
+                anchor: null, decided: false };
 // In Replay (replay.js) the page shows a recording: live commands are off (the Stop stays live).
 const REPLAY_BLOCKED = "Replay: live commands are disabled (the Stop still works); back to Live to drive.";
+const READONLY_BLOCKED = "Read-only link: this page cannot command the robot.";
 const telemetryListeners = [];  // (name, msg) for every telemetry message: the charts (charts.js)
 // Run time: seconds since the first robot-clock message the console received (the server's origin)
 const runTime = (stampNs) => (state.origin === null ? null : (stampNs - state.origin) / 1e9);
@@ -43,6 +48,7 @@ $("error-close").onclick = () => { $("error").hidden = true; };
 // robot walking until the edge's deadman.
 let lastSend = Promise.resolve();
 function send(cmd) {
+  if (state.readonly) { $("drive-hint").textContent = READONLY_BLOCKED; return Promise.resolve(false); }
   if (state.replay && cmd.kind !== "stop") { $("drive-hint").textContent = REPLAY_BLOCKED; return Promise.resolve(false); }
   state.inflight++;
   const next = lastSend.then(() => post(cmd));
@@ -57,6 +63,7 @@ async function post(cmd) {
     const answer = await r.json();
     if (!r.ok) { showError("refused: " + answer.error); return false; }
     $("sent").textContent = describe(answer.name, answer.message);
+    if (answer.name === "cmd_servo_speed") state.speedEdited = false;
     return true;
   } catch (err) {
     showError("the console server did not answer: " + err);
@@ -105,6 +112,7 @@ function releaseAll() {  // nothing held any more: a zero walk if the page was d
 // Engage goes out at once, beside the queue of walks: once the edge has it, walks from anyone are
 // ignored, so no walk can overtake it. It is sent again until the edge's mode message confirms it.
 function stopLatch() {
+  if (state.readonly) { showError(READONLY_BLOCKED); return; }
   state.held.clear();
   state.pad = { x: 0, y: 0, rotation: 0 };
   clearInterval(state.timer);
@@ -144,6 +152,7 @@ function renderStop() {
 }
 
 function press(key) {
+  if (state.readonly) { $("drive-hint").textContent = READONLY_BLOCKED; return; }
   if (state.replay) { $("drive-hint").textContent = REPLAY_BLOCKED; return; }
   if (state.stopped) { $("drive-hint").textContent = "The Stop is engaged: the edge ignores every walk. Release it first."; return; }
   if (state.auto === true) { $("drive-hint").textContent = "Auto mode: the brain drives. Switch to Manual to steer."; return; }
@@ -220,6 +229,7 @@ $("btn-auto").onclick = () => {
 };
 $("btn-manual").onclick = () => send({ kind: "mode", auto: false });
 $("btn-neutral").onclick = () => send({ kind: "neutral" });
+$("speed").oninput = () => { state.speedEdited = true; };
 $("btn-speed").onclick = () => {
   const text = $("speed").value.trim();
   const speed = /^-?\d+$/.test(text) ? Number(text) : text;  // anything else: the server says what is wrong
@@ -258,8 +268,9 @@ const show = {
     $("btn-auto").classList.toggle("on", m.auto);
     $("btn-manual").classList.toggle("on", !m.auto);
     $("mode-reason").textContent = m.reason;
+    renderSpeed(m);
     if ((m.auto || m.stopped) && state.held.size) { state.held.clear(); drive(); }
-    $("drive-hint").textContent = m.stopped ? "The Stop is engaged: the edge ignores every walk. Release it first."
+    $("drive-hint").textContent = state.readonly ? READONLY_BLOCKED : m.stopped ? "The Stop is engaged: the edge ignores every walk. Release it first."
       : m.auto ? "Auto mode: the brain drives; Space or Stop stops it." : "Hold W/S, A/D, Q/E (or a pad button) to walk; Space stops (latched).";
     renderStop();
     renderNodes();  // without the edge's token the mode is unknown, whatever its last message said
@@ -268,7 +279,7 @@ const show = {
   brain_decision(m) {
     $("decision").textContent = m.decision.replace("_", " ");
     $("decision-none").hidden = true;
-    const where = m.tile ? ` at tile ${m.tile.join(",")} facing ${m.facing}` : "";
+    const where = m.tile ? " at " + whereInMaze(m) : "";
     const open = m.openings ? " | open: " + ["left", "ahead", "right"].map((s) => `${s} ${fmt(m.openings[s])}`).join(", ") : "";
     $("decision-reason").textContent = m.reason + where + open;
     const t = runTime(m.stamp_ns);
@@ -311,6 +322,7 @@ const show = {
     rows("stats", pairs);
   },
   sim_truth(m) {
+    state.lastTruth = m;
     $("truth").textContent = `x ${m.x.toFixed(3)} m, y ${m.y.toFixed(3)} m, heading ${(m.heading * 180 / Math.PI).toFixed(1)}°, ` +
       `collisions ${m.collisions}${m.exited ? ", exited" : ""}`;
     $("bot").style.display = "";
@@ -325,6 +337,35 @@ const show = {
   },
 };
 
+// The servo speed the edge has in force (mode.servo_speed, when this edge says it): shown, put in
+// the field unless the operator is editing it, and Set off where the edge would drop it (auto: the
+// brain owns the speed), saying why.
+function renderSpeed(m) {
+  const known = typeof m.servo_speed === "number";
+  $("speed-in-force").textContent = !known ? "not reported by this edge" : m.auto ? `${m.servo_speed} (auto: the brain's)` : `${m.servo_speed}`;
+  if (known && !state.speedEdited && document.activeElement !== $("speed")) $("speed").value = m.servo_speed;
+  const blocked = state.readonly ? READONLY_BLOCKED : m.auto ? "Auto: the brain owns the servo speed and the edge drops the console's; switch to Manual to set it." : "";
+  $("btn-speed").disabled = Boolean(blocked);
+  $("btn-speed").title = blocked || "send this servo speed to the motor unit (cmd/servo_speed)";
+  if (blocked) $("speed-hint").textContent = blocked;
+  else if (state.speedRange) $("speed-hint").textContent = state.speedRange;
+}
+
+// The brain's tile and facing in the maze's frame (frames.js). The anchor is the maze's start until
+// the brain begins a new map after its first: then the simulator's truth pose of that moment, if
+// fresh; without one the brain's own frame is all there is, and the page says so.
+function whereInMaze(m) {
+  if (/a new map/.test(m.reason) && state.decided) {
+    const t = state.lastTruth, fresh = t && age("sim_truth") !== null && age("sim_truth") < 1;
+    state.anchor = fresh && state.maze ? mazeAnchor(t.x, t.y, t.heading, state.maze.tile) : null;
+  }
+  state.decided = true;
+  const own = `tile ${m.tile.join(",")} facing ${m.facing} in the brain's own map`;
+  if (!state.anchor) return own + (state.maze ? " (the maze's frame is not known: the brain began a new map away from its start)" : "");
+  const p = brainToMaze(m.tile, m.facing, state.anchor);
+  return `maze tile ${p.tile.join(",")} (east, north from the south-west tile) facing ${p.facing} [${own}]`;
+}
+
 function fitView(points) {
   const xs = points.map((p) => p[0]), ys = points.map((p) => p[1]);
   frame(Math.min(...xs) - 0.5, Math.min(...ys) - 0.5, Math.max(...xs) + 0.5, Math.max(...ys) + 0.5);
@@ -336,6 +377,7 @@ function frame(x0, y0, x1, y1) {  // maze y points north; the SVG's y points dow
 
 function drawMaze(m) {
   state.maze = m;
+  if (!state.decided && m.start) state.anchor = mazeAnchor(m.start[0], m.start[1], m.start_heading, m.tile);
   const pad = 0.1;
   frame(-pad, -pad, m.width + pad, m.height + pad);
   $("walls").innerHTML = m.segments.map(([x0, y0, x1, y1]) => `<line x1="${x0}" y1="${y0}" x2="${x1}" y2="${y1}"></line>`).join("");
@@ -344,6 +386,9 @@ function drawMaze(m) {
 
 function onEvent(ev) {
   const e = JSON.parse(ev.data);
+  state.server.lastEvent = Date.now();
+  if (e.type === "link") { state.link = e; renderNodes(); return; }
+  if (e.type === "new_run") { if (typeof newRun === "function") newRun(); return; }
   if (e.type === "alive") {
     state.alive = e.alive;
     state.gone = {};
@@ -368,35 +413,93 @@ function age(name) {
 // A node's chip is green while it holds a liveliness token, grey with "last seen N s ago" once its
 // token has gone, grey "not seen" when it never had one. The mode is the edge's: unknown without it.
 const ago = (t) => `${Math.max(0, Math.round((Date.now() - t) / 1000))} s ago`;
+// Without the console server nothing on the page is known any more: every chip and the mode go grey
+// at once. Without the robot's samples (the server's link health) the edge and the mode go grey.
+const serverUp = () => state.server.up && Date.now() - state.server.lastEvent < SERVER_SILENT_MS;
 function renderNodes() {
+  // a robot whose run is over (hexwire run: out, restarting) has no link to lose: its edge was stopped
+  const server = serverUp(), link = state.link, lost = server && link !== null && link.lost && link.ever && !state.runOver;
   const chips = ROLES.map((role) => {
-    const up = (state.alive[role] || []).length > 0;
-    const label = up ? role : state.gone[role] !== undefined ? `${role} last seen ${ago(state.gone[role])}` : `${role} not seen`;
-    return `<span class="chip ${up ? "ok" : "gone"}" id="node-${role}">${label}</span>`;
+    const up = server && (state.alive[role] || []).length > 0 && !(role === "edge" && lost);
+    const label = !server ? `${role} ?` : role === "edge" && lost ? `edge: no sample for ${link.newest_age_s.toFixed(1)} s`
+      : up ? role : state.gone[role] !== undefined ? `${role} last seen ${ago(state.gone[role])}` : `${role} not seen`;
+    return `<span class="chip ${up ? "ok" : "gone"}" id="node-${role}"${server ? "" : ' title="the console server is unreachable: not known"'}>${label}</span>`;
   });
   const truth = age("sim_truth");
-  chips.push(`<span class="chip ${truth !== null && truth < 1 ? "ok" : "gone"}" id="node-sim">` +
-    `${truth === null ? "sim not seen" : truth < 1 ? "sim" : `sim last seen ${truth.toFixed(0)} s ago`}</span>`);
-  $("nodes").innerHTML = chips.join(" ");
+  const simUp = server && truth !== null && truth < 1;
+  chips.push(`<span class="chip ${simUp ? "ok" : "gone"}" id="node-sim">` +
+    `${!server ? "sim ?" : truth === null ? "sim not seen" : truth < 1 ? "sim" : `sim last seen ${truth.toFixed(0)} s ago`}</span>`);
+  const html = chips.join(" ");
+  if (html !== state.chipsHtml) { state.chipsHtml = html; $("nodes").innerHTML = html; }  // four times a second: only a change costs
   const edgeUp = (state.alive.edge || []).length > 0;
-  if (!edgeUp && state.auto !== undefined) {
-    $("mode-chip").textContent = "mode unknown (edge gone)";
+  // the edge's token gone says more than a silent link (which a stall past the lease turns into it)
+  const unknown = !server ? "console server unreachable" : !edgeUp ? "edge gone" : lost ? "robot link lost" : "";
+  if (unknown && (state.auto !== undefined || !server)) {
+    $("mode-chip").textContent = `mode unknown (${unknown})`;
     $("mode-chip").className = "chip gone";
-    $("mode-reason").textContent = state.gone.edge !== undefined ? `the edge was last seen ${ago(state.gone.edge)}` : "no edge seen";
-  } else if (edgeUp && state.lastMode && $("mode-chip").classList.contains("gone")) show.mode(state.lastMode);
+    const silent = lost ? `no sample from the robot for ${link.newest_age_s.toFixed(1)} s` : "";
+    $("mode-reason").textContent = !server ? "the console server does not answer: nothing on this page is live"
+      : edgeUp ? silent
+      : [state.gone.edge !== undefined ? `the edge was last seen ${ago(state.gone.edge)}` : "no edge seen", silent]
+          .filter(Boolean).join("; ");
+  } else if (!unknown && state.lastMode && $("mode-chip").classList.contains("gone")) show.mode(state.lastMode);
+  renderLink(server, lost);
   const t = state.lastStamp === undefined ? null : runTime(state.lastStamp);
   $("runtime").textContent = t === null ? "run time —" : `run time ${t.toFixed(0)} s`;
-  $("runtime").className = "chip " + (t === null || !edgeUp ? "gone" : "");
+  $("runtime").className = "chip " + (t === null || !edgeUp || unknown ? "gone" : "");
   const label = (id, name) => { if (state.replay) { $(id).textContent = "(replay)"; return; } const a = age(name); $(id).textContent = a === null ? "(none yet)" : a < 1 ? "" : `(${a.toFixed(0)} s old)`; };
   label("ranges-age", "sensor_ranges");
   label("stats-age", "edge_stats");
 }
-setInterval(renderNodes, 500);
+setInterval(renderNodes, 250);
+
+// The two links: this page to the console server (the event stream, a ping every second) and the
+// console server to the robot (the server's link health: newest sample, round trip, reconnects).
+function renderLink(server, lost) {
+  if (!server) {
+    $("link").textContent = state.server.up ? "console server not answering" : "console server unreachable, retrying";
+    $("link").className = "chip bad";
+  } else {
+    $("link").textContent = "connected";
+    $("link").className = "chip ok";
+    $("link").title = `this page's link to the console server: round trip ${state.server.rttMs === null ? "—" : state.server.rttMs.toFixed(0) + " ms"}`;
+  }
+  const l = state.link;
+  const chip = $("robot-link");
+  if (!server || !l) { chip.textContent = "robot link ?"; chip.className = "chip gone"; }
+  else if (!l.ever) { chip.textContent = "robot link: no sample yet"; chip.className = "chip gone"; }
+  else {
+    const rtt = l.rtt_ms === null ? "rtt —" : `rtt ${l.rtt_ms.toFixed(1)} ms`;
+    const back = l.since_back_s === null ? "" : `, back ${l.since_back_s.toFixed(0)} s`;
+    chip.textContent = lost ? `robot link LOST (no sample for ${l.newest_age_s.toFixed(1)} s)`
+      : `robot link ok: newest ${(1000 * l.newest_age_s).toFixed(0)} ms, ${rtt}, ${l.reconnects} reconnects${back}`;
+    chip.className = "chip " + (lost ? "bad" : "ok");
+    chip.title = `round trip to ${l.rtt_to || "the robot"}${l.rtt_error ? ": " + l.rtt_error : ""}; page to server ` +
+      `${state.server.rttMs === null ? "—" : state.server.rttMs.toFixed(0) + " ms"}; lost after ${l.lost_after_s} s without a sample`;
+  }
+  $("link-lost").hidden = !(lost || (!server && state.server.lastEvent > 0));
+  if (!server) {
+    $("link-lost-title").textContent = "CONSOLE SERVER UNREACHABLE";
+    $("link-lost-text").textContent = "this page shows nothing live: everything is grey until the server answers again";
+  } else if (lost) {
+    $("link-lost-title").textContent = "ROBOT LINK LOST";
+    $("link-lost-text").textContent = `no sample from the robot for ${l.newest_age_s.toFixed(1)} s (the edge's deadman stops a driven robot after ${l.lost_after_s} s)`;
+  }
+}
+
+async function ping() {
+  const t0 = performance.now();
+  try {
+    const r = await fetch("api/ping", { cache: "no-store" });
+    if (r.ok) state.server.rttMs = performance.now() - t0;
+  } catch (err) { state.server.rttMs = null; }
+}
+setInterval(ping, PING_MS);
 
 function connect() {
   const es = new EventSource(api("events"));
-  es.onopen = () => { $("link").textContent = "connected"; $("link").className = "chip ok"; };
-  es.onerror = () => { $("link").textContent = "console server unreachable, retrying"; $("link").className = "chip bad"; };
+  es.onopen = () => { state.server.up = true; state.server.lastEvent = Date.now(); renderNodes(); };
+  es.onerror = () => { state.server.up = false; renderNodes(); };
   es.onmessage = onEvent;
 }
 
@@ -407,8 +510,17 @@ fetch(api("state")).then(async (r) => {
   if (s.servo_speed) {
     $("speed").min = s.servo_speed.min;
     $("speed").max = s.servo_speed.max;
-    $("speed-hint").textContent = `AX-12 units, ${s.servo_speed.min}..${s.servo_speed.max} (the motor unit's range)`;
+    state.speedRange = `AX-12 units, ${s.servo_speed.min}..${s.servo_speed.max} (the motor unit's range)`;
+    $("speed-hint").textContent = state.speedRange;
   }
+  if (s.access === "viewer") {
+    state.readonly = true;
+    document.body.classList.add("read-only-page");
+    $("readonly").hidden = false;
+    for (const b of document.querySelectorAll("#drive button, #drive input, #btn-params-apply, #btn-release, #btn-new-run")) b.disabled = true;
+    $("drive-hint").textContent = READONLY_BLOCKED;
+  }
+  state.runControl = Boolean(s.run_control);
   if (typeof s.lidar_no_return_m === "number") lidarNoReturnM = s.lidar_no_return_m;
   document.title = `hexwire ${s.robot} ops console`;
   if (s.maze) fetch(api("maze")).then((r) => r.json()).then(drawMaze);

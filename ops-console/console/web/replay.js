@@ -31,6 +31,7 @@ function setMode(replaying) {
   $("btn-replay").classList.toggle("on", replaying);
   $("btn-live").classList.toggle("on", !replaying);
   $("replay-box").hidden = !replaying;
+  for (const e of document.querySelectorAll(".not-replayed")) e.hidden = !replaying;  // the panels the replay cannot fill say so
   if (replaying) {
     $("drive-hint").textContent = REPLAY_BLOCKED;
     chartState.replay = { clock: replay.clock };

@@ -235,7 +235,7 @@ def run_pull(args) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("record", help="record zenoh messages to MCAP",
-        description="Subscribes to a key expression (default hex/<robot>/** through a --zenoh-config, hex/** on the loopback hub) and writes every message to MCAP: one channel per key, its JSON schema, refused payloads kept raw; a side journal fsynced every second so a crash loses at most a second (--recover merges it).")
+        description="Subscribes to a key expression (default hex/<robot>/** through a --zenoh-config, hex/** on the loopback hub) and writes every message to MCAP: one channel per key, its JSON schema, refused payloads kept raw; the file fsynced every second and a side journal of what came since, so a crash of the recorder or of the machine loses at most about a second (--recover merges the journal).")
     p.add_argument("--out", metavar="PATH", default="recordings/live/", help="FILE or DIR/ (default recordings/live/)")
     p.add_argument("--keys", metavar="KEYEXPR", help="key expression to record (default: hex/<robot>/** with "
                    "--zenoh-config, all a robot's access control grants; hex/** on the loopback hub)")

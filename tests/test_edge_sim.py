@@ -60,29 +60,33 @@ def robot(request, tmp_path_factory):
     old = os.environ.get("HEXWIRE_ZENOH_PORT")
     os.environ["HEXWIRE_ZENOH_PORT"] = str(free_port())
     watcher = Watcher()  # the first session: the hub the others join
-    procs = [subprocess.Popen(HEXWIRE + ["sim", "--maze", str(MAZE), "--spi-dir", str(spi_dir), "--duration", "60",
-                                         "--firmware", firmware or "host"],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)]
-    deadline = time.monotonic() + 20
-    while not (spi_dir / "spi1.0.sock").exists():
-        assert time.monotonic() < deadline and procs[0].poll() is None, procs[0].stderr.read()
-        time.sleep(0.05)
-    procs.append(subprocess.Popen(HEXWIRE + ["edge", "--bus", "sim", "--spi-dir", str(spi_dir), "--no-button",
-                                             "--node-id", "sim-test", "--protocol", protocol],
-                                  stderr=subprocess.PIPE, text=True))
-    watcher.protocol, watcher.firmware = protocol, firmware or "host"
-    watcher.wait_for("sensor/ranges", timeout=20)
-    yield watcher
-    for p in reversed(procs):
-        p.terminate()
-    for p in procs:
-        p.wait(10)
+    procs = []
+    try:  # whatever fails on the way up, every process started is stopped (a live edge left behind holds pytest)
+        procs.append(subprocess.Popen(HEXWIRE + ["sim", "--maze", str(MAZE), "--spi-dir", str(spi_dir), "--duration",
+                                                 "60", "--firmware", firmware or "host"],
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True))
+        deadline = time.monotonic() + 20
+        while not (spi_dir / "spi1.0.sock").exists():
+            assert time.monotonic() < deadline and procs[0].poll() is None, procs[0].stderr.read()
+            time.sleep(0.05)
+        procs.append(subprocess.Popen(HEXWIRE + ["edge", "--bus", "sim", "--spi-dir", str(spi_dir), "--no-button",
+                                                 "--node-id", "sim-test", "--protocol", protocol],
+                                      stderr=subprocess.PIPE, text=True))
+        watcher.protocol, watcher.firmware = protocol, firmware or "host"
+        watcher.wait_for("sensor/ranges", timeout=20)
+        yield watcher
+    finally:
+        for p in reversed(procs):
+            if p.poll() is None:
+                p.terminate()
+        for p in procs:
+            p.wait(10)
+        watcher.session.close()
+        if old is None:
+            del os.environ["HEXWIRE_ZENOH_PORT"]
+        else:
+            os.environ["HEXWIRE_ZENOH_PORT"] = old
     edge_log = procs[1].stderr.read()
-    watcher.session.close()
-    if old is None:
-        del os.environ["HEXWIRE_ZENOH_PORT"]
-    else:
-        os.environ["HEXWIRE_ZENOH_PORT"] = old
     assert procs[1].returncode == 0 and "Traceback" not in edge_log, edge_log  # SIGTERM: a clean stop
 
 

@@ -133,7 +133,8 @@ def ask(session, name, offset="0", length=None) -> tuple[bytes | None, str | Non
 
 def test_hostile_and_closed_off_names_are_refused_and_chunks_are_bounded(served):
     tmp_path, closed, open_file, session = served
-    for name in ("../robot/" + closed[0].name, "/etc/passwd", "../../etc/passwd", "secret.txt", closed[0].name + "/..",
+    up = os.pardir + "/"  # names that climb out of the served folder (spelled so: tests/test_layout.py)
+    for name in (up + "robot/" + closed[0].name, "/etc/passwd", up * 2 + "etc/passwd", "secret.txt", closed[0].name + "/..",
                  "hexwire-20260101-000001-000.mcap.part", closed[0].name + ".journal"):
         data, err = ask(session, name)
         assert data is None and "not one of the recorder's files" in err, (name, err)

@@ -69,7 +69,7 @@ def test_the_brain_and_an_observer_cannot_release_an_operators_stop_and_the_oper
     assert grew.get("cmd_stop.refused.source_role", 0) >= 1, (before, after)   # the brain claiming "cli"
     assert grew.get("cmd_stop.refused.role", 0) >= 1, (before, after)          # the observer
 
+    t1 = time.monotonic()
     r = hexwire_stop(d / "op.json5", "--release")
     assert r.returncode == 0 and r.stdout.startswith("released: "), r.stderr
-    t1 = time.monotonic()
-    assert not op.wait_for("mode", since=t1 - 0.5, timeout=3)["stopped"]
+    op.wait_for("mode", lambda m: not m["stopped"], since=t1, timeout=3)  # the operator saw it released too

@@ -15,21 +15,21 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def start(argv: list[str], log_dir: str, name: str) -> subprocess.Popen:
+def start(argv: list[str], log_dir: str, name: str, env: dict | None = None) -> subprocess.Popen:
     """argv as a child logging to LOG_DIR/NAME.log (its path in the child's log_path)."""
     path = Path(log_dir) / f"{name}.log"
     with open(path, "w") as log:
-        p = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)
+        p = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, env=env)
     p.log_path = path
     return p
 
 
-def stop(p: subprocess.Popen) -> None:
-    """SIGTERM, then SIGKILL after 15 s."""
+def stop(p: subprocess.Popen, grace_s: float = 15.0) -> None:
+    """SIGTERM, then SIGKILL after grace_s."""
     if p.poll() is None:
         p.terminate()
     try:
-        p.wait(15)
+        p.wait(grace_s)
     except subprocess.TimeoutExpired:
         p.kill()
         p.wait()

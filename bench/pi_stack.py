@@ -29,6 +29,8 @@ from hexwire import schemas
 from hexwire.record.recording import load
 from hexwire.zsession import open_session
 
+import children  # bench/children.py: the live benchmarks' child processes
+
 PI_PROCESSES = ("recorder", "edge", "brain")   # started in this order: the recorder sees the edge's first message
 HEXWIRE = [sys.executable, "-m", "hexwire.cli"]
 CGROUP_CPU = Path("/sys/fs/cgroup/cpu")        # cgroup v1, the cpu controller
@@ -238,13 +240,6 @@ class StackRun:
         return {n: self.procs[n].pid for n in PI_PROCESSES}
 
 
-def _child(argv: list[str], log: Path, env: dict) -> subprocess.Popen:
-    with open(log, "w") as f:
-        p = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=f, stderr=subprocess.STDOUT, env=env)
-    p.log_path = log
-    return p
-
-
 def _tail(p: subprocess.Popen) -> str:
     try:
         return "".join(Path(p.log_path).read_text(errors="replace").splitlines(True)[-12:])
@@ -279,9 +274,9 @@ def start(name: str, maze: Path, seed: int, work: Path, throttled: bool, robot: 
     try:
         if throttled:
             run.quota = CpuQuota(f"hexwire-pi-{os.getpid()}-{name}", PI_PROCESSES)
-        run.procs["sim"] = _child(HEXWIRE + ["sim", "--maze", str(maze), "--seed", str(seed), "--spi-dir", str(spi),
-                                             "--robot", robot, "--summary", str(work / "sim-summary.json")],
-                                  work / "sim.log", env)
+        run.procs["sim"] = children.start(HEXWIRE + ["sim", "--maze", str(maze), "--seed", str(seed), "--spi-dir",
+                                                     str(spi), "--robot", robot, "--summary",
+                                                     str(work / "sim-summary.json")], work, "sim", env)
         _wait(run, "the simulator's sockets", lambda: (spi / "spi1.0.sock").exists())
         argv = {"recorder": HEXWIRE + ["record", "--out", f"{work / 'rec'}{os.sep}", "--robot", robot,
                                        "--keys", f"hex/{robot}/**"],
@@ -291,7 +286,7 @@ def start(name: str, maze: Path, seed: int, work: Path, throttled: bool, robot: 
         (work / "rec").mkdir(exist_ok=True)
         for n in PI_PROCESSES:
             cmd = run.quota.wrap(n, argv[n]) if run.quota else argv[n]
-            run.procs[n] = _child(cmd, work / f"{n}.log", env)
+            run.procs[n] = children.start(cmd, work, n, env)
             if n == "recorder":  # alive once subscribed: then it sees the edge's first message
                 _wait(run, "the recorder's liveliness token", lambda: "recorder" in run.observer.alive, 120)
         _wait(run, "the edge's and the brain's tokens and sensor/ranges",
@@ -342,13 +337,7 @@ def stop(run: StackRun) -> None:
             continue
         if n == "recorder" and "edge" in run.procs:
             time.sleep(1.0)  # the edge's last samples in flight reach the recorder first
-        if p.poll() is None:
-            p.terminate()
-        try:
-            p.wait(30)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait()
+        children.stop(p, grace_s=30)
     if run.observer is not None:
         run.observer.close()
     if run.session is not None:

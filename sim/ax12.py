@@ -102,6 +102,20 @@ class PacketReader:
         # the chunk that the new first byte belongs to starts before it: move its base, keep timing
         self.chunks = [(0, t + (n - b) * self.byte_ns) for b, t in first] + kept if first else kept
 
+    def feed_timed(self, data: bytes, starts: list[int]) -> list[Packet]:
+        """Bytes each with its own start (a UART that leaves gaps between them)."""
+        n = len(data)
+        if not self.buf and n >= 6 and data[0] == 0xFF and data[1] == 0xFF and data[2] != 0xFF and data[3] + 4 == n:
+            body = data[2:-1]
+            return [Packet(servo_id=body[0], instruction=body[2], params=body[3:],
+                           checksum_ok=checksum(body) == data[-1], end_ns=starts[-1] + self.byte_ns)]
+        if not self.buf:
+            self.chunks = []
+        base = len(self.buf)
+        self.chunks += [(base + k, t) for k, t in enumerate(starts)]
+        self.buf += data
+        return self._packets()
+
     def feed(self, data: bytes, start_ns: int) -> list[Packet]:
         if not self.buf:
             n = len(data)
@@ -112,6 +126,9 @@ class PacketReader:
             self.chunks = []
         self.chunks.append((len(self.buf), start_ns))
         self.buf += data
+        return self._packets()
+
+    def _packets(self) -> list[Packet]:
         out = []
         buf = self.buf
         while buf:
@@ -364,13 +381,27 @@ class ServoBus:
             return start, []
         end = start + len(data) * self.byte_ns
         self.busy_until_ns = end
+        return end, self._answer(self.reader.feed(bytes(data), start))
+
+    def transmit_timed(self, data: bytes, starts: list[int]) -> list[tuple[int, bytes]]:
+        """Master bytes each starting at its own time (a UART that leaves gaps between bytes, as
+        simavr's does); returns the answers, each as (start_ns, bytes)."""
+        busy, at = self.busy_until_ns, []
+        for t in starts:
+            busy = max(t, busy)
+            at.append(busy)
+            busy += self.byte_ns
+        self.busy_until_ns = busy
+        return self._answer(self.reader.feed_timed(bytes(data), at))
+
+    def _answer(self, packets: list[Packet]) -> list[tuple[int, bytes]]:
         replies: list[tuple[int, bytes]] = []
-        for pkt in self.reader.feed(bytes(data), start):
+        for pkt in packets:
             self.packets += 1
             if not pkt.checksum_ok:
                 self.bad_packets += 1
             replies += self._dispatch(pkt)
-        return end, replies
+        return replies
 
     def _dispatch(self, pkt: Packet) -> list[tuple[int, bytes]]:
         broadcast = pkt.servo_id == self.broadcast_id

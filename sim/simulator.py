@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import heapq
 import math
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +38,17 @@ from .sensors import Adc, IrSensor, Lidar
 UNITS = ("motor", "sensor")
 MAX_TRANSFER = 4096
 DEFAULT_ROBOT = schemas.load("keys.json")["default_robot"]
+
+
+_SENSOR_THREAD: ThreadPoolExecutor | None = None
+
+
+def _sensor_thread() -> ThreadPoolExecutor:
+    """one worker for every simulator of the process: the sensor image's runs (firmware avr)"""
+    global _SENSOR_THREAD
+    if _SENSOR_THREAD is None:
+        _SENSOR_THREAD = ThreadPoolExecutor(max_workers=1, thread_name_prefix="hexwire-sim-sensor")
+    return _SENSOR_THREAD
 
 
 class SimError(ValueError):
@@ -239,27 +251,49 @@ class Simulator:
         self.t_ns = t_end
 
     # -- the firmware under simavr -----------------------------------------------------------------
-    def _units_to(self, t: int) -> None:
-        """Both images up to t; each byte the motor unit puts on the AX-12 bus reaches the servos
-        when it has, and their answers are scheduled on its receive line."""
-        m = self.motor
-        while m.run(t) == HIL_UART:
-            for byte, start in m.uart_take():
-                for at, reply in self.bus.transmit(bytes((byte,)), start)[1]:
+    def _motor_to(self, t: int) -> None:
+        """The motor image up to t. The bytes it has put on the AX-12 bus reach the servos when a
+        packet is out (the harness stops then) and at t, each byte at its own start; the servos'
+        answers are scheduled on its receive line."""
+        m, bus = self.motor, self.bus
+        while True:
+            stopped = m.run(t)
+            sent = m.uart_take()
+            if sent:
+                for at, reply in bus.transmit_timed(bytes(b for b, _ in sent), [t0 for _, t0 in sent]):
                     m.uart_put(at, reply)
-        self.sensor.run(t)
+            if stopped != HIL_UART:
+                return
 
     def _run_until_avr(self, t_end: int) -> None:
+        """The two images on two cores: the sensor image runs on its own thread up to the world's
+        next event on it (a LIDAR edge, an IR output change) while this thread runs the motor
+        image and the physics steps up to the same time (ctypes lets go of the GIL inside simavr).
+        Each unit sees its inputs at the same simulated times as when run one after the other, so
+        a run is as repeatable."""
         lidar = self.lidar
         while True:
-            t = min(self._next_phys, lidar.next_ns, self._next_ir)
-            if t > t_end:
-                break
-            self._units_to(t)
+            t_touch = min(lidar.next_ns, self._next_ir)
+            t = min(t_touch, t_end)
+            sensor = _sensor_thread().submit(self.sensor.run, t)
+            try:
+                while self._next_phys <= t:
+                    tp = self._next_phys
+                    self._motor_to(tp)
+                    self.t_ns = tp
+                    self._physics(tp)
+                self._motor_to(t)
+            finally:
+                failed = sensor.exception()  # waits: the sensor unit is at t (or failed) before going on
+            if failed is not None:
+                raise failed
             self.t_ns = t
-            self._world_at(t)
-        self._units_to(t_end)
-        self.t_ns = t_end
+            if t_touch > t_end:
+                return
+            if t == lidar.next_ns:
+                self._lidar_edge(t)
+            if t == self._next_ir:
+                self._ir_update(t)
 
     def firmware_stats(self) -> dict | None:
         """Under simavr: each unit's measured budgets (firmware/hil/avr_unit.h); None for host builds."""

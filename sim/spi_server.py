@@ -44,6 +44,7 @@ class _Conn:
         self.out = b""          # a reply waiting for its due time
         self.due_ns = 0
         self.closed = False
+        self.answered: tuple[float, int] | None = None  # (monotonic, simulated ns) of the last answer sent
 
 
 class SpiServer:
@@ -132,6 +133,7 @@ class SpiServer:
         for c in list(self._conns):
             if c.out and c.due_ns <= now:
                 out, c.out = c.out, b""
+                c.answered = (time.monotonic(), c.due_ns)
                 try:
                     c.sock.sendall(out)
                 except OSError as exc:
@@ -192,8 +194,15 @@ class SpiServer:
             return
         mosi = bytes(c.buf[HEADER.size:HEADER.size + n])
         del c.buf[:HEADER.size + n]
-        # the transfer starts when the request is complete on the paced clock
-        self.sim.advance_to_ns(self.target_ns())
+        # the transfer starts when the request is complete on the paced clock; a simulator behind
+        # that clock keeps the client's pause since its last answer instead (catching up at once
+        # would stretch the gap between a request and its follow-up by the whole lag, past the
+        # slave's stale timeout, and a slow host would read as a broken bus)
+        start = self.target_ns()
+        if c.answered is not None:
+            wall, sim_ns = c.answered
+            start = min(start, sim_ns + int((time.monotonic() - wall) * self.rate * 1e9))
+        self.sim.advance_to_ns(start)
         c.out = self.sim.spi_transfer(c.unit, hz, mosi)
         c.due_ns = self.sim.t_ns
         self.transfers += 1

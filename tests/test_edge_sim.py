@@ -90,17 +90,31 @@ def robot(request, tmp_path_factory):
     assert procs[1].returncode == 0 and "Traceback" not in edge_log, edge_log  # SIGTERM: a clean stop
 
 
+def world_pace(robot, since, until):
+    """simulated seconds per real second over a window, from the truth's simulated stamps"""
+    truth = robot.of("sim/truth", since, until)
+    assert len(truth) >= 2, f"no simulator truth between {since:.1f} and {until:.1f}"
+    (ta, a), (tb, b) = truth[0], truth[-1]
+    return (b["stamp_ns"] - a["stamp_ns"]) * 1e-9 / (tb - ta)
+
+
 def test_sensor_ranges_arrive_at_the_promised_rate_and_match_the_maze(robot):
     t0 = time.monotonic()
-    time.sleep(1.5)
-    got = [m for _, m in robot.of("sensor/ranges", since=t0 + 0.25, until=t0 + 1.25)]
+    time.sleep(2.0)  # past the stand-up, whose plans keep the AVR world busiest
+    got = [m for _, m in robot.of("sensor/ranges", since=t0 + 0.75, until=t0 + 1.75)]
     bus_limit = schemas.load("messages.json")["protocol"]["default_spi_hz"] / (SENSOR_POLL_BYTES[robot.protocol] * 8)
     promised = EdgeConfig.defaults().sensor_hz  # robot.json edge.poll_schedules[poll_schedule]
     assert 0 < promised < bus_limit
-    # under simavr the simulator needs about a third of a core to keep real time: on a busy machine
-    # it falls behind (and says so), and the rate with it
+    # under simavr the world needs about a core to keep real time: on a busy machine it falls
+    # behind (and says so), and the rate in real time with it, the more so as each answer then
+    # waits for the simulator's slice in progress; below half real time this machine cannot run it
+    pace = min(1.0, world_pace(robot, t0 + 0.5, t0 + 2.0))
+    assert pace >= 0.5, f"the simulated world ran at {pace:.2f}x real time: this machine cannot run it live"
     floor = 0.5 if robot.firmware == "avr" else 0.9
-    assert floor * promised <= len(got) <= promised + 1, f"{len(got)} sensor frames/s, the edge promises {promised:g}"
+    assert floor * promised * pace <= len(got) <= promised + 1, \
+        (f"{len(got)} sensor frames/s, the edge promises {promised:g} (the world at {pace:.2f}x real time); "
+         f"edge stats {robot.of('edge/stats')[-1][1] if robot.of('edge/stats') else None}, per quarter second: "
+         f"{[len(robot.of('sensor/ranges', since=t0 + q / 4, until=t0 + (q + 1) / 4)) for q in range(8)]}")
     r = schemas.robot()
     tile = r["maze"]["tile_m"]
     side = tile / 2 - abs(r["sensors"]["ir"]["fl"]["y"])        # start cell centre to its north/south walls
@@ -121,8 +135,9 @@ def test_console_walk_moves_brain_walk_is_dropped_and_the_deadman_stops(robot):
         last_cmd = time.monotonic()
         time.sleep(0.1)
     stop = STOP[robot.protocol].hex(" ").upper()
-    t_stop, frame = robot.wait_for("spi/motor/frame", lambda m: m["message"] == "walk" and m["bytes"] == stop,
-                                   since=last_cmd)
+    _, frame = robot.wait_for("spi/motor/frame", lambda m: m["message"] == "walk" and m["bytes"] == stop,
+                              since=last_cmd)
+    t_stop = frame["stamp_ns"] * 1e-9  # the edge's clock (this host's monotonic one) when it went out
     cfg = schemas.robot()["edge"]
     poll_period = cfg["keepalive_ms"] / 1000
     assert cfg["deadman_ms"] / 1000 <= t_stop - last_cmd < (cfg["deadman_ms"] / 1000 + poll_period) + 0.05

@@ -115,6 +115,7 @@ struct avr_unit {
         avr_irq_t *in;
         avr_uart_t *port;  /* simavr's USART0, for its TXC vector */
         uint64_t txc_raised;
+        uint64_t replies_late;  /* a servo's answer put after its first byte was due */
         avr_cycle_count_t byte_cycles, line_free;
         uart_item_t tx[UART_Q], rx[UART_Q];
         unsigned tx_head, tx_n, rx_head, rx_n;
@@ -546,8 +547,10 @@ void hil_uart_put(avr_unit *u, uint64_t t_ns, const uint8_t *bytes, int n)
 {
     avr_cycle_count_t c = cycle_at(u, t_ns);
     int i;
-    if (c <= u->avr->cycle)
+    if (c <= u->avr->cycle) {
         c = u->avr->cycle + 1u;
+        u->uart.replies_late++;
+    }
     for (i = 0; i < n; i++) {
         uart_item_t *it;
         if (u->uart.rx_n == UART_Q) {
@@ -797,7 +800,11 @@ int hil_run(avr_unit *u, uint64_t t_ns)
             set_fault(u, st == cpu_Done ? "stopped (sleeping with interrupts off)" : "crashed");
         if (u->fault[0])
             return HIL_FAULT;
-        if (u->uart.out_n)
+        /* a packet's bytes go out together, once the line has been quiet for a byte time (a
+         * servo answers after its return delay, 20 us here): one return to the world a packet,
+         * not one a byte; a reply that would start before it was put is counted late */
+        if (u->uart.out_n && (u->uart.out_n >= UART_Q / 2u ||
+                              (!u->uart.tx_n && avr->cycle >= u->uart.line_free + u->uart.byte_cycles)))
             return HIL_UART;
     }
     return HIL_REACHED;
@@ -849,10 +856,10 @@ int hil_stats_json(avr_unit *u, char *buf, size_t len)
     PUT(", \"stack\": {\"ram_end\": %u, \"bss_end\": %u, \"min_free_bytes\": %u, \"high_water_bytes\": %u}",
         RAMEND_1284P, u->sym_end, u->stack_min_free, RAMEND_1284P + 1u - u->sym_end - u->stack_min_free);
     PUT(", \"uart\": {\"sent\": %llu, \"tx_lost\": %llu, \"received\": %llu, \"rx_lost\": %llu, \"rx_overrun\": %llu, "
-        "\"txc_raised_by_harness\": %llu}}",
+        "\"txc_raised_by_harness\": %llu, \"replies_late\": %llu}}",
         (unsigned long long)u->uart.sent, (unsigned long long)u->uart.tx_lost, (unsigned long long)u->uart.received,
         (unsigned long long)u->uart.rx_lost, (unsigned long long)u->uart.overflow,
-        (unsigned long long)u->uart.txc_raised);
+        (unsigned long long)u->uart.txc_raised, (unsigned long long)u->uart.replies_late);
 #undef PUT
     return o < len ? (int)o : -1;
 }

@@ -23,7 +23,9 @@ typedef struct avr_unit avr_unit;
 
 /* hil_run results */
 #define HIL_REACHED 0  /* the unit's time reached the target */
-#define HIL_UART 1     /* stopped early: a byte went out on the AX-12 bus (hil_uart_take) */
+#define HIL_UART 1     /* stopped early: bytes went out on the AX-12 bus and the line has been quiet
+                        * for a byte time since (hil_uart_take); bytes out when the target is
+                        * reached wait for the taking too */
 #define HIL_FAULT -1   /* the image crashed, hung or reset (hil_fault) */
 
 /* Load an image for unit "sensor" or "motor". On failure returns NULL with the reason in err. */

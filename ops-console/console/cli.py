@@ -14,6 +14,7 @@ from pathlib import Path
 from hexwire import schemas
 from hexwire.ops.console import auth
 from hexwire.ops.console.server import Console, ConsoleServer
+from hexwire.shutdown import close_all
 from hexwire.sim.maze import load
 from hexwire.stopflag import StopFlag
 from hexwire.usage import fail
@@ -97,7 +98,6 @@ def run_console(args) -> int:
     try:
         done.wait()
     finally:
-        server.stop()
-        console.close()
-        session.close()
+        close_all("console", [("the web server's stop", server.stop), ("the console's close", console.close),
+                              ("the zenoh session's close", session.close)])
     return 0

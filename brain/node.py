@@ -8,8 +8,10 @@ never reaches the core. A parameter query that is refused is answered with the r
 
 from __future__ import annotations
 
+import faulthandler
 import logging
 import queue
+import sys
 import time
 
 import zenoh
@@ -25,6 +27,9 @@ SUBSCRIBED = ("sensor_ranges", "motor_status", "mode")
 PUBLISHED = ("cmd_walk", "cmd_servo_speed", "brain_decision", "brain_regulation", "brain_stats")
 STATS_EVERY_S = 1.0
 INBOX_LIMIT = 10_000  # inputs waiting for the loop; beyond it a flood is dropped and counted
+# the loop comes round at least every 0.2 s; if it has not for this long, every thread's stack goes
+# to stderr (again each period), so a brain that stands with its token up says where it is stuck
+STUCK_S = 20.0
 NEWEST_ONLY = frozenset({"sensor_ranges"})  # of these, a waiting input is passed over for a newer one
 
 
@@ -160,7 +165,17 @@ class BrainNode:
 
     def run(self, duration_s: float | None = None) -> None:
         deadline = None if duration_s is None else time.monotonic() + duration_s
+        try:
+            self._loop(deadline)
+        finally:
+            faulthandler.cancel_dump_traceback_later()
+
+    def _loop(self, deadline: float | None) -> None:
+        armed = 0.0
         while not self._stop.is_set():
+            if time.monotonic() - armed >= 1.0:  # re-armed once a second: arming costs a few hundred us
+                faulthandler.dump_traceback_later(STUCK_S, repeat=True, file=sys.stderr)
+                armed = time.monotonic()
             self._publish_stats()
             timeout = 0.2 if deadline is None else min(0.2, deadline - time.monotonic())
             if timeout <= 0:

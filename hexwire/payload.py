@@ -21,6 +21,8 @@ import re
 import threading
 from typing import Any
 
+import orjson
+
 from . import schemas
 
 REASONS = ("too_large", "not_utf8", "too_deep", "non_finite", "number_too_long", "out_of_range",
@@ -120,62 +122,64 @@ def _decoder() -> json.JSONDecoder:
     return dec
 
 
-def _fast_scanner():
-    """The C scanner with only the hooks that are called rarely (an object's fields, NaN/Infinity):
-    numbers parsed natively and checked after (_numbers_allowed), one per thread."""
-    scan = getattr(_decoders, "scan", None)
-    if scan is None:
-        scan = _decoders.scan = json.scanner.make_scanner(
-            json.JSONDecoder(parse_constant=_constant, object_pairs_hook=_object))
-    return scan
+_BIG = float(2**63)  # a float this large may be an integer beyond int64 that orjson read as a float
 
 
-def _numbers_allowed(value) -> bool:
-    """Whether every number in a parsed value is within the limits: finite, and an integer within
-    [INT_MIN, INT_MAX] (which has at most 19 digits, MAX_DIGITS)."""
+def _keys_if_allowed(value) -> int:
+    """How many object fields a parsed value holds in all, or -1 when a number in it is outside the
+    limits (not finite; an integer outside [INT_MIN, INT_MAX]) or is a float of 2**63 or more,
+    which orjson also makes of an integer beyond int64 (one the full path refuses: number_too_long,
+    out_of_range; a float literal that large goes to the full path too, which returns it)."""
     t = type(value)
+    if t is float:
+        return 0 if -_BIG < value < _BIG else -1
+    if t is int:
+        return 0 if INT_MIN <= value <= INT_MAX else -1
     if t is dict:
-        values = value.values()
+        keys, values = len(value), value.values()
     elif t is list:
-        values = value
-    elif t is float:
-        return math.isfinite(value)
-    elif t is int:
-        return INT_MIN <= value <= INT_MAX
+        keys, values = 0, value
     else:
-        return True
+        return 0
     for v in values:
         t = type(v)
         if t is float:
-            if not math.isfinite(v):
-                return False
+            if not -_BIG < v < _BIG:  # also NaN and the infinities
+                return -1
         elif t is int:
             if not INT_MIN <= v <= INT_MAX:
-                return False
-        elif (t is dict or t is list) and not _numbers_allowed(v):
-            return False
-    return True
+                return -1
+        elif t is dict or t is list:
+            k = _keys_if_allowed(v)
+            if k < 0:
+                return -1
+            keys += k
+    return keys
 
 
 _UNSURE = object()
-_WHITESPACE = " \t\n\r"  # JSON's
+_WHITESPACE = b" \t\n\r"  # JSON's
 # every integer the range allows has at most MAX_DIGITS digits: else the fast path could pass one the limits refuse
-_FAST = max(len(str(INT_MAX)), len(str(-INT_MIN))) <= MAX_DIGITS
+_FAST = max(len(str(INT_MAX)), len(str(-INT_MIN))) <= MAX_DIGITS and INT_MAX < 2**63 and INT_MIN >= -2**63
 
 
-def _parse_fast(text: str):
-    """The value parse() gives, through the C scanner without a Python call per number (what made a
-    small message cost twice json.loads), or _UNSURE: then the full path decides, and says why it
-    refuses. Only a value the full path returns equal is returned: the same scanner, grammar and
-    object hook; numbers as float() and int() make them, then held to the same limits; no
-    surrounding whitespace (the full path strips it); any error -> _UNSURE."""
-    if not _FAST or not text or text[0] in _WHITESPACE:
+def _parse_fast(raw: bytes):
+    """The value parse() gives, through orjson (a tenth of the cost of the standard library's
+    scanner with our hooks on a small message), or _UNSURE: then the full path decides, and says
+    why it refuses. Only a value the full path returns equal is returned: orjson refuses NaN,
+    Infinity, 1e400, a BOM and a lone surrogate as the full path does; numbers are held to the
+    same limits after (_keys_if_allowed); a duplicate field, which orjson would let the later one
+    win, is ruled out by counting: with no whitespace in the payload every field name is followed
+    by `":` at once, so as many `":` as fields parsed means no name came twice (and none was inside
+    a string). Whitespace anywhere, or any error -> _UNSURE."""
+    if not _FAST or len(raw.translate(None, _WHITESPACE)) != len(raw):  # one pass in C
         return _UNSURE
     try:
-        value, end = _fast_scanner()(text, 0)
-    except Exception:  # StopIteration, ValueError, PayloadError of the hooks, RecursionError: the full path says
+        value = orjson.loads(raw)
+    except orjson.JSONDecodeError:
         return _UNSURE
-    if end != len(text) or not _numbers_allowed(value):
+    keys = _keys_if_allowed(value)
+    if keys < 0 or raw.count(b'":') != keys:
         return _UNSURE
     return value
 
@@ -197,7 +201,7 @@ def parse(data: bytes | bytearray | memoryview | str) -> Any:
     depth = _depth(raw)
     if depth > MAX_DEPTH:
         raise PayloadError("too_deep", f"nested {depth} deep (at most {MAX_DEPTH})")
-    value = _parse_fast(text)
+    value = _parse_fast(raw)
     if value is not _UNSURE:
         return value
     try:

@@ -30,6 +30,13 @@ REFUSED_PREFIX = "hexwire/refused/"
 NOT_OBJECT = "not_object"                  # valid JSON, but an array, a string, a number, ...
 RAW_REASONS = payload.REASONS + (NOT_OBJECT,)
 REFUSED_METADATA = "hexwire_refused"
+# A key's Foxglove views: a bucket of VIEW_BURST, refilled at VIEW_RATE_HZ by the messages' own
+# stamps (so a burst after a WiFi stall, stamps 40 ms apart, and a transaction's frames sharing one
+# stamp keep a view each). The JSON channel keeps every message; a flood (the recorder's throughput
+# table: one key at 30k/s) spends its time on the record, not on views no panel could draw.
+VIEW_RATE_HZ = 200.0
+VIEW_BURST = 64.0
+THINNED_METADATA = "hexwire_foxglove_thinned"   # key -> messages left without their views
 
 
 def refused_topic(key: str, reason: str) -> str:
@@ -53,7 +60,7 @@ class McapLog:
 
     Beside our channels, every JSON message that foxglove.py maps is followed by its Foxglove
     messages on channels of their own (topics under /foxglove/, message and schema encoding
-    protobuf, the foxglove-sdk's schemas); `walls`: the maze's wall segments for the scene (None:
+    protobuf, the foxglove-sdk's schemas), at most VIEW_RATE_HZ a key by its stamps after a burst of VIEW_BURST; `walls`: the maze's wall segments for the scene (None:
     the maze is not known, the scene has the robot only); `foxglove_on=False`: none. Those messages
     are not counted in `messages` (the journal indexes our messages only)."""
 
@@ -76,6 +83,8 @@ class McapLog:
         # key -> (its JSON channel, its Foxglove mapping or None), made at the key's first message
         self._keys: dict[str, tuple[int, object]] = {}
         self.foxglove_messages = 0
+        self._views: dict[str, tuple[float, int]] = {}  # key -> (views it may make now, the stamp then)
+        self.thinned: Counter = Counter()              # key -> messages written without their views
 
     def add_metadata(self, name: str, data: dict) -> None:
         self._w.add_metadata(name, {k: str(v) for k, v in sorted(data.items())})
@@ -125,6 +134,16 @@ class McapLog:
         add(channel, log_time_ns, data, publish, sequence)
         self.messages += 1
         if mapping is not None:
+            tokens, last = self._views.get(key, (VIEW_BURST, publish))
+            if publish >= last:
+                tokens = min(VIEW_BURST, tokens + (publish - last) * (VIEW_RATE_HZ / 1e9))
+            else:  # the stamps went back (a restarted source): a full bucket
+                tokens = VIEW_BURST
+            if tokens < 1.0:
+                self._views[key] = (tokens, publish)
+                self.thinned[key] += 1
+                return None
+            self._views[key] = (tokens - 1.0, publish)
             for topic, kind, encoded in mapping(message, log_time_ns):
                 add(self._fox_channels.get(topic) or self._fox_channel(topic, kind), log_time_ns, encoded, log_time_ns, 0)
                 self.foxglove_messages += 1
@@ -184,5 +203,7 @@ class McapLog:
             self.add_metadata(name, data)
         if self.refused:
             self.add_metadata(REFUSED_METADATA, dict(self.refused))
+        if self.thinned:
+            self.add_metadata(THINNED_METADATA, dict(self.thinned))
         self._w.finish()
         self._stream.flush()

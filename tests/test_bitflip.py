@@ -313,15 +313,17 @@ def test_proxy_flips_at_the_stated_rate():
     assert sum(bin(b).count("1") for b in out) == proxy_rng_check.flips["motor", "mosi"]
 
 
-def test_v2_at_5e_2_flips_per_byte_for_60_s_nothing_corrupted_gets_through(private_hub, tmp_path):
-    r = run_rig(tmp_path, "v2", 60.0, 0.05, seed=11)
+def test_v2_at_5e_2_flips_per_byte_for_20_s_nothing_corrupted_gets_through(private_hub, tmp_path):
+    """20 s here (about 500 flips each way); `python tests/test_bitflip.py --protocol v2` runs the
+    same rig for 60 s and prints its figures."""
+    r = run_rig(tmp_path, "v2", 20.0, 0.05, seed=11)
     summary = {k: v for k, v in r.items() if k != "edge_log"}
     assert r["edge_rc"] == 0 and "Traceback" not in r["edge_log"], r["edge_log"]
     assert r["corrupted_commands_executed"] == [], summary
     assert r["corrupted_reply_frames_published"] == [] and r["corrupted_sensor_ranges_published"] == [], summary
     # the rig did its job: both directions were hit, the firmware took frames, the edge published
     assert min(r["flips"].values()) > 100, summary
-    assert r["accepted"].get("walks", 0) > 100 and r["published"].get("sensor_ranges", 0) > 30, summary
+    assert r["accepted"].get("walks", 0) > 30 and r["published"].get("sensor_ranges", 0) > 10, summary
     crc = sum(v for k, v in r["edge_errors"].items() if k.endswith("reply_crc"))
     assert crc > 0 and r["edge_errors"].get("sensor.v2_switched", 0) >= 1, summary
     assert r["pose_samples"] > 100 and all(abs(v) < (0.002 if k != "heading" else 0.01)

@@ -1,5 +1,6 @@
-"""Auto after manual driving, as an operator does it (issue 16): a real `hexwire run` in the training
-maze, its console in Debian's chromium. W on the page walks the robot a few seconds, Q turns it
+"""Auto after manual driving, as an operator does it (issue 16): a real `hexwire run` in the l-turn
+maze (the training maze took two minutes of wall clock; l-turn has the same start along a corridor
+with walls close on both sides), its console in Debian's chromium. W on the page walks the robot a few seconds, Q turns it
 off the grid, then Auto on the page: the brain squares up where it stands and leaves the maze with
 no collision (the simulator's truth). Screenshots auto-manual.png and auto-exited.png."""
 
@@ -22,8 +23,8 @@ def hold(browser, key: str, seconds: float) -> None:
     browser.key("keyUp", key)
 
 
-def test_auto_after_driving_and_turning_by_hand_leaves_the_training_maze_without_a_collision(tmp_path, monkeypatch):
-    with live_console(tmp_path, monkeypatch, "--maze", str(MAZES / "training.maze")) as live:
+def test_auto_after_driving_and_turning_by_hand_leaves_the_maze_without_a_collision(tmp_path, monkeypatch):
+    with live_console(tmp_path, monkeypatch, "--maze", str(MAZES / "l-turn.maze")) as live:
         browser, watcher = live.browser, live.watcher
         wait_for(lambda: text(browser, "mode-chip") == "MANUAL", timeout=10, what="manual mode on the page")
         wait_for(lambda: watcher.moved_since(time.monotonic() - 1.0) < STILL_M, timeout=30,

@@ -290,8 +290,8 @@ def test_on_a_real_run_the_gamepad_walks_the_robot_the_charts_follow_and_release
         assert browser.js("hexwireCharts.charts.bus.cols[0].length") >= 1
         released = time.monotonic()
         axes(browser, 0, 0, 0, 0)
-        time.sleep(1.6)
-        assert watcher.moved_since(released + 0.6) < STILL_M, "the robot moved on after the stick was released"
+        wait_for(lambda: watcher.robot_time_since(released) >= 1.6, timeout=10, what="1.6 s of the robot's time")
+        assert watcher.moved_after(released, 0.6) < STILL_M, "the robot moved on after the stick was released"
 
         click(browser, "#btn-auto")  # the brain walks the corridor: the regulation charts fill
         wait_for(lambda: browser.js("hexwireCharts.charts.errors.cols[0].length") >= 20, timeout=40,

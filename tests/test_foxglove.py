@@ -27,7 +27,7 @@ from hexwire.ranges import LIDAR_NO_RETURN_M
 from hexwire.record import foxglove, foxglove_protobuf
 from hexwire.record import recorder as record
 from hexwire.record.cli import shipped_maze_walls
-from hexwire.record.mcap_log import McapLog
+from hexwire.record.mcap_log import VIEW_BURST, VIEW_RATE_HZ, McapLog
 from hexwire.record.recording import load
 from hexwire.record.recover import recover
 from hexwire.sim.maze import MAZES_DIR
@@ -304,7 +304,7 @@ def test_hexwire_record_writes_the_walls_of_the_maze_its_meta_names(tmp_path, mo
     try:
         wait_for(lambda: list(session.liveliness().get("hex/hex1/alive/recorder/*", timeout=0.5)), what="recorder")
         for i in range(20):
-            session.put("hex/hex1/sim/truth", schemas.canonical_json(truth(0.4, 0.4 + 0.01 * i, 0.0, i)))
+            session.put("hex/hex1/sim/truth", schemas.canonical_json(truth(0.4, 0.4 + 0.01 * i, 0.0, i * 50_000_000)))
         wait_for(lambda: out.exists() and out.stat().st_size > 0, what="file")
         time.sleep(1.0)
     finally:
@@ -320,12 +320,33 @@ def test_hexwire_record_writes_the_walls_of_the_maze_its_meta_names(tmp_path, mo
         round(0.4 + 0.01 * i, 2) for i in range(20)]
 
 
+def test_a_flood_keeps_every_message_and_its_views_at_their_rate_by_the_stamps(tmp_path):
+    """One key at far beyond a live run's rate: its JSON channel has every message, its Foxglove
+    views a burst and then VIEW_RATE_HZ of the messages' stamps, and the file says how many went
+    without; a burst whose stamps are 40 ms apart (a link back after a stall) keeps every view."""
+    path = tmp_path / "flood.mcap"
+    with open(path, "wb") as f:
+        log = McapLog(f, {"robot": "hex1"})
+        for i in range(1000):  # stamps 1 ms apart: 1000 messages in a second, received at once
+            log.write("hex/hex1/sim/truth", schemas.canonical_json(truth(0.4, 0.5, 0.0, i * 1_000_000)), T0 + i * 1000)
+        for i in range(100):  # stamps 40 ms apart, received at once
+            log.write("hex/hex1/sensor/ranges", schemas.canonical_json(dict(ranges(lidar=1.0), stamp_ns=i * 40_000_000)), T0)
+        log.finish()
+    assert log.messages == 1100
+    got = foxglove_messages(path.read_bytes())
+    views = int(VIEW_BURST + 999 * 1_000_000 * VIEW_RATE_HZ / 1e9)
+    assert len([m for m in got if m[0].endswith("/tf")]) == views
+    assert len([m for m in got if m[0].endswith("/rays")]) == 100
+    meta = {m.name: m.metadata for m in make_reader(open(path, "rb")).iter_metadata()}
+    assert meta["hexwire_foxglove_thinned"] == {"hex/hex1/sim/truth": str(1000 - views)}
+
+
 def test_recovery_counts_our_messages_only_and_makes_the_foxglove_ones_of_the_journal_again(tmp_path):
     rec = record.Recorder(str(tmp_path / "a.mcap"), {"robot": "hex1"}, say=lambda _l: None)
     t0 = T0
     for i in range(300):  # 5 ms apart: the chunk is closed once, at 1 s (i = 200); each truth has a transform
         t = t0 + i * 5_000_000
-        rec.write("hex/hex1/sim/truth", schemas.canonical_json(truth(0.4, 0.4, 0.001 * i, i)), t)
+        rec.write("hex/hex1/sim/truth", schemas.canonical_json(truth(0.4, 0.4, 0.001 * i, i * 5_000_000)), t)
         rec.tick(t)
     broken = tmp_path / "k.mcap"
     broken.write_bytes((tmp_path / "a.mcap").read_bytes())
@@ -336,7 +357,8 @@ def test_recovery_counts_our_messages_only_and_makes_the_foxglove_ones_of_the_jo
     data = (tmp_path / "fixed.mcap").read_bytes()
     tfs = [d for t, _, _, d, _ in foxglove_messages(data) if t.endswith("/tf")]
     assert [round(2 * math.atan2(d.rotation.z, d.rotation.w), 6) for d in tfs] == [round(0.001 * i, 6) for i in range(300)]
-    assert [r.message["stamp_ns"] for r in load(str(tmp_path / "fixed.mcap")).records] == list(range(300))
+    assert [r.message["stamp_ns"] for r in load(str(tmp_path / "fixed.mcap")).records] == [
+        i * 5_000_000 for i in range(300)]
 
 
 def test_our_foxglove_channels_are_written_as_the_sdks_own_mcap_writer_writes_them(tmp_path):

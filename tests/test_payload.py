@@ -86,7 +86,9 @@ _json_values = st.recursive(
     lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=3), inner, max_size=4),
     max_leaves=12)
 _spellings = st.sampled_from(["", " ", "\n", '{"a": 1, "a": 2}', "1e400", "-1E999", "1e-400", "NaN", "Infinity",
-                              "9" * 19, "-" + "9" * 19, "1" * 25, "0" * 3, "-0", "01", ",", "]", "}", "\ufeff", "\x00"])
+                              "9" * 19, "-" + "9" * 19, "1" * 25, "0" * 3, "-0", "01", ",", "]", "}", "\ufeff", "\x00",
+                              '"a":', '"\\":"', '"\\ud800"', "18446744073709551616", "-9223372036854775809",
+                              "1.0000000000000000000001", "1e0000000000000000000001"])
 
 
 @settings(max_examples=1500, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -107,5 +109,7 @@ def test_the_fast_path_gives_what_the_full_path_gives(value, before, after, at, 
 
 def test_a_message_takes_the_fast_path():
     text = '{"ir_bl":0.3,"ir_br":null,"lidar":1.11,"seq":7,"stamp_ns":1767225600000000000,"v":[1,-2.5e3,{"a":true}]}'
-    assert payload._parse_fast(text) == json.loads(text)
-    assert payload._parse_fast(" " + text) is payload._UNSURE  # the full path strips whitespace
+    assert payload._parse_fast(text.encode()) == json.loads(text)
+    assert payload._parse_fast(b" " + text.encode()) is payload._UNSURE  # whitespace: the full path decides
+    assert payload._parse_fast(b'{"a":1,"a":2}') is payload._UNSURE  # a duplicate, which orjson would pass
+    assert payload._parse_fast(b'{"a":12345678901234567890123}') is payload._UNSURE  # orjson: a float

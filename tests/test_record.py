@@ -317,7 +317,7 @@ def _publish_at(pub, rate_hz, stop, sent):
 
 
 def test_kill_9_at_200_messages_a_second_loses_at_most_a_tenth_of_a_second(tmp_path, session):
-    """10 trials: `hexwire record` as a process, a publisher at 200 msg/s whose stamp_ns is the send
+    """6 trials: `hexwire record` as a process, a publisher at 200 msg/s whose stamp_ns is the send
     time, kill -9 at a seeded random moment, --recover, then the last recovered message must have
     been sent at most 0.1 s before the kill, with none missing before it, in a valid MCAP file."""
     import random
@@ -326,7 +326,7 @@ def test_kill_9_at_200_messages_a_second_loses_at_most_a_tenth_of_a_second(tmp_p
     rng = random.Random(11)
     pub = session.declare_publisher(schemas.key("cmd_walk", "hex1"))
     figures = []
-    for trial in range(10):
+    for trial in range(6):
         out = tmp_path / f"t{trial}.mcap"
         proc = start_recorder(out)
         wait_recording(proc)

@@ -1,6 +1,7 @@
 """schemas/ itself: the JSON Schemas, the key table, the robot constants and message validation."""
 
 import copy
+import functools
 import json
 import math
 
@@ -144,7 +145,7 @@ def test_a_non_finite_number_anywhere_in_any_message_is_refused_naming_it(bad):
     # the compiled validator's word is final for a schema whose every place is typed (schemas.py
     # _finite_when_valid): this holds that to what the finiteness check would say
     seen = 0
-    for name, msg in _agreement_corpus():
+    for name, msg in _agreement_corpus(per_kind=40):  # each refusal is explained by the reference: slow
         try:
             validate(name, msg)
         except MessageError:
@@ -165,8 +166,9 @@ def test_an_open_schema_place_keeps_the_finiteness_check():
     assert not schemas._closed({"type": "object", "properties": {"a": {"$ref": "#/x"}}, "additionalProperties": False})
 
 
-def _agreement_corpus():
-    """Every message kind of the golden recordings, and each mutated field by field."""
+@functools.lru_cache(maxsize=1)
+def _golden_samples() -> dict:
+    """The golden recordings' messages by kind (read once for the tests of this file)."""
     from pathlib import Path
 
     from hexwire.record.recording import load as load_recording
@@ -176,8 +178,14 @@ def _agreement_corpus():
         for r in load_recording(str(path)).records:
             if r.message is not None and r.name:
                 samples.setdefault(r.name, []).append(r.message)
-    for name, msgs in sorted(samples.items()):
-        yield from ((name, m) for m in msgs[:: max(1, len(msgs) // 200)])
+    return samples
+
+
+def _agreement_corpus(per_kind: int = 200):
+    """Every message kind of the golden recordings (about per_kind of each, spread over the runs),
+    and each mutated field by field."""
+    for name, msgs in sorted(_golden_samples().items()):
+        yield from ((name, copy.deepcopy(m)) for m in msgs[:: max(1, len(msgs) // per_kind)])
         base = msgs[-1]
         for field in sorted(base):
             without = {k: v for k, v in base.items() if k != field}

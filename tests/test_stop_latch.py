@@ -54,6 +54,25 @@ class Watcher:
             return 0.0
         return max(max(abs(a - b) for a, b in zip(p, poses[0])) for p in poses)
 
+    def moved_after(self, t0: float, after_s: float) -> float:
+        """How far the robot moved from after_s of the robot's own time past t0 on: from the
+        simulated stamp of the first truth that came after t0 (what the simulator had reached when
+        a command sent at t0 found it; behind real time on a busy machine, so a receive-time bound
+        would judge the world's past)."""
+        with self.lock:
+            first = next((m["stamp_ns"] for t, m in self.truth if t >= t0), None)
+            poses = [] if first is None else [self.pose(m) for _, m in self.truth
+                                              if m["stamp_ns"] >= first + after_s * 1e9]
+        if len(poses) < 2:
+            return 0.0
+        return max(max(abs(a - b) for a, b in zip(p, poses[0])) for p in poses)
+
+    def robot_time_since(self, t0: float) -> float:
+        """Simulated seconds from the first truth that came after t0 to the newest."""
+        with self.lock:
+            after = [m["stamp_ns"] for t, m in self.truth if t >= t0]
+        return (after[-1] - after[0]) / 1e9 if after else 0.0
+
     def last_motion(self, t0: float) -> float:
         """Seconds from t0 to the last truth sample whose pose differs from the one before it."""
         with self.lock:

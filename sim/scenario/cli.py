@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 from pathlib import Path
 
@@ -11,6 +12,7 @@ from hexwire.brain import mapfile, params
 from hexwire.sim.maze import load as load_maze
 from hexwire.sim.options import DEFAULT_FIRMWARE, FIRMWARES, add_world_arguments, sim_options, world_options
 from hexwire.sim.scenario import harness
+from hexwire.sim.scenario.link import Link
 from hexwire.sim.scenario.recorder import ScenarioRecorder
 from hexwire.usage import fail
 
@@ -35,10 +37,22 @@ def register(sub) -> None:
                    "(--save-map): the robot goes straight to the exit it knows")
     s.add_argument("--save-map", metavar="FILE", help="write the brain's map to FILE at the end of the run "
                    "(JSON, schemas/map.schema.json; atomically)")
+    s.add_argument("--link", metavar="MS[+-MS]", type=_link_arg,
+                   help="the brain on the far side of a WiFi link: each message to it and each command from it "
+                   "waits MS milliseconds, +- the jitter (uniform, from --seed), in order (e.g. 150+-100, a "
+                   "congested WiFi; the link rig's profiles, tests/link_rig/)")
     s.add_argument("--json", action="store_true", help="print the summary as JSON")
     s.add_argument("--record", metavar="FILE", help="also write every message of the run to this MCAP file, "
                    "log time = simulated time (how the golden recordings in recordings/ are made)")
     s.set_defaults(run=run_scenario)
+
+
+def _link_arg(text: str) -> tuple[float, float]:
+    latency, _, jitter = text.partition("+-")
+    try:
+        return float(latency), float(jitter or 0)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected MS or MS+-MS (e.g. 150+-100)") from None
 
 
 def run_scenario(args) -> int:
@@ -50,6 +64,7 @@ def run_scenario(args) -> int:
         maze = load_maze(args.maze)
         world = world_options(args, maze)
         sim_options(args.firmware, **world)  # refused before a --record file is made
+        link = Link(*args.link, seed=args.seed) if args.link else None
         if args.save_map and not Path(args.save_map).resolve().parent.is_dir():
             raise ValueError(f"--save-map {args.save_map}: no such folder")
     except (ValueError, OSError) as exc:
@@ -65,7 +80,8 @@ def run_scenario(args) -> int:
         with progress.bar(f"scenario {maze.name} seed {args.seed}", " sim s") as b:
             result = harness.run(maze, seed=args.seed, params=p, timeout_s=args.timeout, sensor_hz=args.sensor_hz,
                                  on_message=recorder.on_message if recorder else None, firmware=args.firmware,
-                                 progress=progress.tracker(b), tile_map=known, save_map=args.save_map, **world)
+                                 progress=progress.tracker(b), tile_map=known, save_map=args.save_map, link=link,
+                                 **world)
     # a bad seed; a missing or failing AVR image (FirmwareError, AvrFault); --save-map not writable (MapFileError)
     except (ValueError, RuntimeError) as exc:
         return fail(args.command, str(exc))
@@ -80,7 +96,8 @@ def run_scenario(args) -> int:
         print(f"{s['maze']} seed {s['seed']}, {s['firmware']} firmware: {verdict} in {s['sim_time_s']:.1f} s simulated, "
               f"{s['collisions']} collisions, path {s['path_length_m']:.2f} m "
               f"(shortest {s['optimal_path_m']:.2f} m), {result.tiles_walked} tiles walked, "
-              f"real-time factor {result.real_time_factor:.1f}")
+              f"real-time factor {result.real_time_factor:.1f}"
+              + (f", the brain across a link of {link.latency_ms:g}+-{link.jitter_ms:g} ms" if link else ""))
         if result.decisions:
             last = result.decisions[-1]
             print(f"last decision: {last['decision']}: {last['reason']}")

@@ -19,6 +19,7 @@ from hexwire.edge.config import UNITS, EdgeConfig
 from hexwire.edge.core import Liveliness, Message, Publish
 from hexwire.edge.runner import EdgeRunner
 from hexwire.sim.options import sim_options
+from hexwire.sim.scenario.link import Link
 from hexwire.sim.simulator import Simulator
 
 BRAIN_INPUTS = ("sensor_ranges", "motor_status", "mode")
@@ -58,10 +59,23 @@ class Result:
         return self.summary["sim_time_s"] / self.wall_s if self.wall_s > 0 else float("inf")
 
 
+def _brain_step(brain, name: str, payload: dict, to_edge: list, result: Result, on_message):
+    """one input through the brain's core; its commands for the edge appended to to_edge"""
+    brain, outs = core.step(brain, [(name, payload)])
+    for out_name, msg in outs:
+        if on_message is not None:
+            on_message(out_name, msg)
+        if out_name in EDGE_TAKES:
+            to_edge.append(Message(out_name, msg))
+        elif out_name == "brain_decision":
+            result.decisions.append(msg)
+    return brain
+
+
 def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.0, robot: str = "hex1",
         sensor_hz: float = SENSOR_HZ, on_message=None, firmware: str = "host", spi_hz: int | None = None,
         progress=None, slip: float = 0.0, start_pose: tuple[float, float, float] | None = None,
-        tile_map: TileMap | None = None, save_map=None) -> Result:
+        tile_map: TileMap | None = None, save_map=None, link: Link | None = None) -> Result:
     """Run until the robot has left the maze, the brain has given up, or timeout_s of simulated
     time. sensor_hz: the edge's sensor poll rate (default: the live edge's schedule; 0: as fast as
     the bus allows). `on_message(name, msg)`, if given, sees every message published on the way.
@@ -74,7 +88,8 @@ def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.
     Result.collisions_at_start those the robot made standing up, before the brain was started.
     tile_map: a map saved by an earlier run from the same start (brain/mapfile.py `load`), which the
     brain starts from; save_map: a path the brain's map is written to at the end (atomically), as
-    Result.tile_map holds it."""
+    Result.tile_map holds it. link: the brain on the far side of a WiFi link (link.py): its inputs
+    and its commands each delayed by the link's latency and jitter, in order."""
 
     # only what differs from the simulator's defaults
     sim_kw = sim_options(firmware, slip=slip, start_pose=start_pose)
@@ -118,14 +133,17 @@ def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.
                 on_message(name, item.payload)
             if name not in BRAIN_INPUTS:
                 continue
-            brain, brain_outs = core.step(brain, [(name, item.payload)])
-            for out_name, msg in brain_outs:
-                if on_message is not None:
-                    on_message(out_name, msg)
-                if out_name in EDGE_TAKES:
-                    pending.append(Message(out_name, msg))
-                elif out_name == "brain_decision":
-                    result.decisions.append(msg)
+            if link is not None:
+                link.send("to_brain", now, (name, item.payload))
+            else:
+                brain = _brain_step(brain, name, item.payload, pending, result, on_message)
+        if link is not None:
+            commands: list = []
+            for name, payload in link.due("to_brain", now):
+                brain = _brain_step(brain, name, payload, commands, result, on_message)
+            for m in commands:
+                link.send("to_edge", now, m)
+            pending += link.due("to_edge", now)
         here = sim.maze.cell_at(sim.body.x, sim.body.y)
         if here is not None and here != tile and _inside_by(sim.maze, here, sim.body.x, sim.body.y, TILE_MARGIN_M):
             if tile is not None:
@@ -135,7 +153,9 @@ def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.
         if sim.exited or brain.phase == "done" or now >= timeout_ns:
             break
         if not pending:
-            clock.wait_until(max(edge.next_wake_ns(), now + 1))
+            wake = edge.next_wake_ns()
+            arrives = link.next_ns() if link is not None else None
+            clock.wait_until(max(wake if arrives is None else min(wake, arrives), now + 1))
     result.summary = sim.summary()
     result.tile_map = brain.tile_map
     if save_map is not None:

@@ -38,7 +38,7 @@ import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from hexwire.sim.maze import MAZES_DIR, load, parse
+from hexwire.maze import MAZES_DIR, load, parse
 from hexwire.sim.mazegen import generate
 from hexwire.sim.options import OptionError, check_start_pose
 from hexwire.sim.scenario import harness as scenario

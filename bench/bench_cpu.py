@@ -52,7 +52,7 @@ from children import free_port, start, stop
 
 from hexwire import schemas
 from hexwire.ops.console.hub import SUBSCRIBED as CONSOLE_SUBSCRIBED
-from hexwire.sim.maze import MAZES_DIR
+from hexwire.maze import MAZES_DIR
 
 HERE = Path(__file__).resolve().parent
 HEXWIRE = [sys.executable, "-m", "hexwire.cli"]

@@ -45,7 +45,7 @@ from children import free_port, start
 
 from hexwire import schemas
 from hexwire.frame import decode
-from hexwire.sim.maze import MAZES_DIR
+from hexwire.maze import MAZES_DIR
 
 REPO = Path(__file__).resolve().parent.parent
 MAZE = MAZES_DIR / "corridor.maze"

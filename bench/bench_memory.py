@@ -28,7 +28,7 @@ from pathlib import Path
 
 import pi_stack
 
-from hexwire.sim.maze import MAZES_DIR
+from hexwire.maze import MAZES_DIR
 
 TARGET_MB = 150.0
 MB = 2 ** 20

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import pi_stack
 
-from hexwire.sim.maze import MAZES_DIR
+from hexwire.maze import MAZES_DIR
 
 MAX_RATIO = 1.15      # issue 26: the throttled stack's exit time at most 1.15 times the unthrottled one's
 MIN_RANGES_HZ = 20.0

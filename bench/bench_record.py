@@ -66,8 +66,8 @@ def main() -> int:
         print(f"chunks closed every {period_s * 1000:4.0f} ms: {size[0] / 1e6:5.2f} MB, "
               f"{cpu / len(recs) * 1e6:5.1f} us per message")
 
-    from hexwire.sim.maze import MAZES_DIR
-    from hexwire.sim.maze import load as load_maze
+    from hexwire.maze import MAZES_DIR
+    from hexwire.maze import load as load_maze
 
     walls = load_maze(MAZES_DIR / "training.maze").segments
     for on in (False, True):

@@ -14,7 +14,7 @@ import time
 
 from hexwire.frame import encode_message
 from hexwire.sim import Simulator
-from hexwire.sim.maze import MAZES_DIR
+from hexwire.maze import MAZES_DIR
 
 MAZES = MAZES_DIR
 HZ = 25_000

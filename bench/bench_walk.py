@@ -38,7 +38,7 @@ from children import free_port, start, stop
 from hexwire import schemas
 from hexwire.edge.messages import walk_frame
 from hexwire.frame import to_v2
-from hexwire.sim.maze import MAZES_DIR
+from hexwire.maze import MAZES_DIR
 
 HEXWIRE = [sys.executable, "-m", "hexwire.cli"]
 MAZE = MAZES_DIR / "corridor.maze"

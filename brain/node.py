@@ -51,6 +51,17 @@ def newest_only(batch: list) -> tuple[list, dict[str, int]]:
     return kept, skipped
 
 
+def _arm_stack_dump() -> None:
+    """faulthandler writes to a file descriptor: stderr's, or the process's own when stderr has
+    none (a test's captured stream); without either, no dump."""
+    for stream in (sys.stderr, sys.__stderr__):
+        try:
+            faulthandler.dump_traceback_later(STUCK_S, repeat=True, file=stream)
+            return
+        except (AttributeError, ValueError, OSError, RuntimeError):
+            continue
+
+
 class BrainNode:
     def __init__(self, state: core.BrainState, session: zenoh.Session, robot: str = "hex1", node_id: str | None = None,
                  save_map=None):
@@ -174,7 +185,7 @@ class BrainNode:
         armed = 0.0
         while not self._stop.is_set():
             if time.monotonic() - armed >= 1.0:  # re-armed once a second: arming costs a few hundred us
-                faulthandler.dump_traceback_later(STUCK_S, repeat=True, file=sys.stderr)
+                _arm_stack_dump()
                 armed = time.monotonic()
             self._publish_stats()
             timeout = 0.2 if deadline is None else min(0.2, deadline - time.monotonic())

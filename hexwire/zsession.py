@@ -202,3 +202,11 @@ def open_session(config_file: str | None = None, wait: bool = False, who: str = 
         return zenoh.open(_loopback_config(["tcp/127.0.0.1:0"], [hub]))
     except Exception as exc:
         raise ZenohSessionError(f"cannot open a zenoh session joining the hub {hub}: {exc}") from None
+
+
+GET_TIMED_OUT = "Timeout"  # the error reply zenoh itself gives a get that nothing answered in time
+
+
+def timed_out(reply: zenoh.Reply) -> bool:
+    """Whether a get's error reply is zenoh's own timeout, not an answer: nothing answered yet."""
+    return reply.err is not None and reply.err.payload.to_bytes() == GET_TIMED_OUT.encode()

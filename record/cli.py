@@ -2,7 +2,7 @@
 `--recover` of a file a crash left behind (recover.py).
 
 This command line sits above the simulator in the layering (tests/test_import_direction.py): it
-finds the walls of the maze `--meta maze=NAME` names among the shipped mazes (hexwire.sim.maze)
+finds the walls of the maze `--meta maze=NAME` names among the shipped mazes (hexwire.maze)
 for the recording's Foxglove scene; the recorder itself only takes the wall segments."""
 
 from __future__ import annotations
@@ -35,8 +35,8 @@ from hexwire.record.recorder import (
 from hexwire.record.recover import RecoverError, recover
 from hexwire.record.serve import Server
 from hexwire.record.silence import Silence
-from hexwire.sim.maze import MAZES_DIR, MazeError
-from hexwire.sim.maze import load as load_maze
+from hexwire.maze import MAZES_DIR, MazeError
+from hexwire.maze import load as load_maze
 from hexwire.usage import fail
 from hexwire.zsession import ZenohSessionError, open_session
 

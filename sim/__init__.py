@@ -3,15 +3,16 @@
 `Simulator` is the in-process fast mode; `hexwire sim` (sim/cli.py) serves it on the virtual SPI
 bus in real time.
 
-`Simulator` and `SimError` are loaded on first use (PEP 562), so a module that needs only the maze
-files (hexwire.sim.maze: `hexwire record` finds a maze's walls with it, on the Pi too) does not
-load the simulator and numpy (issue 26: the Pi's memory, and an install without the laptop extra)."""
+`Simulator` and `SimError` are loaded on first use (PEP 562), so importing the package for its
+maze names (re-exported from hexwire.maze, where the console and the recorder read the maze files
+without the simulator) does not load the simulator and numpy (the Pi's memory, and an install
+without the laptop extra)."""
 
 import importlib
 
-from .maze import Maze, MazeError
-from .maze import load as load_maze
-from .maze import parse as parse_maze
+from hexwire.maze import Maze, MazeError
+from hexwire.maze import load as load_maze
+from hexwire.maze import parse as parse_maze
 
 __all__ = ["Maze", "MazeError", "SimError", "Simulator", "load_maze", "parse_maze"]
 

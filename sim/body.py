@@ -2,13 +2,17 @@
 of the lowest); a foot on the ground stays where it is, so between two instants the body takes the
 planar rigid motion that best keeps the feet that stayed on the ground in place (least squares,
 the 2-D Kabsch solution). What that motion cannot satisfy slips. An optional seeded slip scales
-each motion by a random factor near 1. The simulator holds the body where a wall stops it."""
+each motion by a random factor near 1. The simulator holds the body where a wall stops it. Over
+the maze's low bars a foot's ground is the bar's top, and a foot that runs into a bar's side is
+held there (sim/bars.py)."""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
+
+from .bars import BarFeet
 
 
 class Body:
@@ -28,13 +32,22 @@ class Body:
         c, s = math.cos(self.heading), math.sin(self.heading)
         return (self.x + c * bx - s * by, self.y + s * bx + c * by)
 
-    def step(self, feet: list[tuple[float, float, float]]) -> None:
-        """New foot positions in the robot frame (after the servos moved): move the body."""
-        zmin = min(f[2] for f in feet)
-        self.height = -zmin
-        contact = [i for i, f in enumerate(feet) if f[2] <= zmin + self.contact_tol]
+    def step(self, feet: list[tuple[float, float, float]], bars: BarFeet | None = None) -> None:
+        """New foot positions in the robot frame (after the servos moved): move the body. `bars`:
+        the maze's low bars under the feet (sim/bars.py): a foot may stand on one, or be held by
+        its side."""
         c, s = math.cos(self.heading), math.sin(self.heading)
         moved = [(self.x + c * f[0] - s * f[1], self.y + s * f[0] + c * f[1]) for f in feet]
+        if bars is None:
+            zmin = min(f[2] for f in feet)
+            self.height = -zmin
+            contact = [i for i, f in enumerate(feet) if f[2] <= zmin + self.contact_tol]
+        else:
+            z = [f[2] for f in feet]
+            moved, ground = bars.place(moved, z, lambda g: max(gi - zi for gi, zi in zip(g, z)))
+            lift = [gi - zi for gi, zi in zip(ground, z)]
+            self.height = max(lift)
+            contact = [i for i, h in enumerate(lift) if h >= self.height - self.contact_tol]
         kept = [i for i in contact if i in self.anchors]
         if kept:
             dth, tx, ty, px, py = _rigid_fit([moved[i] for i in kept], [self.anchors[i] for i in kept])
@@ -53,6 +66,9 @@ class Body:
                 self.x, self.y = cr * self.x - sr * self.y + tx, sr * self.x + cr * self.y + ty
                 self.heading = _wrap(self.heading + dth)
                 moved = [(cr * mx - sr * my + tx, sr * mx + cr * my + ty) for mx, my in moved]
+        if bars is not None:
+            moved = [bars.held.get(i, m) for i, m in enumerate(moved)]  # a held foot stays put in the world
+            bars.remember(moved)
         self.feet_world = moved
         self.anchors = {i: moved[i] for i in contact}
         self._feet, self._contact = feet, contact

@@ -11,12 +11,12 @@ import threading
 from pathlib import Path
 
 from hexwire import schemas
+from hexwire.maze import MazeError, load
 from hexwire.vbus import default_spi_dir
 from hexwire.zsession import open_session
 
 from .avr import AvrFault
 from .firmware import FirmwareError
-from .maze import MazeError, load
 from .options import (DEFAULT_FIRMWARE, FIRMWARES, OptionError, add_world_arguments, sim_options, spi_gap_us_to_ns,
                       world_options)
 from .simulator import DEFAULT_ROBOT, SimError, Simulator

@@ -12,11 +12,11 @@ import math
 from pathlib import Path
 
 from hexwire import schemas
+from hexwire.maze import Maze
 
 from . import kinematics
 from .avr import elf_dir as avr_elf_dir
 from .geometry import point_segment_distance
-from .maze import Maze
 
 FIRMWARES = ("host", "avr")   # host: the firmware's host build (build/host/*.so); avr: the ELFs under simavr
 DEFAULT_FIRMWARE = "host"

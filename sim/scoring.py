@@ -7,9 +7,9 @@ from __future__ import annotations
 import math
 
 from hexwire import schemas
+from hexwire.maze import Maze
 
 from .geometry import Walls, point_segment_distance
-from .maze import Maze
 
 NEAR_M = 0.5  # walls farther than this from every part of the robot need no exact distance
 

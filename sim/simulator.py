@@ -23,14 +23,15 @@ from pathlib import Path
 import numpy as np
 
 from hexwire import schemas
+from hexwire.maze import Maze, load
 
 from . import kinematics
 from .avr import HIL_UART, AvrUnit
 from .ax12 import Servo, ServoBus
+from .bars import BarFeet
 from .body import Body
 from .firmware import MotorUnit, SensorUnit
 from .geometry import Walls
-from .maze import Maze, load
 from .options import FIRMWARES, OptionError, check_slip, check_start_pose
 from .scoring import Scorer
 from .sensors import Adc, IrSensor, Lidar
@@ -90,7 +91,8 @@ class Simulator:
         x0, y0, heading0 = pose
         self.body = Body(x0, y0, heading0, contact_tol=float(simcfg["contact_tolerance"]),
                          slip=self.slip, rng=rng_body)
-        self.body.step(self._feet())
+        self.bar_feet = BarFeet(self.maze.bar_at) if self.maze.bars else None  # the maze's low bars under the feet
+        self.body.step(self._feet(), self.bar_feet)
         self.scorer = Scorer(self.maze, self.walls, x0, y0)
 
         self.adc = Adc()
@@ -168,7 +170,7 @@ class Simulator:
         self.bus.advance(t)
         b, sc = self.body, self.scorer
         before = b.pose()
-        b.step(self._feet())
+        b.step(self._feet(), self.bar_feet)
         attempted = final = sc.clearance_of(b.x, b.y, b.heading, b.feet_world)
         if attempted[0] <= 0.0 < sc.body_clearance:
             # walls are solid: a motion that would push the body into one does not happen, the feet
@@ -372,10 +374,15 @@ class Simulator:
         """The true pose (schemas/zenoh/sim_truth.schema.json); with seq, also stamp_ns and seq."""
         b = self.body
         out = {"x": b.x, "y": b.y, "heading": b.heading, "collisions": self.scorer.collisions,
-               "exited": self.scorer.exited}
+               "obstacle_contacts": self.obstacle_contacts, "exited": self.scorer.exited}
         if seq is not None:
             out = {"stamp_ns": self.t_ns, "seq": seq, **out}
         return out
+
+    @property
+    def obstacle_contacts(self) -> int:
+        """Feet that ran into the side of a bar (sim/bars.py), each meeting once."""
+        return self.bar_feet.contacts if self.bar_feet is not None else 0
 
     def summary(self) -> dict:
         sc = self.scorer
@@ -385,6 +392,7 @@ class Simulator:
             "exited": sc.exited,
             "sim_time_s": self.time_s,
             "collisions": sc.collisions,
+            "obstacle_contacts": self.obstacle_contacts,
             "min_wall_clearance_m": sc.min_clearance if math.isfinite(sc.min_clearance) else None,
             "path_length_m": sc.path_length,
             "rms_center_offset_m": sc.rms_centre_offset,

@@ -16,7 +16,7 @@ from hexwire import schemas
 from hexwire.ops.console.cli import maze_view
 from hexwire.ops.console.server import Console, ConsoleServer
 from hexwire.zsession import open_session
-from hexwire.sim.maze import MAZES_DIR
+from hexwire.maze import MAZES_DIR
 
 MAZES = MAZES_DIR
 

@@ -16,7 +16,7 @@ from collections import deque
 from dataclasses import dataclass
 from itertools import permutations
 
-from hexwire.sim.maze import STEPS, Maze
+from hexwire.maze import STEPS, Maze
 
 CLOCKWISE = ("n", "e", "s", "w")
 RELATIVE = {"ahead": 0, "right": 1, "back": 2, "left": 3}   # quarter turns clockwise from the heading

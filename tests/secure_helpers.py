@@ -15,7 +15,7 @@ from pathlib import Path
 import zenoh
 
 from hexwire import schemas
-from hexwire.sim.maze import MAZES_DIR
+from hexwire.maze import MAZES_DIR
 from hexwire.tlsconfig import Prepared, prepare
 from hexwire.zsession import open_prepared
 

@@ -11,7 +11,7 @@ import pytest
 
 from hexwire.frame import FrameError, decode, decode_fields, encode_message
 from hexwire.sim.firmware import host_lib_dir
-from hexwire.sim.maze import MAZES_DIR
+from hexwire.maze import MAZES_DIR
 
 MAZES = MAZES_DIR
 HZ = 25_000  # the 2016 spidev clock

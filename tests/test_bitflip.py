@@ -41,7 +41,7 @@ import pytest
 from hexwire.edge.messages import sensor_ranges
 from hexwire.frame import Decoder, Frame, decode
 from hexwire.frame.fields import values
-from hexwire.sim.maze import parse
+from hexwire.maze import parse
 from hexwire.zsession import open_session
 
 from sim_helpers import serve_in_background

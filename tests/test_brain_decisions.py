@@ -8,8 +8,8 @@ from hexwire.sim.mazegen import generate
 from hexwire.brain.perception import OPEN, UNKNOWN, WALL
 from hexwire.brain.tilemap import E, N, S, W, TileMap, edge_key, plan, relative
 from hexwire.brain.votes import vote
-from hexwire.sim import maze as maze_mod
-from hexwire.sim.maze import MAZES_DIR
+from hexwire import maze as maze_mod
+from hexwire.maze import MAZES_DIR
 
 from tile_walker import NOTHING, seen, walk
 

@@ -200,3 +200,37 @@ def test_newest_only_keeps_every_other_input_in_order():
     kept, skipped = newest_only(batch)
     assert kept == [("mode", b"m"), ("motor_status", b"s"), ("sensor_ranges", b"3"), "query"]
     assert skipped == {"sensor_ranges": 2}
+
+
+def test_a_loop_stuck_in_a_step_writes_every_threads_stack_and_runs_on_after(monkeypatch, capfd):
+    """A brain that stands with its token up must say where it is stuck: after STUCK_S without the
+    loop coming round, faulthandler writes each thread's stack to the process's stderr; a step
+    that returns lets the loop go on."""
+    from hexwire.brain import node as node_mod
+
+    port = free_port()
+    session = zenoh.open(conf(listen=[f"tcp/127.0.0.1:{port}"]))
+    monkeypatch.setattr(node_mod, "STUCK_S", 0.5)
+    node = BrainNode(initial_state(), session, "hex1", "stuck-test")
+    stuck = threading.Event()
+    real = node.take
+
+    def slow_take(parsed):
+        stuck.set()
+        time.sleep(1.5)
+        real(parsed)
+
+    node.take = slow_take
+    thread = threading.Thread(target=node.run, daemon=True)
+    thread.start()
+    try:
+        node.inbox.put(("sensor_ranges", schemas.canonical_json(dict(readings(0.0, 0.0), stamp_ns=1))))
+        assert stuck.wait(5)
+        time.sleep(2.0)
+        err = capfd.readouterr().err
+        assert "slow_take" in err and "(most recent call first)" in err, err[-2000:]
+        assert thread.is_alive() and node.inputs.get("sensor_ranges") == 1
+    finally:
+        node.stop()
+        thread.join(5)
+        node.close()

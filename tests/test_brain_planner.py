@@ -11,7 +11,7 @@ from hexwire.brain import mapfile
 from hexwire.brain.decide import decide, lidar_run
 from hexwire.brain.perception import OPEN, Geometry
 from hexwire.brain.tilemap import E, N, S, W, TileMap, depth, on_ray, plan
-from hexwire.sim.maze import parse
+from hexwire.maze import parse
 from hexwire.sim.mazegen import generate
 
 import reference_explorer as ref

@@ -11,7 +11,7 @@ from reference_explorer import best_and_worst, side_of
 from test_reference_explorer import T_JUNCTION
 
 from hexwire.sim import Simulator
-from hexwire.sim.maze import MAZES_DIR, load, parse
+from hexwire.maze import MAZES_DIR, load, parse
 from hexwire.sim.simulator import SimError
 from hexwire.sim.scenario import harness as scenario
 

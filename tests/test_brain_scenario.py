@@ -12,7 +12,7 @@ import pytest
 
 from hexwire.sim.scenario import harness as scenario
 from hexwire.sim.mazegen import generate
-from hexwire.sim.maze import MAZES_DIR, load, parse
+from hexwire.maze import MAZES_DIR, load, parse
 
 MAZES = MAZES_DIR
 FULL = os.environ.get("HEXWIRE_SCENARIO_FULL") == "1"

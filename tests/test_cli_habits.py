@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from hexwire.cli import COMMANDS, build_parser
-from hexwire.sim.maze import MAZES_DIR
+from hexwire.maze import MAZES_DIR
 
 HEXWIRE = [sys.executable, "-m", "hexwire.cli"]
 RECORDINGS = Path(__file__).resolve().parent.parent / "recordings"

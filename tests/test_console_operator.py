@@ -270,7 +270,7 @@ def test_chips_grey_within_3_s_of_a_node_killed_and_the_mode_unknown_without_the
 def test_on_a_real_run_the_gamepad_walks_the_robot_the_charts_follow_and_release_stops_it(tmp_path, tmp_path_factory, monkeypatch):
     """`hexwire run` in the corridor: the simulated gamepad walks the simulated robot (its truth
     moves), the range and bus charts take the readings while it walks; the stick released, the
-    body is still within 0.6 s; in auto the regulation charts fill from the brain."""
+    body is still within 1 s of the robot's time; in auto the regulation charts fill from the brain."""
     shots = tmp_path_factory.getbasetemp()
     with live_console(tmp_path, monkeypatch, "--maze", str(MAZES / "corridor.maze")) as live:
         browser, watcher = live.browser, live.watcher
@@ -290,8 +290,10 @@ def test_on_a_real_run_the_gamepad_walks_the_robot_the_charts_follow_and_release
         assert browser.js("hexwireCharts.charts.bus.cols[0].length") >= 1
         released = time.monotonic()
         axes(browser, 0, 0, 0, 0)
-        wait_for(lambda: watcher.robot_time_since(released) >= 1.6, timeout=10, what="1.6 s of the robot's time")
-        assert watcher.moved_after(released, 0.6) < STILL_M, "the robot moved on after the stick was released"
+        # the release reaches the edge through the page's gamepad loop, the console and zenoh, and the
+        # gait ends the step it is in: still from 1 s of the robot's time on, to 2 s
+        wait_for(lambda: watcher.robot_time_since(released) >= 2.0, timeout=10, what="2 s of the robot's time")
+        assert watcher.moved_after(released, 1.0) < STILL_M, "the robot moved on after the stick was released"
 
         click(browser, "#btn-auto")  # the brain walks the corridor: the regulation charts fill
         wait_for(lambda: browser.js("hexwireCharts.charts.errors.cols[0].length") >= 20, timeout=40,

@@ -10,7 +10,7 @@ from hexwire.edge.clock import SimClock
 from hexwire.edge.config import UNITS, EdgeConfig
 from hexwire.edge.core import Message, Publish
 from hexwire.edge.runner import EdgeRunner
-from hexwire.sim.maze import parse
+from hexwire.maze import parse
 from hexwire.sim.simulator import Simulator
 
 from sim_helpers import need_host_libs

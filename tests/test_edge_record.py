@@ -7,7 +7,7 @@ import time
 from hexwire import schemas
 from hexwire.record.recording import load
 from hexwire.zsession import open_session
-from hexwire.sim.maze import MAZES_DIR
+from hexwire.maze import MAZES_DIR
 
 from zenoh_helpers import use_private_hub, wait_for
 

@@ -17,7 +17,7 @@ from hexwire.edge.config import EdgeConfig
 from hexwire.edge.messages import walk_frame
 from hexwire.frame import to_v2
 from hexwire.zsession import open_session
-from hexwire.sim.maze import MAZES_DIR
+from hexwire.maze import MAZES_DIR
 
 from zenoh_helpers import free_port
 

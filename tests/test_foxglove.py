@@ -30,8 +30,8 @@ from hexwire.record.cli import shipped_maze_walls
 from hexwire.record.mcap_log import VIEW_BURST, VIEW_RATE_HZ, McapLog
 from hexwire.record.recording import load
 from hexwire.record.recover import recover
-from hexwire.sim.maze import MAZES_DIR
-from hexwire.sim.maze import load as load_maze
+from hexwire.maze import MAZES_DIR
+from hexwire.maze import load as load_maze
 from hexwire.zsession import open_session
 
 ROOT = Path(__file__).resolve().parent.parent

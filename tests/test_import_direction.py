@@ -22,7 +22,7 @@ LAYERS = [
     ("recording", ["hexwire.record"]),
     ("parts", ["hexwire.sim", "hexwire.brain", "hexwire.edge", "hexwire.keys"]),
     ("harness", ["hexwire.sim.scenario"]),
-    # hexwire.record.cli: `hexwire record` finds the maze's walls with hexwire.sim.maze
+    # hexwire.record.cli: `hexwire record` finds the maze's walls with hexwire.maze
     ("laptop tools", ["hexwire.ops.replay", "hexwire.ops.view", "hexwire.ops.console", "hexwire.ops.foxglove",
                       "hexwire.record.cli"]),
     ("tuning", ["hexwire.ops.tune"]),
@@ -99,7 +99,7 @@ def test_the_packages_are_found():
 
 def test_part_of():
     assert part_of("hexwire.sim.scenario.cli") == "hexwire.sim.scenario"
-    assert part_of("hexwire.sim.maze") == "hexwire.sim"
+    assert part_of("hexwire.maze") == "hexwire.sim"
     assert part_of("hexwire.simx") == "hexwire"
     assert part_of("hexwire.frame.codec") == "hexwire"
 

@@ -22,7 +22,7 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from hexwire.sim.maze import MAZES_DIR
+from hexwire.maze import MAZES_DIR
 from link_rig.faults import FAULTS, Fault, Link
 from link_rig.netns import NetnsError, Topology
 from link_rig.rig import Rig

@@ -6,7 +6,7 @@ import math
 import pytest
 from reference_explorer import DEFAULT_ORDER, ORDERS, best_and_worst, explore, quarter_turns, side_of
 
-from hexwire.sim.maze import MAZES_DIR, load, parse
+from hexwire.maze import MAZES_DIR, load, parse
 from hexwire.sim.mazegen import generate
 
 # A T: the start below the stem facing north; the exit is the west end of the bar, the east end a dead end.

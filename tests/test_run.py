@@ -22,7 +22,7 @@ from hexwire.cli import build_parser, main
 from hexwire.ops.run import supervisor as run_mod
 from hexwire.record.recording import load
 from hexwire.zsession import open_session
-from hexwire.sim.maze import MAZES_DIR
+from hexwire.maze import MAZES_DIR
 
 from sim_helpers import is_stop_frame
 from console_helpers import MAZES, EventStream

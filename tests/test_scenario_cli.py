@@ -12,7 +12,7 @@ from hexwire.cli import main
 from hexwire.record.recording import load
 from hexwire.sim import simulator as simulator_mod
 from hexwire.sim.scenario import harness
-from hexwire.sim.maze import MAZES_DIR
+from hexwire.maze import MAZES_DIR
 
 CORRIDOR = str(MAZES_DIR / "corridor.maze")
 

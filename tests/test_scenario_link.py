@@ -5,7 +5,7 @@ slower, the same way every time."""
 
 import pytest
 
-from hexwire.sim.maze import MAZES_DIR
+from hexwire.maze import MAZES_DIR
 from hexwire.sim.scenario import harness
 from hexwire.sim.scenario.link import Link, LinkError
 

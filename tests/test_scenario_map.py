@@ -9,7 +9,7 @@ import pytest
 
 from hexwire.brain import mapfile
 from hexwire.cli import main
-from hexwire.sim.maze import MAZES_DIR, parse
+from hexwire.maze import MAZES_DIR, parse
 from hexwire.sim.mazegen import generate
 from hexwire.sim.scenario import harness
 

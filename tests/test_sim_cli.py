@@ -14,7 +14,7 @@ import pytest
 from hexwire import payload, schemas
 from sim_helpers import MAZES, SocketClient, need_host_libs
 
-SUMMARY_KEYS = {"maze", "seed", "exited", "sim_time_s", "collisions", "min_wall_clearance_m",
+SUMMARY_KEYS = {"maze", "seed", "exited", "sim_time_s", "collisions", "obstacle_contacts", "min_wall_clearance_m",
                 "path_length_m", "rms_center_offset_m", "optimal_path_m", "firmware", "slip", "start_pose"}
 
 

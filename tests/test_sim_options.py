@@ -8,7 +8,7 @@ import pytest
 
 from hexwire.cli import build_parser, main
 from hexwire.sim import options
-from hexwire.sim.maze import load
+from hexwire.maze import load
 from hexwire.sim.options import (OptionError, check_slip, check_start_pose, parse_start_pose, robot_radius_m,
                                  sim_options, spi_gap_us_to_ns)
 from hexwire.sim.simulator import SimError, Simulator

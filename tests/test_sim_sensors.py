@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from hexwire import schemas
-from hexwire.sim import maze
+from hexwire import maze
 from hexwire.sim.geometry import Walls
 from hexwire.sim.scoring import Scorer
 from hexwire.sim.sensors import Adc, IrCurve, Lidar
-from hexwire.sim.maze import MAZES_DIR
+from hexwire.maze import MAZES_DIR
 
 ROBOT = schemas.robot()
 MAZES = MAZES_DIR

@@ -22,7 +22,7 @@ from hexwire.record.mcap_log import McapLog
 from hexwire.ranges import measured
 from hexwire.record.recording import load
 from hexwire.ops.view.entities import RANGES
-from hexwire.sim.maze import MAZES_DIR, load as load_maze
+from hexwire.maze import MAZES_DIR, load as load_maze
 
 from zenoh_helpers import subprocess_env, use_private_hub
 

@@ -84,7 +84,7 @@ def test_the_wheel_carries_schemas_mazes_web_assets_and_the_built_firmware(wheel
 
 def test_the_installed_hexwire_reads_nothing_of_the_repository(installed):
     code = ("import json, sys, hexwire.cli, hexwire.sim.simulator, hexwire.ops.run.supervisor, hexwire.ops.view.cli\n"
-            "from hexwire import schemas\nfrom hexwire.sim.maze import MAZES_DIR\n"
+            "from hexwire import schemas\nfrom hexwire.maze import MAZES_DIR\n"
             "from hexwire.sim.firmware import host_lib_dir\nfrom hexwire.ops.console.server import WEB_DIR\n"
             "schemas.robot(); schemas.key('cmd_walk'); schemas.load('zenoh/cmd_walk.schema.json')\n"
             "files = [m.__file__ for n, m in sys.modules.items() if n.startswith('hexwire') and getattr(m, '__file__', None)]\n"

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from hexwire.brain.decide import decide
 from hexwire.brain.perception import OPEN, WALL, Perception, Side
 from hexwire.brain.tilemap import N, TileMap, neighbour, relative
-from hexwire.sim.maze import Maze
+from hexwire.maze import Maze
 
 COMPASS = "nesw"                       # clockwise, as tilemap's N, E, S, W
 STEP = {"n": (-1, 0), "e": (0, 1), "s": (1, 0), "w": (0, -1)}

@@ -15,7 +15,7 @@ from hexwire import schemas
 from hexwire.ops.console import auth
 from hexwire.ops.console.server import Console, ConsoleServer
 from hexwire.shutdown import close_all
-from hexwire.sim.maze import load
+from hexwire.maze import load
 from hexwire.stopflag import StopFlag
 from hexwire.usage import fail
 from hexwire.zsession import open_session

@@ -17,8 +17,8 @@ from mcap.reader import make_reader
 from hexwire import schemas
 from hexwire.brain import replay
 from hexwire.record.recording import RecordingError, load
-from hexwire.sim.maze import MAZES_DIR
-from hexwire.sim.maze import load as load_maze
+from hexwire.maze import MAZES_DIR
+from hexwire.maze import load as load_maze
 
 MAX_SAMPLES = 2000        # per series sent to the page
 MAX_DIVERGENCES = 500     # listed (all are counted)

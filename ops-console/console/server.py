@@ -36,6 +36,7 @@ from hexwire.ops.console.hub import SUBSCRIBED, EventHub
 from hexwire.ops.console.params import ParamsAnalysis, ParamsError, build_change, params_fields
 from hexwire.ops.console.replay_view import Recordings, ReplayError
 from hexwire.ops.console.runcontrol import RunControlError, ask
+from hexwire.zsession import timed_out
 
 log = logging.getLogger("hexwire.ops")
 
@@ -170,6 +171,8 @@ class Console:
                     return "ok", payload.decode("params_brain", reply.ok.payload.to_bytes())
                 except schemas.MessageError as exc:
                     return "none", f"the answer on {key} was refused: {exc}"
+            if timed_out(reply):  # zenoh's own error reply: nothing answered in time
+                break
             return "refused", reply.err.payload.to_bytes()[:1000].decode("utf-8", "replace")
         return "none", f"no brain answered on {key} within {timeout_s:g} s: is the brain running?"
 

@@ -18,8 +18,8 @@ import foxglove
 from hexwire import schemas
 from hexwire.ops.foxglove.bridge import Bridge, Listener
 from hexwire.record.recorder import Inbox
-from hexwire.sim.maze import MAZES_DIR, MazeError
-from hexwire.sim.maze import load as load_maze
+from hexwire.maze import MAZES_DIR, MazeError
+from hexwire.maze import load as load_maze
 from hexwire.usage import fail
 from hexwire.zsession import ZenohSessionError, open_session
 

@@ -34,8 +34,8 @@ from hexwire import schemas
 from hexwire.ops.console.runcontrol import RunControlServer
 from hexwire.ops.run.robots import RobotRuns
 from hexwire.sim.firmware import host_lib_dir
-from hexwire.sim.maze import MAZES_DIR, MazeError
-from hexwire.sim.maze import load as load_maze
+from hexwire.maze import MAZES_DIR, MazeError
+from hexwire.maze import load as load_maze
 from hexwire.sim.options import (DEFAULT_FIRMWARE, FIRMWARES, OptionError, add_world_arguments, missing_elfs,
                                  world_options)
 from hexwire.stopflag import StopFlag

@@ -20,7 +20,7 @@ from hexwire.ops.tune import plot as tune_plot
 from hexwire.ops.tune.model import ModelError
 from hexwire.record.recording import RecordingError, load
 from hexwire.usage import fail
-from hexwire.zsession import open_session
+from hexwire.zsession import open_session, timed_out
 
 COMMAND = "tune"
 
@@ -161,6 +161,8 @@ def apply(change: dict, robot: str, config: str | None, timeout_s: float = 5.0) 
                     except schemas.MessageError as exc:
                         return False, f"the answer on {key} was refused: {exc}"
                     return True, schemas.canonical_json(answer).decode()
+                if timed_out(reply):  # zenoh's own word for no answer within the get's timeout: ask again
+                    break
                 return False, reply.err.payload.to_bytes()[:1000].decode("utf-8", "replace")
             time.sleep(0.1)
         return False, f"no brain answered on {key} within {timeout_s:.0f} s"

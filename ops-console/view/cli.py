@@ -20,8 +20,8 @@ from hexwire.ops.view.entities import items
 from hexwire.ops.view.rerun_log import Columns, log_item, log_path, log_world, new_stream
 from hexwire.record.recording import RecordingError, load
 from hexwire.refusals import Refusals
-from hexwire.sim.maze import MAZES_DIR
-from hexwire.sim.maze import load as load_maze
+from hexwire.maze import MAZES_DIR
+from hexwire.maze import load as load_maze
 from hexwire.stopflag import StopFlag
 from hexwire.usage import fail
 from hexwire.zsession import open_session

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from hexwire import progress
 from hexwire.brain import mapfile, params
-from hexwire.sim.maze import load as load_maze
+from hexwire.maze import load as load_maze
 from hexwire.sim.options import DEFAULT_FIRMWARE, FIRMWARES, add_world_arguments, sim_options, world_options
 from hexwire.sim.scenario import harness
 from hexwire.sim.scenario.link import Link

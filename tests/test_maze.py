@@ -4,8 +4,8 @@ import math
 
 import pytest
 
-from hexwire.sim import maze
-from hexwire.sim.maze import MAZES_DIR
+from hexwire import maze
+from hexwire.maze import MAZES_DIR
 
 MAZES = MAZES_DIR
 
@@ -75,6 +75,14 @@ def test_unreachable_exit_has_no_optimal_path():
     ("+--+\n|>  \n\n+--+\n", 3, 0, "blank line"),
     ("+--+\n|>  \n# late\n+--+\n", 3, 1, "'#' line inside the grid"),
     ("# only a header\n", 2, 0, "no grid"),
+    # bars: only in a straight corridor cell, not the start; a height within the body's clearance
+    ("+--+--+\n|>  ==|\n+--+  +\n|      \n+--+--+\n", 2, 5, "row 1, column 2: a bar needs a straight corridor cell"),
+    ("+--+--+\n|> |= |\n+--+  +\n|      \n+--+--+\n", 2, 5, "this one is open on s"),
+    ("+--+--+--+\n|=>      \n+--+--+--+\n", 2, 2, "the start cell cannot hold a bar"),
+    ("# obstacle_h: tall\n+--+\n|>  \n+--+\n", 1, 15, "not a number"),
+    ("# obstacle_h: 0.3\n+--+\n|>  \n+--+\n", 1, 15, "at most 0.1"),
+    ("# obstacle_h: nan\n+--+\n|>  \n+--+\n", 1, 15, "above 0"),
+    ("# obstacle_h: -0.01\n+--+\n|>  \n+--+\n", 1, 15, "above 0"),
 ])
 def test_bad_maze_files_name_line_column_and_reason(text, line, column, words):
     with pytest.raises(maze.MazeError) as err:
@@ -96,3 +104,36 @@ def test_crlf_and_short_lines(tmp_path):
     m = maze.load(p)
     assert m.name == "crlf" and m.exits == [maze.Exit(0, 1, "e")]
     assert not m.has_wall(0, 0, "e")
+
+
+BARRED = """# obstacle_h: 0.05
++--+--+--+--+
+|>     ==    
++--+--+--+--+
+"""
+
+
+def test_a_bar_lies_across_its_corridor_cell_wall_to_wall_its_depth_along_the_corridor():
+    m = maze.parse(BARRED, "b.maze")
+    assert m.obstacle_h == 0.05 and len(m.bars) == 1
+    b = m.bars[0]
+    cx, cy = m.cell_centre(0, 2)
+    assert (b.row, b.col, b.along, b.height) == (0, 2, "ew", 0.05)
+    assert (b.x0, b.x1) == pytest.approx((cx - maze.OBSTACLE_DEPTH / 2, cx + maze.OBSTACLE_DEPTH / 2))
+    assert (b.y0, b.y1) == pytest.approx((0.0, m.tile))  # wall to wall
+    assert m.bar_at(cx, cy) is b and m.bar_at(cx + 0.2, cy) is None
+    ns = maze.parse("+--+  +\n|> |= |\n+  +  +\n|     |\n+--+--+\n".replace("|> |= |", "|> |==|"), "ns.maze")
+    assert [(b.along, round(b.x1 - b.x0, 3), round(b.y1 - b.y0, 3)) for b in ns.bars] == [("ns", 0.8, 0.1)]
+    assert maze.parse(BARRED.replace("# obstacle_h: 0.05\n", "")).obstacle_h == maze.OBSTACLE_H  # the default
+
+
+def test_the_generator_puts_bars_in_straight_corridors_only_and_changes_nothing_else():
+    from hexwire.sim.mazegen import generate
+    for seed in range(6):
+        plain, barred = generate(6, 6, seed, loops=2), generate(6, 6, seed, loops=2, bars=4, obstacle_h=0.05)
+        a, b = maze.parse(plain), maze.parse(barred)
+        assert a.walls == b.walls and a.start == b.start and a.exits == b.exits and not a.bars
+        assert 1 <= len(b.bars) <= 4 and b.obstacle_h == 0.05 and f"-b{len(b.bars)}" in b.name
+        for bar in b.bars:
+            assert set(b.open_sides(bar.row, bar.col)) in ({"n", "s"}, {"w", "e"}) and (bar.row, bar.col) != b.start
+    assert generate(4, 4, 1, bars=3) == generate(4, 4, 1, bars=3)  # seeded

@@ -1,6 +1,8 @@
 """Maze files (DESIGN.md "Maze files"): `# key: value` header lines, then an ASCII grid of
 alternating wall rows (`+--+  +`) and cell rows (`|  |`), three characters per cell. One cell holds
-the start (`^ > v <`), a gap in the outer wall is an exit.
+the start (`^ > v <`), a gap in the outer wall is an exit. A `=` inside a straight corridor cell
+puts a low bar across its centre (`# obstacle_h: H` metres high, robot.json maze.obstacle_h_m by
+default).
 
 World frame of the simulator: origin at the maze's south-west corner, x east, y north, metres;
 heading counter-clockwise from east. Grid row 0 is the northernmost row."""
@@ -18,6 +20,11 @@ from hexwire import schemas
 # the example mazes, package data of `hexwire.mazes` (mazes/ in a checkout, its copy in an installed
 # wheel); the default of `hexwire run` and the test set
 MAZES_DIR = Path(importlib.resources.files("hexwire.mazes"))
+
+_MAZE = schemas.robot()["maze"]
+OBSTACLE_H = float(_MAZE["obstacle_h_m"])          # a bar's height unless the file says
+OBSTACLE_DEPTH = float(_MAZE["obstacle_depth_m"])  # along the corridor
+OBSTACLE_H_MAX = float(_MAZE["obstacle_h_max_m"])
 
 HEADINGS = {">": 0.0, "^": math.pi / 2, "<": math.pi, "v": -math.pi / 2}
 # neighbour offsets (row, col) by compass direction; row grows southwards
@@ -40,6 +47,24 @@ class Exit:
     side: str  # "n", "s", "w" or "e": the outer wall with the gap
 
 
+@dataclass(frozen=True)
+class Bar:
+    """A low bar across a straight corridor cell's centre, from wall to wall: `along` is the
+    corridor's axis ("ns" or "ew"), the bar's depth lies along it; (x0, y0, x1, y1) its footprint
+    in the world frame (x0 < x1, y0 < y1), `height` metres above the floor."""
+    row: int
+    col: int
+    along: str
+    x0: float
+    y0: float
+    x1: float
+    y1: float
+    height: float
+
+    def covers(self, x: float, y: float) -> bool:
+        return self.x0 <= x <= self.x1 and self.y0 <= y <= self.y1
+
+
 @dataclass
 class Maze:
     name: str
@@ -54,6 +79,12 @@ class Maze:
     exits: list[Exit]
     source: str = "<maze>"
     segments: list[tuple[float, float, float, float]] = field(default_factory=list)
+    bars: list[Bar] = field(default_factory=list)
+    obstacle_h: float = 0.0  # the bars' height (the file's `# obstacle_h:`, or robot.json's default)
+
+    def bar_at(self, x: float, y: float) -> Bar | None:
+        """The bar whose footprint holds world point (x, y), if any."""
+        return next((b for b in self.bars if b.covers(x, y)), None)
 
     @property
     def width(self) -> float:
@@ -149,6 +180,18 @@ def _wall_segments(m: Maze) -> list[tuple[float, float, float, float]]:
     return segs
 
 
+def _header_number(source: str, n: int, ln: str, key: str, value: str, ok, rule: str) -> float:
+    """A header line's number, or MazeError at its column saying what it must be."""
+    col = ln.index(":") + 1 + (ln[ln.index(":") + 1:].index(value) if value else 0) + 1
+    try:
+        number = float(value)
+    except ValueError:
+        raise MazeError(source, n, col, f"{key} {value!r} is not a number") from None
+    if not (math.isfinite(number) and ok(number)):
+        raise MazeError(source, n, col, f"{key} {value!r} {rule}")
+    return number
+
+
 def parse(text: str, source: str = "<maze>") -> Maze:
     """Parse maze text; raise MazeError naming line, column and what is wrong."""
     lines = text.split("\n")
@@ -158,6 +201,7 @@ def parse(text: str, source: str = "<maze>") -> Maze:
 
     name = Path(source).stem if source != "<maze>" else "maze"
     tile = float(schemas.robot()["maze"]["tile_m"])
+    obstacle_h = OBSTACLE_H
     grid_start = None
     for n, ln in enumerate(lines, start=1):
         if ln.startswith("#"):
@@ -165,15 +209,13 @@ def parse(text: str, source: str = "<maze>") -> Maze:
             key, sep, value = body.partition(":")
             key, value = key.strip(), value.strip()
             if sep and key == "tile":
-                col = ln.index(":") + 1 + (ln[ln.index(":") + 1:].index(value) if value else 0) + 1
-                try:
-                    tile = float(value)
-                except ValueError:
-                    raise MazeError(source, n, col, f"tile {value!r} is not a number") from None
-                if not math.isfinite(tile) or tile <= 0:
-                    raise MazeError(source, n, col, f"tile {value!r} must be a positive length in metres")
+                tile = _header_number(source, n, ln, key, value, lambda v: v > 0, "must be a positive length in metres")
             elif sep and key == "name":
                 name = value or name
+            elif sep and key == "obstacle_h":
+                obstacle_h = _header_number(source, n, ln, key, value, lambda v: 0 < v <= OBSTACLE_H_MAX,
+                                            f"must be a height in metres above 0 and at most {OBSTACLE_H_MAX:g} "
+                                            "(the body's clearance, robot.json maze.obstacle_h_max_m)")
             continue
         if ln.strip() == "" and grid_start is None:
             continue
@@ -208,6 +250,8 @@ def parse(text: str, source: str = "<maze>") -> Maze:
     walls: dict[tuple[int, int, str], bool] = {}
     start = None
     heading = 0.0
+    marked: list[tuple[int, int, int, int]] = []  # (row, col, line, column) of each cell holding a '='
+
     for k, raw in enumerate(grid):
         n = grid_start + k
         if len(raw.rstrip()) > width:
@@ -246,9 +290,13 @@ def parse(text: str, source: str = "<maze>") -> Maze:
                     mark = ln[3 * c + off]
                     if mark == " ":
                         continue
+                    if mark == "=":
+                        if not marked or marked[-1][:2] != (r, c):
+                            marked.append((r, c, n, 3 * c + off + 1))
+                        continue
                     if mark not in HEADINGS:
                         raise MazeError(source, n, 3 * c + off + 1,
-                                        f"unexpected {mark!r} inside a cell (only a start marker ^ > v < or spaces)")
+                                        f"unexpected {mark!r} inside a cell (only a start marker ^ > v <, a bar = or spaces)")
                     if start is not None:
                         raise MazeError(source, n, 3 * c + off + 1,
                                         f"a second start marker {mark!r} (the first is in row {start[0] + 1}, column {start[1] + 1})")
@@ -264,9 +312,31 @@ def parse(text: str, source: str = "<maze>") -> Maze:
         raise MazeError(source, grid_start, 0, "no exit: a maze needs a gap in its outer wall")
 
     maze = Maze(name=name, tile=tile, rows=rows, cols=cols, walls=walls, start=start,
-                start_heading=heading, exits=exits, source=source)
+                start_heading=heading, exits=exits, source=source, obstacle_h=obstacle_h)
     maze.segments = _wall_segments(maze)
+    maze.bars = [_bar(maze, r, c, source, n, col) for r, c, n, col in marked]
     return maze
+
+
+def _bar(m: Maze, r: int, c: int, source: str, line: int, column: int) -> Bar:
+    """The bar a '=' puts in cell (r, c), or MazeError unless the cell is a straight corridor."""
+    where = f"the bar '=' in row {r + 1}, column {c + 1}"
+    if (r, c) == m.start:
+        raise MazeError(source, line, column, f"{where}: the start cell cannot hold a bar (the robot stands up there)")
+    open_sides = set(m.open_sides(r, c))
+    if open_sides == {"n", "s"}:
+        along = "ns"
+    elif open_sides == {"w", "e"}:
+        along = "ew"
+    else:
+        shown = ", ".join(side for side in STEPS if side in open_sides) or "no side"
+        raise MazeError(source, line, column, f"{where}: a bar needs a straight corridor cell, open on exactly two "
+                        f"opposite sides; this one is open on {shown}")
+    cx, cy = m.cell_centre(r, c)
+    half_t, half_d = m.tile / 2, OBSTACLE_DEPTH / 2
+    if along == "ns":  # the corridor runs north-south: the bar lies east-west, its depth north-south
+        return Bar(r, c, along, cx - half_t, cy - half_d, cx + half_t, cy + half_d, m.obstacle_h)
+    return Bar(r, c, along, cx - half_d, cy - half_t, cx + half_d, cy + half_t, m.obstacle_h)
 
 
 def load(path: str | Path) -> Maze:

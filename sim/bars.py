@@ -1,0 +1,51 @@
+"""Low bars under the feet (the maze's `=` cells, hexwire.maze.Bar): what a foot stands on, and
+when a foot meets one. Pure: the body hands in where the feet would go and how high they are.
+
+A foot whose planned path takes it into a bar's footprint below the bar's top, coming from outside
+that footprint, has run into the bar's side: it stays where it met it (held on the floor outside)
+until its plan lifts it above the top or takes it out of the footprint again, and that meeting is
+one contact. A foot that comes into the footprint above the top stands on the bar when it comes
+down: its ground is the bar's height there."""
+
+from __future__ import annotations
+
+from typing import Callable
+
+BarAt = Callable[[float, float], object]  # (x, y) -> the Bar there, or None
+
+
+class BarFeet:
+    def __init__(self, bar_at: BarAt, feet: int = 6):
+        self.bar_at = bar_at
+        self.held: dict[int, tuple[float, float]] = {}   # foot -> where a bar's side holds it
+        self.bottom: list[float | None] = [None] * feet  # each foot's height above the floor, last step
+        self.where: list[object] = [None] * feet         # the bar each foot was over, last step
+        self.last: list[tuple[float, float]] | None = None  # the feet in the world after the last step
+        self.contacts = 0
+
+    def place(self, planned: list[tuple[float, float]], z: list[float], height_of) -> tuple[list, list[float]]:
+        """The feet's world positions and their ground heights this step, from their planned world
+        positions and their heights below the body (negative); height_of(grounds) is the body's
+        height above the floor for given grounds (the body rests on the feet that push it highest)."""
+        at = [self.bar_at(x, y) for x, y in planned]
+        for i, bar in enumerate(at):
+            if i in self.held:
+                if bar is None or self.bottom[i] is None or self.bottom[i] >= bar.height:
+                    del self.held[i]  # the plan took it out of the footprint, or over the top
+            elif bar is not None and bar is not self.where[i] and self.bottom[i] is not None \
+                    and self.bottom[i] < bar.height:
+                self.held[i] = self.last[i] if self.last else planned[i]
+                self.contacts += 1
+        pos = [self.held.get(i, p) for i, p in enumerate(planned)]
+        ground = [0.0 if i in self.held or bar is None else bar.height for i, bar in enumerate(at)]
+        body = height_of(ground)
+        for i in range(len(planned)):
+            # the planned height above the floor: what decides whether a held foot is over the top
+            self.bottom[i] = body + z[i]
+            self.where[i] = None if i in self.held else at[i]
+        return pos, ground
+
+    def remember(self, world: list[tuple[float, float]]) -> None:
+        """Where the feet were after the step (the body moved them): a foot that meets a bar next
+        step is held there."""
+        self.last = list(world)

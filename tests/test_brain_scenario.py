@@ -31,9 +31,12 @@ def check(maze, seed, **kw):
     return r
 
 
-SHIPPED = [("corridor", 0), ("corridor", 1), ("l-turn", 0), ("l-turn", 1), ("training", 0)]
+# seed 0 of corridor and l-turn is their golden run (tests/test_golden.py re-records it and requires
+# the exit without a collision), so those take another seed here; training keeps seed 0 (its other
+# seeds take longer)
+SHIPPED = [("corridor", 1), ("l-turn", 1), ("training", 0)]
 if FULL:
-    SHIPPED += [("training", 1), ("training", 2), ("l-turn", 2), ("corridor", 2)]
+    SHIPPED += [("corridor", 0), ("l-turn", 0), ("training", 1), ("training", 2), ("l-turn", 2), ("corridor", 2)]
 
 
 @pytest.mark.parametrize("name,seed", SHIPPED)

@@ -362,8 +362,11 @@ def test_with_three_robots_the_picker_lists_them_and_switching_shows_and_drives_
             return float(shown.split()[1]) if shown.startswith("x ") else None
         x2, x1 = truth["hex2"][-1][1][0], truth["hex1"][-1][1][0]
         assert abs(x2 - x1) > 0.02, (x1, x2)
-        wait_for(lambda: page_x() is not None and abs(page_x() - x2) < 0.005, timeout=5,
-                 what=f"hex2's x {x2:.3f} on the page (hex1 is at {x1:.3f})")
+
+        def shows_hex2():  # against the newest truth of each: on a busy machine hex2 may still be finishing its step
+            px, now2, now1 = page_x(), truth["hex2"][-1][1][0], truth["hex1"][-1][1][0]
+            return px is not None and abs(px - now2) < 0.005 and abs(px - now1) > 0.01
+        wait_for(shows_hex2, timeout=10, what=f"hex2's x {x2:.3f} on the page (hex1 is at {x1:.3f})")
         assert browser.js("document.querySelectorAll('#walls line').length") > 0, "hex2's page drew no maze"
         shot(browser, shots / "robots-hex2.png")
         for sub in subs:

@@ -64,6 +64,7 @@ def rerecorded(tmp_path_factory):
 def test_golden_scenario_re_records_byte_for_byte(maze, rerecorded):
     path, code, output = rerecorded[maze]
     assert path.is_file(), f"{' '.join(command(maze, str(path)))} wrote nothing (exit {code}): {output}"
+    assert code == 0, f"the golden run of {maze} did not leave the maze without a collision: {output}"
     difference = first_difference(str(golden(maze)), str(path))
     if difference is not None:
         summary = (output.splitlines() or [""])[0]

@@ -99,7 +99,8 @@ def test_the_packages_are_found():
 
 def test_part_of():
     assert part_of("hexwire.sim.scenario.cli") == "hexwire.sim.scenario"
-    assert part_of("hexwire.maze") == "hexwire.sim"
+    assert part_of("hexwire.sim.bars") == "hexwire.sim"
+    assert part_of("hexwire.maze") == "hexwire"
     assert part_of("hexwire.simx") == "hexwire"
     assert part_of("hexwire.frame.codec") == "hexwire"
 

@@ -27,6 +27,13 @@ STILL_M = 1e-4      # a pose that changes by less than this is not moving
 BOUND_S = 0.6
 
 
+def _spread(poses: list[tuple[float, float, float]]) -> float:
+    """The largest change of any pose coordinate from the first pose (0 for fewer than two)."""
+    if len(poses) < 2:
+        return 0.0
+    return max(max(abs(a - b) for a, b in zip(p, poses[0])) for p in poses)
+
+
 class Watcher:
     """The simulator's truth and the edge's mode messages, with their receive times."""
 
@@ -50,9 +57,7 @@ class Watcher:
     def moved_since(self, t0: float) -> float:
         with self.lock:
             poses = [self.pose(m) for t, m in self.truth if t >= t0]
-        if len(poses) < 2:
-            return 0.0
-        return max(max(abs(a - b) for a, b in zip(p, poses[0])) for p in poses)
+        return _spread(poses)
 
     def moved_after(self, t0: float, after_s: float) -> float:
         """How far the robot moved from after_s of the robot's own time past t0 on: from the
@@ -63,9 +68,7 @@ class Watcher:
             first = next((m["stamp_ns"] for t, m in self.truth if t >= t0), None)
             poses = [] if first is None else [self.pose(m) for _, m in self.truth
                                               if m["stamp_ns"] >= first + after_s * 1e9]
-        if len(poses) < 2:
-            return 0.0
-        return max(max(abs(a - b) for a, b in zip(p, poses[0])) for p in poses)
+        return _spread(poses)
 
     def robot_time_since(self, t0: float) -> float:
         """Simulated seconds from the first truth that came after t0 to the newest."""

@@ -166,14 +166,23 @@ def test_a_recorder_over_a_restarted_router_marks_the_outage_and_a_silence(tmp_p
     records = [r for path in summary["files"] for r in load(path).records]
     gaps = [r for r in records if r.name == "record_gap"]
     ranges = [r for r in records if r.name == "sensor_ranges"]
-    assert summary["gaps"] == len(gaps) == 2, (gaps, err.text())
-    lost, quiet = gaps[0].message, gaps[1].message
+    assert summary["gaps"] == len(gaps), (gaps, err.text())
     before = [r for r in ranges if r.message["seq"] < 100_000]
     after = [r for r in ranges if r.message["seq"] >= 100_000]
-    # the link's mark: from the last message before the router went to the first after it was back
+    lost = gaps[0].message
+    # the link's mark: from the last message before the router went to the first after it was back;
+    # on a loaded machine that first message may come past the silence bound after the transport's
+    # return, and then the link's mark ends at the return and a silence runs on to that message
     assert lost["reason"] == "link lost" and lost["start_ns"] == before[-1].log_time_ns <= down_ns
-    assert lost["end_ns"] == after[0].log_time_ns > restart_ns
     assert gaps[0].log_time_ns == lost["start_ns"]  # where a reader in log-time order meets it
+    if len(gaps) == 3:
+        late = gaps[1].message
+        assert late["reason"] == "silence" and late["start_ns"] == lost["end_ns"] > restart_ns, (gaps, err.text())
+        assert late["end_ns"] == after[0].log_time_ns and late["end_ns"] - late["start_ns"] > 2e9
+    else:
+        assert len(gaps) == 2, (gaps, err.text())
+        assert lost["end_ns"] == after[0].log_time_ns > restart_ns
+    quiet = gaps[-1].message
     # the silence: between the 50th message of the second router and the next, 3 s later
     assert quiet["reason"] == "silence"
     by_seq = {r.message["seq"]: r for r in after}  # the first few after the return may have come before the
@@ -183,6 +192,6 @@ def test_a_recorder_over_a_restarted_router_marks_the_outage_and_a_silence(tmp_p
     # each mark sits between the messages it separates
     assert before[-1].log_time_ns <= gaps[0].log_time_ns < after[0].log_time_ns
     print(f"first message after the return: seq {after[0].message['seq']} (the second router's first: 100000)")
-    assert last.log_time_ns <= gaps[1].log_time_ns < next_.log_time_ns
+    assert last.log_time_ns <= gaps[-1].log_time_ns < next_.log_time_ns
     print(f"link lost mark {(lost['end_ns'] - lost['start_ns']) / 1e9:.2f} s (router down "
           f"{(restart_ns - down_ns) / 1e9:.2f} s), silence mark {(quiet['end_ns'] - quiet['start_ns']) / 1e9:.2f} s")

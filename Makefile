@@ -75,7 +75,7 @@ test-py: setup host-libs firmware hil-lib hil-faults
 	@$(PY) -m pytest -q
 
 # ---- golden recordings: the simulated robot through the mazes of mazes/, on the virtual clock ------
-GOLDEN_MAZES := corridor l-turn training
+GOLDEN_MAZES := corridor l-turn training corridor-bar
 .PHONY: recordings
 recordings: setup host-libs
 	@for m in $(GOLDEN_MAZES); do \

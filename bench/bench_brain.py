@@ -56,16 +56,17 @@ JITTER_M, JITTER_RAD = 0.12, 0.4
 WORLDS = ("ideal", "slip+pose")
 
 
-def mazes(sizes, seeds, loops, shipped=True):
-    """(label, maze text or path, run seed)"""
+def mazes(sizes, seeds, loops, shipped=True, bars=(0,), bar_h=None):
+    """(label, maze text or path, run seed); each generated maze with each count of bars (of bar_h m)"""
     if shipped:
         for p in sorted(MAZES_DIR.glob("*.maze")):
             yield p.stem, str(p), 0
     for n in sizes:
         for lp in loops:
             for seed in seeds:
-                yield f"gen-{n}x{n}" + (f"-l{lp}" if lp else "") + f"-s{seed}", \
-                    generate(n, n, seed=seed, loops=lp, far_start=True), seed
+                for b in bars:
+                    yield f"gen-{n}x{n}" + (f"-l{lp}" if lp else "") + (f"-b{b}" if b else "") + f"-s{seed}", \
+                        generate(n, n, seed=seed, loops=lp, far_start=True, bars=b, obstacle_h=bar_h), seed
 
 
 def _maze(source: str):
@@ -104,7 +105,7 @@ def one_run(job) -> dict:
     return {"maze": label, "world": world, "seed": seed, "exited": bool(s["exited"]), "t": s["sim_time_s"],
             "tiles": r.tiles_walked, "ref": default.tiles, "ref_best": best.tiles, "ref_worst": worst.tiles,
             "shortest": maze.shortest_path_cells(), "rms": s["rms_center_offset_m"], "coll": s["collisions"],
-            "coll0": r.collisions_at_start,
+            "coll0": r.collisions_at_start, "contacts": s["obstacle_contacts"], "gait_s": s["obstacle_gait_s"],
             "rtf": r.real_time_factor, "last": r.decisions[-1]["reason"] if r.decisions else "", "second": second}
 
 
@@ -113,7 +114,8 @@ def fmt(v, spec):
 
 
 HEAD = (f"{'maze':<16} {'world':<9} {'seed':>4} {'out':>4} {'t_exit s':>8} {'tiles':>5} {'ref':>4} {'ref b/w':>7} "
-        f"{'short':>5} {'s/tile':>6} {'rms m':>6} {'coll':>4} {'at 0':>4} {'RTF':>5} {'2nd':>4} {'known':>5}")
+        f"{'short':>5} {'s/tile':>6} {'rms m':>6} {'coll':>4} {'at 0':>4} {'bar':>4} {'gait s':>6} {'RTF':>5} "
+        f"{'2nd':>4} {'known':>5}")
 
 
 def row(r: dict) -> str:
@@ -121,7 +123,7 @@ def row(r: dict) -> str:
     return (f"{r['maze']:<16} {r['world']:<9} {r['seed']:>4} {('yes' if r['exited'] else 'NO'):>4} "
             f"{fmt(r['t'] if r['exited'] else None, '8.1f')} {r['tiles']:>5} {r['ref']:>4} "
             f"{str(r['ref_best']) + '/' + str(r['ref_worst']):>7} {r['shortest']:>5} {fmt(per_tile, '6.2f')} "
-            f"{r['rms']:>6.3f} {r['coll']:>4} {r['coll0']:>4} {r['rtf']:>5.1f} {_second(r['second']):>4} {'-' if r['second'] is None else r['second']['known']:>5}"
+            f"{r['rms']:>6.3f} {r['coll']:>4} {r['coll0']:>4} {r['contacts']:>4} {r['gait_s']:>6.1f} {r['rtf']:>5.1f} {_second(r['second']):>4} {'-' if r['second'] is None else r['second']['known']:>5}"
             + ("" if r["exited"] else f"  last: {r['last']}"))
 
 
@@ -147,7 +149,9 @@ def totals(results: list[dict]) -> None:
         t = sum(r["t"] for r in out)
         print(f"  {world}: {len(out)}/{len(rs)} out, {len(clean)}/{len(rs)} out without a collision, "
               f"{sum(r['coll'] for r in rs)} collisions in all, {sum(r['coll0'] for r in rs)} of them standing up "
-              f"(before the brain started), in {sum(1 for r in rs if r['coll0'])} runs")
+              f"(before the brain started), in {sum(1 for r in rs if r['coll0'])} runs; "
+              f"{sum(r['contacts'] for r in rs)} feet into a bar in {sum(1 for r in rs if r['contacts'])} runs, "
+              f"{sum(r['gait_s'] for r in rs):.0f} s in the obstacle gait")
         if out:
             print(f"    tiles walked {tiles} vs the reference explorer's {default} (its default order, "
                   f"ahead left right back): {tiles / default:.2f}x; {best} (best order) / {worst} (worst order): "
@@ -206,6 +210,9 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, nargs="+", metavar="S", help="maze and run seeds (overrides --set)")
     ap.add_argument("--loops", type=int, nargs="+", metavar="L", help="walls knocked out (overrides --set)")
     ap.add_argument("--no-shipped", action="store_true", help="leave out the shipped mazes (mazes/)")
+    ap.add_argument("--bars", type=int, nargs="+", default=[0], metavar="B",
+                    help="each generated maze with each of these counts of bars (default 0: none)")
+    ap.add_argument("--bar-h", type=float, metavar="H", help="the bars' height in metres (default: the format's)")
     ap.add_argument("--worlds", nargs="+", choices=WORLDS, default=list(WORLDS))
     ap.add_argument("--jobs", type=int, default=1, metavar="N", help="runs side by side (processes; default 1)")
     ap.add_argument("--sensor-hz", type=float, default=scenario.SENSOR_HZ, metavar="HZ",
@@ -223,11 +230,13 @@ def main(argv=None) -> int:
         return 0
 
     jobs = [(label, source, seed, world, args.sensor_hz, args.second_run)
-            for label, source, seed in mazes(sizes, seeds, loops, not args.no_shipped) for world in args.worlds]
+            for label, source, seed in mazes(sizes, seeds, loops, not args.no_shipped, args.bars, args.bar_h)
+            for world in args.worlds]
     print(f"slip+pose: slip {SLIP}, start pose within +-{JITTER_M} m and +-{JITTER_RAD} rad of the start tile's "
           f"centre and heading; ref: the reference explorer's tiles with its default tie-break order (ahead, left, "
           f"right, back), ref b/w: with its best/worst order (chosen per maze, knowing the maze); "
-          f"short: the shortest path's tiles; at 0: collisions standing up, before the brain started")
+          f"short: the shortest path's tiles; at 0: collisions standing up, before the brain started; bar: feet "
+          f"that ran into a bar (obstacle contacts); gait s: simulated seconds in the obstacle gait")
     print(HEAD)
     print("-" * len(HEAD))
     results = []

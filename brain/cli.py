@@ -27,6 +27,8 @@ def register(sub) -> None:
                    "(--save-map): the robot goes straight to the exit it knows")
     b.add_argument("--save-map", metavar="FILE", help="write the brain's map to FILE (JSON, schemas/map.schema.json; "
                    "atomically) when the robot has left the maze and when the brain stops")
+    b.add_argument("--no-obstacle-gait", action="store_true", help="never engage the obstacle gait (motion.obstacle_gait "
+                   "off): a bar ahead is walked into as a flat floor")
     b.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (default: until SIGINT/SIGTERM)")
     b.set_defaults(run=run_brain)
 
@@ -36,7 +38,8 @@ def run_brain(args) -> int:
     try:
         schemas.key("alive", args.robot, role="brain", id="x")
         known = mapfile.load(args.map) if args.map else None
-        state = core.initial_state(params.load(args.params), tile_map=known)
+        p = params.load(args.params)
+        state = core.initial_state(params.forbid_obstacle_gait(p) if args.no_obstacle_gait else p, tile_map=known)
         if args.save_map and not Path(args.save_map).resolve().parent.is_dir():
             raise ValueError(f"--save-map {args.save_map}: no such folder")
     except (ValueError, params.ParamError) as exc:

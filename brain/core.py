@@ -18,7 +18,9 @@ import math
 from dataclasses import dataclass, field
 
 from hexwire import schemas
+from hexwire.ground import OBSTACLE_RAISE_M
 
+from . import obstacle
 from . import params as params_mod
 from .align import fore_aft_error, match_facings, nearest_wall_m
 from .decide import Candidate, decide
@@ -50,6 +52,7 @@ class Advance:
     last_lidar_m: float | None = None
     lidar_m: float = 0.0     # part of travelled_m measured with the LIDAR
     lidar_s: float = 0.0     # and the time it took
+    pace: float = 1.0        # the last walk's x over forward_x: the share of the pace it makes
 
 
 @dataclass(frozen=True)
@@ -76,7 +79,8 @@ class BrainState:
     auto: bool = False
     busy: bool = False
     now_ns: int | None = None
-    seq: tuple = (("brain_decision", 0), ("brain_regulation", 0), ("cmd_servo_speed", 0), ("cmd_walk", 0))
+    seq: tuple = (("brain_decision", 0), ("brain_regulation", 0), ("cmd_obstacle_gait", 0), ("cmd_servo_speed", 0),
+                  ("cmd_walk", 0))
     phase: str = "idle"      # idle, settle, observe, advance, turn, done
     since_ns: int = 0
     tile: Tile = (0, 0)
@@ -96,6 +100,10 @@ class BrainState:
     prior: Prior | None = None
     said: str = ""           # the last reason said while squaring up (said once, not every frame)
     planned: Candidate | None = None   # a turn agreed on the move, made at the tile centre
+    crossing: obstacle.Crossing | None = None  # a bar being crossed: the obstacle gait wanted
+    gait_on: bool = False              # the obstacle gait in force, as the edge's mode says
+    gait_sent: tuple = (None, None)    # (engaged, stamp_ns) of the last cmd_obstacle_gait sent
+    floor_m: float = 0.0               # the down IR's open-floor reading, learnt walking (obstacle.floor)
 
 
 def replace(obj, **changes):
@@ -187,11 +195,14 @@ def _on_params(s: BrainState, change, out: _Out) -> BrainState:
 
 
 def _on_mode(s: BrainState, msg: dict, out: _Out) -> BrainState:
+    gait_on = bool(msg.get("obstacle_gait", False))
+    if gait_on != s.gait_on:
+        s = replace(s, gait_on=gait_on)
     if msg["auto"] == s.auto:
         return s
     stamp = msg["stamp_ns"]
     if not msg["auto"]:
-        s = replace(s, auto=False, phase="idle")
+        s = replace(s, auto=False, phase="idle", crossing=None)
         _decision(out, s, stamp, "stop", "mode is manual: the console drives")
         return s
     # Entering auto: the robot may have been driven or carried anywhere. It squares up and centres
@@ -204,7 +215,15 @@ def _on_mode(s: BrainState, msg: dict, out: _Out) -> BrainState:
     fresh = BrainState(params=s.params, geo=s.geo, auto=True, busy=s.busy, now_ns=s.now_ns, seq=s.seq,
                        tile_map=TileMap(), known_map=s.known_map,
                        speed_mps=s.speed_mps, pid_offset=PidState(s.pid_offset.integral),
-                       pid_heading=PidState(s.pid_heading.integral), prior=prior)
+                       pid_heading=PidState(s.pid_heading.integral), prior=prior, gait_on=s.gait_on,
+                       gait_sent=s.gait_sent)
+    if s.gait_on:
+        # handed the robot with the gait on (the console was crossing a bar): keep it on until the
+        # robot has walked the span of its feet
+        margin = s.params["motion"]["obstacle_margin_m"]
+        fresh = replace(fresh, crossing=obstacle.Crossing("cross", obstacle.span_m(s.geo, margin), stamp))
+        _decision(out, fresh, stamp, "engage_obstacle_gait", "the obstacle gait is on entering auto: keeping it on "
+                  f"for the next {obstacle.span_m(s.geo, margin):.2f} m", placed=False)
     out.add("cmd_servo_speed", stamp, {"speed": s.params["motion"]["servo_speed"], "source": "brain"})
     return replace(fresh, phase="align", since_ns=stamp, align=Align(stage="settle", since_ns=stamp))
 
@@ -219,9 +238,28 @@ def _on_ranges(s: BrainState, msg: dict, out: _Out) -> BrainState:
     s = replace(s, now_ns=now)
     if not s.auto:
         return s
-    seen = perceive(msg, s.params["thresholds"], s.geo)
+    seen = perceive(msg, s.params["thresholds"], s.geo, s.floor_m, OBSTACLE_RAISE_M if s.gait_on else 0.0)
+    if seen.obstacle and s.crossing is not None:
+        # the gait is in force before its first step has raised the body: until then the raise taken
+        # makes the bar being crossed look too high; crossing it, nothing ahead is too high to cross
+        seen = replace(seen, obstacle=False)
+    # bars lie at tile centres: from a centre none is in the beam, so only a walk meets one (and the
+    # stand-up's low body, which reads as high ground, is not taken for one)
+    if s.phase == "advance" and seen.bar is not None and s.params["motion"]["obstacle_gait"]:
+        s = _bar_seen(s, seen.bar, now, out)
+    elif s.phase in FLOOR_PHASES and s.crossing is None and seen.ground is not None:
+        floor = obstacle.floor(s.floor_m, seen.ground.height_m, s.params["thresholds"]["obstacle_rise_m"])
+        if floor != s.floor_m:
+            s = replace(s, floor_m=floor)
     handler = _HANDLERS[s.phase]
     s, cmd, terms = handler(s, seen, now, dt, out)
+    if s.crossing is not None and s.crossing.to_go_m <= 0 and seen.bar is None:
+        s = replace(s, crossing=None)
+        _decision(out, s, now, "release_obstacle_gait", "walked past the bar: obstacle gait off")
+    wanted = s.crossing is not None
+    if obstacle.resend_due(wanted, s.gait_on, s.gait_sent, now):
+        out.add("cmd_obstacle_gait", now, {"engaged": wanted, "source": "brain"})
+        s = replace(s, gait_sent=(wanted, now))
     x, y, rot = _cmd(cmd[0]), _cmd(cmd[1]), _cmd(cmd[2])
     off_t, head_t = terms
     out.add("cmd_walk", now, {"x": x, "y": y, "rotation": rot, "source": "brain"})
@@ -240,6 +278,18 @@ def _on_ranges(s: BrainState, msg: dict, out: _Out) -> BrainState:
 
 STOP = (0.0, 0.0, 0.0)
 NO_TERMS = (ZERO, ZERO)
+# standing at full height (not squaring up just after the stand-up) or walking: what the down IR
+# reads with no bar seen is the open floor
+FLOOR_PHASES = ("settle", "observe", "advance", "turn")
+
+
+def _bar_seen(s: BrainState, bar, now: int, out: _Out) -> BrainState:
+    margin = s.params["motion"]["obstacle_margin_m"]
+    crossing = obstacle.seen(s.crossing, bar, s.geo, margin, now)
+    if s.crossing is None:
+        _decision(out, s, now, "engage_obstacle_gait", f"a bar {bar.height_m:.2f} m high {bar.ahead_m:.2f} m ahead: "
+                  "slowing, squaring up, obstacle gait on")
+    return replace(s, crossing=crossing) if crossing is not s.crossing else s
 
 
 def _hold(s, seen, now, dt, out):
@@ -443,8 +493,20 @@ def _advance(s: BrainState, seen: Perception, now, dt, out):
         moved = a.last_lidar_m - lidar
         a = replace(a, travelled_m=a.travelled_m + moved, lidar_m=a.lidar_m + moved, lidar_s=a.lidar_s + dt)
     else:
-        a = replace(a, travelled_m=a.travelled_m + speed * dt)
+        # no LIDAR measure: the pace assumed; crossing, the obstacle gait's low bound, so that the
+        # gait is never released early
+        if s.crossing is not None:
+            moved = motion["obstacle_speed_mps"] * dt if a.pace > 0 else 0.0
+        else:
+            moved = speed * dt * a.pace
+        a = replace(a, travelled_m=a.travelled_m + moved)
     a = replace(a, last_lidar_m=lidar)
+    crossing = s.crossing
+    if crossing is not None:
+        crossing = obstacle.walked(crossing, moved)
+        if crossing.stage == "square" and obstacle.ready(s.gait_on, seen.heading_rad, motion["obstacle_square_rad"]):
+            crossing = obstacle.Crossing("cross", crossing.to_go_m, now)
+        s = replace(s, crossing=crossing)
 
     blocked = seen.obstacle or (lidar is not None and lidar < th["lidar_stop_m"])
     remaining = a.goal_m - a.travelled_m
@@ -459,7 +521,7 @@ def _advance(s: BrainState, seen: Perception, now, dt, out):
         s = replace(s, phase="settle", since_ns=now, advance=None, tile=tile, speed_mps=new_speed, planned=None,
                     votes=())
         if blocked:
-            what = "obstacle under the nose" if seen.obstacle else f"wall {lidar:.2f} m ahead"
+            what = "ground ahead too high to step over" if seen.obstacle else f"wall {lidar:.2f} m ahead"
             _decision(out, s, now, "stop", f"{what} while walking: stopped to look again")
         elif planned is not None:
             return _act(s, planned, now)
@@ -471,8 +533,14 @@ def _advance(s: BrainState, seen: Perception, now, dt, out):
     g_off, g_head = s.params["offset_pid"], s.params["heading_pid"]
     pid_off, t_off = pid_step(g_off, s.pid_offset, seen.offset_m, dt)
     pid_head, t_head = pid_step(g_head, s.pid_heading, seen.heading_rad, dt)
+    x = motion["forward_x"]
+    if s.crossing is not None:
+        x = 0.0 if s.crossing.stage == "square" else min(x, motion["obstacle_forward_x"])
+    pace = x / motion["forward_x"]
+    if pace != a.pace:
+        a = replace(a, pace=pace)
     s = replace(s, advance=a, pid_offset=pid_off, pid_heading=pid_head)
-    return s, (motion["forward_x"], t_off.out, t_head.out), (t_off, t_head)
+    return s, (x, t_off.out, t_head.out), (t_off, t_head)
 
 
 def _vote_on_the_move(s: BrainState, seen: Perception, now: int, remaining: float, out: _Out):
@@ -506,6 +574,8 @@ def _act(s: BrainState, cand: Candidate, now: int):
     if cand.decision in ("stop", "exited"):
         return replace(s, phase="done", since_ns=now), STOP, NO_TERMS
     turn = Turn(quarters=cand.turn, rotation=cand.turn * QUARTER, stage="request", since_ns=now)
+    if s.crossing is not None:  # turning over a bar: it may lie anywhere under the feet after
+        s = replace(s, crossing=obstacle.turned(s.crossing, s.geo, s.params["motion"]["obstacle_margin_m"]))
     return replace(s, phase="turn", since_ns=now, turn=turn), STOP, NO_TERMS
 
 

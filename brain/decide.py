@@ -52,7 +52,7 @@ class Candidate:
 def observe(m: TileMap, tile: Tile, facing: int, seen: Perception,
             geo: Geometry | None = None) -> tuple[TileMap, tuple]:
     """Record what is seen at `tile` (left, ahead, right of `facing`) and mark the tile visited.
-    An obstacle ahead counts as a wall there; an ahead edge that cannot be told even when looked
+    Ground ahead too high to step over counts as a wall there (a bar the obstacle gait crosses does not); an ahead edge that cannot be told even when looked
     at straight on is taken as a wall, so the robot does not come back to look at it forever.
     Down the corridor ahead, the LIDAR's reading of k tiles settles k open edges and a wall after
     them (`TileMap.with_run`); no reading at all with walls beside is a line out of the maze (an
@@ -65,7 +65,7 @@ def observe(m: TileMap, tile: Tile, facing: int, seen: Perception,
         elif name == "ahead" and m.edge(tile, d) is None:
             m = m.with_edge(tile, d, False)
     looks_along = seen.heading_rad is None or abs(seen.heading_rad) <= RUN_HEADING_RAD
-    if openings[1] and looks_along:   # open ahead, no obstacle under the nose
+    if openings[1] and looks_along:   # open ahead, nothing too high to step over
         if seen.lidar_m is None:      # (yawed, the beam could leave through a gap off to one side)
             m = m.with_exit(tile, facing)
         else:
@@ -108,7 +108,7 @@ def decide(m: TileMap, tile: Tile, facing: int, seen: Perception, outside_tiles:
 
     m2, openings = observe(m, tile, facing, seen, geo)
     if seen.obstacle and m2.edge(tile, facing) is False and openings[1] is False:
-        prefix = "obstacle under the nose, taken as a wall ahead; "
+        prefix = "ground ahead too high to step over, taken as a wall ahead; "
     else:
         prefix = ""
     p = plan(m2, tile, facing)

@@ -24,7 +24,7 @@ from . import core, mapfile
 
 log = logging.getLogger("hexwire.brain")
 SUBSCRIBED = ("sensor_ranges", "motor_status", "mode")
-PUBLISHED = ("cmd_walk", "cmd_servo_speed", "brain_decision", "brain_regulation", "brain_stats")
+PUBLISHED = ("cmd_walk", "cmd_servo_speed", "cmd_obstacle_gait", "brain_decision", "brain_regulation", "brain_stats")
 STATS_EVERY_S = 1.0
 INBOX_LIMIT = 10_000  # inputs waiting for the loop; beyond it a flood is dropped and counted
 # the loop comes round at least every 0.2 s; if it has not for this long, every thread's stack goes

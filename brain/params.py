@@ -68,6 +68,32 @@ def load(path: str | Path | None = None) -> dict:
         raise ParamError(f"params file {path}: {exc}") from None
 
 
+# fields earlier versions had, by group: a recording made then holds them
+RETIRED = {"thresholds": ("obstacle_down_m",)}
+
+
+def from_older(params: dict) -> dict:
+    """Parameters a recording of an earlier version holds, as this version takes them: retired fields
+    dropped, fields added since then at their defaults (brain/params.json). Left alone otherwise:
+    validate() still judges the result."""
+    out = copy.deepcopy(params)
+    defaults = load()
+    for group in GROUPS:
+        if isinstance(out.get(group), dict):
+            for name in RETIRED.get(group, ()):
+                out[group].pop(name, None)
+            for name, value in defaults[group].items():
+                out[group].setdefault(name, value)
+    return out
+
+
+def forbid_obstacle_gait(params: dict) -> dict:
+    """`--no-obstacle-gait`: the parameters with motion.obstacle_gait off (the brain never engages it)."""
+    out = copy.deepcopy(params)
+    out["motion"]["obstacle_gait"] = False
+    return out
+
+
 def merge(current: dict, change: Any) -> dict:
     """The parameters after `change` (a partial params_brain payload); `current` is not modified.
     Raises ParamError with the reason when the change or its result is invalid."""

@@ -14,8 +14,10 @@ import math
 from dataclasses import dataclass
 
 from hexwire import schemas
+from hexwire.ground import Ground, ground_ahead
 
 WALL, OPEN, UNKNOWN = "wall", "open", "unknown"
+WALL_BEYOND_M = 0.15  # a wall the LIDAR sees nearer than this beyond the down IR's spot: the beam is on the wall
 
 
 @dataclass(frozen=True)
@@ -25,6 +27,8 @@ class Geometry:
     ir_half_lateral_m: float
     lidar_x_m: float
     max_step_m: float = 0.08   # the gait's step for a unit walk command (motor.gait.max_step_translation)
+    bar_depth_m: float = 0.10  # a bar's depth along the corridor (maze.obstacle_depth_m)
+    back_reach_m: float = 0.29  # how far behind the body centre a back foot may stand while walking
 
     @classmethod
     def from_schemas(cls) -> "Geometry":
@@ -32,7 +36,8 @@ class Geometry:
         s = r["sensors"]
         return cls(tile_m=r["maze"]["tile_m"], ir_half_fore_aft_m=s["side_ir_fore_aft_m"] / 2,
                    ir_half_lateral_m=s["side_ir_lateral_m"] / 2, lidar_x_m=s["lidar"]["x"],
-                   max_step_m=r["motor"]["gait"]["max_step_translation"])
+                   max_step_m=r["motor"]["gait"]["max_step_translation"],
+                   bar_depth_m=r["maze"]["obstacle_depth_m"], back_reach_m=_back_reach(r))
 
     @property
     def lidar_at_centre_m(self) -> float:
@@ -44,6 +49,13 @@ class Geometry:
         the wall, and how far the reading is beyond the reading k gives (negative: short of it)."""
         k = round((lidar_m - self.lidar_at_centre_m) / self.tile_m)
         return k, lidar_m - (self.lidar_at_centre_m + k * self.tile_m)
+
+
+def _back_reach(robot: dict) -> float:
+    """The back feet's distance behind the body centre at neutral, plus a whole step."""
+    legs = robot["legs"]
+    back = max(-(legs["mounts"][n]["x"] + legs["neutral_feet"][n]["x"]) for n in legs["order"])
+    return back + robot["motor"]["gait"]["max_step_translation"]
 
 
 @dataclass(frozen=True)
@@ -61,8 +73,10 @@ class Perception:
     lidar_m: float | None      # None: nothing in range (null, or the no-echo reading)
     heading_rad: float | None  # heading error against the corridor, ccw positive
     offset_m: float | None     # lateral offset from the centre line, positive = left
-    obstacle: bool
+    obstacle: bool             # ground ahead too high to step over: taken as a wall ahead
     blank: bool = False        # every side IR and the LIDAR out of range
+    bar: Ground | None = None  # a bar ahead to cross in the obstacle gait: its height and distance
+    ground: Ground | None = None  # the down IR's ground ahead as read (None: out of range)
 
     @property
     def sees_nothing(self) -> bool:
@@ -88,8 +102,10 @@ def _side(front: float | None, back: float | None, sign: float, geo: Geometry, t
     return Side(WALL, angle, distance)
 
 
-def perceive(ranges: dict, th: dict, geo: Geometry) -> Perception:
-    """A sensor_ranges message (metres, null = out of range) -> Perception, with thresholds `th`."""
+def perceive(ranges: dict, th: dict, geo: Geometry, floor_m: float = 0.0, raised_m: float = 0.0) -> Perception:
+    """A sensor_ranges message (metres, null = out of range) -> Perception, with thresholds `th`;
+    floor_m: what the down IR reads on the open floor (its calibration's bias), the rise's zero;
+    raised_m: how much higher than standing the body is (the obstacle gait's raise)."""
     left = _side(ranges["ir_fl"], ranges["ir_bl"], -1.0, geo, th)
     right = _side(ranges["ir_fr"], ranges["ir_br"], +1.0, geo, th)
 
@@ -115,14 +131,29 @@ def perceive(ranges: dict, th: dict, geo: Geometry) -> Perception:
     else:
         offset = None
 
-    down = ranges["ir_down"]
-    obstacle = down is not None and down < th["obstacle_down_m"]
+    ground = ground_ahead(ranges["ir_down"], raised_m=raised_m)
+    bar, obstacle = _ground(ground, floor_m, lidar_m, th, geo)
     blank = lidar is None and all(ranges[k] is None for k in ("ir_fl", "ir_bl", "ir_fr", "ir_br"))
-    return Perception(left, right, ahead, lidar_m, heading, offset, obstacle, blank)
+    return Perception(left, right, ahead, lidar_m, heading, offset, obstacle, blank, bar, ground)
+
+
+def _ground(g: Ground | None, floor_m: float, lidar_m: float | None, th: dict,
+            geo: Geometry) -> tuple[Ground | None, bool]:
+    """(a bar to cross, an obstacle too high to cross) from the down IR. Its beam meets a wall
+    ahead too when one is near: a rise is an obstacle only where the LIDAR sees no wall within
+    WALL_BEYOND_M beyond the point the beam looks at."""
+    if g is None or g.height_m - floor_m <= th["obstacle_rise_m"]:
+        return None, False
+    if lidar_m is not None and geo.lidar_x_m + lidar_m < g.ahead_m + WALL_BEYOND_M:
+        return None, False
+    if g.height_m > th["obstacle_max_m"]:
+        return None, True
+    return g, False
 
 
 def seen_openings(seen: Perception) -> tuple:
-    """(left, ahead, right): True open, False wall, None not told; an obstacle ahead is a wall."""
+    """(left, ahead, right): True open, False wall, None not told; an obstacle too high to cross
+    is a wall ahead (a bar the obstacle gait crosses is not)."""
     as_open = {OPEN: True, WALL: False}
     ahead = WALL if seen.obstacle else seen.ahead
     return tuple(as_open.get(state) for state in (seen.left.state, ahead, seen.right.state))

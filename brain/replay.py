@@ -12,17 +12,19 @@ from typing import Callable
 
 from hexwire import schemas
 from hexwire.brain import core
+from hexwire.brain import params as params_mod
 from hexwire.record.recording import Record, Recording
 
 INPUTS = set(core.INPUTS)
-OUTPUTS = ("cmd_walk", "brain_decision", "brain_regulation")
+OUTPUTS = ("cmd_walk", "cmd_obstacle_gait", "brain_decision", "brain_regulation")
+SOURCED = frozenset({"cmd_walk", "cmd_obstacle_gait"})  # the console puts them too: only source "brain" is the brain's
 PROGRESS_EVERY = 2000
 
 
 def is_brain_output(r: Record) -> bool:
     if r.name not in OUTPUTS or r.message is None:
         return False
-    return r.name != "cmd_walk" or r.message.get("source") == "brain"
+    return r.name not in SOURCED or r.message.get("source") == "brain"
 
 
 @dataclass(frozen=True)
@@ -54,7 +56,7 @@ def initial_params(recording: Recording, override: dict | None) -> dict | None:
         params = json.loads(raw) if raw else None
     except ValueError:
         params = None
-    return params if isinstance(params, dict) else None
+    return params_mod.from_older(params) if isinstance(params, dict) else None
 
 
 def run(recording: Recording, params: dict | None = None,

@@ -25,6 +25,12 @@ The rules, each one tested in tests/test_edge_arbiter.py:
 - The Stop: any role may engage it, in any mode. Only an operator releases it (source console,
   cli or button, the start button on the Pi itself); the brain's release is refused and counted.
 - The servo speed belongs to the commander of the mode; leaving auto gives the operator's back.
+- The obstacle gait follows a walk's rules (the commander of the mode, the Stop released, fresh by
+  the same bounds) and holds until the commander in charge changes it: a mode change and the Stop
+  leave it as it is (the Stop holds back motion; while it is engaged the gait cannot change
+  either). It is sent when the gait asked for differs from the one the motor unit last ACKed, and
+  `mode` reports that one. An edge start sends "off" (the unit may hold an older edge's gait); a
+  motor unit seen to reset (it switched to v2 form again) gets the gait asked for again.
 """
 
 from __future__ import annotations
@@ -41,9 +47,9 @@ from . import messages
 from .config import EdgeConfig
 from .transactions import Job
 
-COMMANDS = ("cmd_walk", "cmd_neutral", "cmd_servo_speed")
+COMMANDS = ("cmd_walk", "cmd_neutral", "cmd_servo_speed", "cmd_obstacle_gait")
 INPUTS = COMMANDS + ("mode_set", "cmd_stop")
-MOVING_COMMANDS = ("cmd_walk", "cmd_neutral")  # what the Stop latch holds back
+HELD_BY_STOP = ("cmd_walk", "cmd_neutral", "cmd_obstacle_gait")  # what the Stop latch holds back
 COMMANDER = {True: "brain", False: "console"}
 RELEASERS = ROLE_SOURCES["operator"]           # the sources that may release the Stop
 ZERO = (0.0, 0.0, 0.0)
@@ -85,6 +91,7 @@ class Arbiter:
         self.walk_dirty = True                 # the motor unit has not yet got self.walk
         self.walk_sent_ns: int | None = None
         self._sent_walk: bytes | None = None   # the walk frame the motor unit last ACKed
+        self._sent_gait: bytes | None = None   # the obstacle gait frame the motor unit last ACKed
         self.stop_first: bytes | None = None   # the stop owed before anything else after a mode change
         self.speed_pending: int | None = None
         # The motor unit starts at robot.json's default; the operator's speed holds in manual mode,
@@ -92,6 +99,9 @@ class Arbiter:
         self.manual_speed = int(schemas.robot()["motor"]["servo_speed"]["default"])
         self.speed = self.manual_speed         # the speed the motor unit has (or is being sent)
         self.neutral_pending = False
+        self.gait = False                      # the obstacle gait asked for (off at start)
+        self.gait_in_force: bool | None = None  # what the motor unit last ACKed of it (None: not known)
+        self.gait_dirty = True                 # the motor unit has not ACKed self.gait: the start sends "off"
         self.busy: bool | None = None          # the motor unit's busy flag, as last polled
         self.alive: dict[str, set[str]] = {}
 
@@ -111,7 +121,10 @@ class Arbiter:
         return self.moving or self.rotating
 
     def mode_body(self) -> dict:
-        return {"auto": self.auto, "stopped": self.stopped, "reason": self.reason, "servo_speed": self.speed}
+        body = {"auto": self.auto, "stopped": self.stopped, "reason": self.reason, "servo_speed": self.speed}
+        if self.gait_in_force is not None:
+            body["obstacle_gait"] = self.gait_in_force
+        return body
 
     # ---- inputs ----------------------------------------------------------------------------
     def on_message(self, name: str, payload, now_ns: int, role: str | None = None) -> list:
@@ -135,7 +148,7 @@ class Arbiter:
             if msg["engaged"]:
                 return self._engage(msg["source"], now_ns)
             return self._release(msg["source"], role, now_ns)
-        if self.stopped and (name in MOVING_COMMANDS or (name == "mode_set" and msg["auto"])):
+        if self.stopped and (name in HELD_BY_STOP or (name == "mode_set" and msg["auto"])):
             self.dropped += 1
             self.errors[f"{name}.stopped"] += 1
             return self._log_once(("stopped", name, msg["source"]), "warning",
@@ -151,6 +164,8 @@ class Arbiter:
                                   f"dropped {name} from {msg['source']}: in {mode} mode only the {commander} commands")
         if name == "cmd_walk":
             return self._walk(msg, now_ns)
+        if name == "cmd_obstacle_gait":
+            return self._obstacle_gait(msg, now_ns)
         if name == "cmd_servo_speed":
             self.speed_pending = self.speed = msg["speed"]
             if not self.auto:
@@ -165,15 +180,23 @@ class Arbiter:
         """How old a walk's data may be and the walk still go out as it is: two sensor periods."""
         return int(2e9 / self.cfg.sensor_hz) if self.cfg.sensor_hz > 0 else 80 * MS
 
+    def _age_refusal(self, name: str, what: str, msg: dict, now_ns: int) -> list | None:
+        """The refusal (stale, future) of a command outside a walk's freshness bounds; None within them."""
+        age = now_ns - msg["stamp_ns"]
+        limit_ms = min(self.cfg.walk_max_age_ms, self.cfg.deadman_ms)
+        if -self.full_authority_ns <= age <= limit_ms * MS:
+            return None
+        when = (f"{age / 1e6:.0f} ms old, older than the {limit_ms} ms a {what} may be" if age > 0 else
+                f"stamped {-age / 1e6:.0f} ms ahead of the edge's clock (not the edge's clock carried across)")
+        return self._refuse(name, "stale" if age > 0 else "future",
+                            f"{what} from the {msg['source']} {when}: not executed", now_ns)
+
     def _walk(self, msg: dict, now_ns: int) -> list:
+        refused = self._age_refusal("cmd_walk", "walk", msg, now_ns)
+        if refused is not None:
+            return refused
         age = now_ns - msg["stamp_ns"]
         full = self.full_authority_ns
-        limit_ms = min(self.cfg.walk_max_age_ms, self.cfg.deadman_ms)
-        if age > limit_ms * MS or age < -full:
-            when = (f"{age / 1e6:.0f} ms old, older than the {limit_ms} ms a walk may be" if age > 0 else
-                    f"stamped {-age / 1e6:.0f} ms ahead of the edge's clock (not the edge's clock carried across)")
-            return self._refuse("cmd_walk", "stale" if age > 0 else "future",
-                                f"walk from the {msg['source']} {when}: not executed", now_ns)
         walk = (msg["x"], msg["y"], msg["rotation"])
         if age > full and not messages.starts_strict_rotation(messages.walk_frame(*walk, self.auto)):
             k = full / age
@@ -190,6 +213,17 @@ class Arbiter:
             self.reason = f"walking again on commands from the {msg['source']}"
             return [MODE]
         return []
+
+    def _obstacle_gait(self, msg: dict, now_ns: int) -> list:
+        """It neither refreshes the deadman nor ends a halt: it moves nothing."""
+        refused = self._age_refusal("cmd_obstacle_gait", "obstacle gait command", msg, now_ns)
+        if refused is not None:
+            return refused
+        if msg["engaged"] == self.gait:
+            return []
+        self.gait = msg["engaged"]
+        self.gait_dirty = messages.obstacle_gait_frame(self.gait) != self._sent_gait
+        return [Log("info", f"obstacle gait {'on' if self.gait else 'off'} asked by the {msg['source']}")]
 
     def _refuse(self, name: str, why: str, text: str, now_ns: int) -> list:
         self.dropped += 1
@@ -301,6 +335,8 @@ class Arbiter:
             return Job("stop", self.stop_first)
         if self.neutral_pending:
             return Job("neutral", messages.neutral_frame())
+        if self.gait_dirty:  # before the walk: a crossing's first step goes with the gait it was asked with
+            return Job("obstacle_gait", messages.obstacle_gait_frame(self.gait))
         if self.walk_dirty:
             return Job("walk", messages.walk_frame(*self.walk, self.auto))
         if self.speed_pending is not None:
@@ -313,13 +349,27 @@ class Arbiter:
         return 0 if self.walk_sent_ns is None else self.walk_sent_ns + self.cfg.keepalive_ms * MS
 
     def command_waiting(self) -> bool:
-        """A command for the motor unit is waiting (stop, neutral, a changed walk, a speed): what
+        """A command for the motor unit is waiting (stop, neutral, a changed walk or obstacle gait, a speed): what
         the runner pre-empts a sensor poll for. Keep-alives and polls are not commands."""
-        return (self.stop_first is not None or self.neutral_pending or self.walk_dirty
+        return (self.stop_first is not None or self.neutral_pending or self.walk_dirty or self.gait_dirty
                 or self.speed_pending is not None)
 
-    def on_sent(self, job: Job, now_ns: int) -> None:
-        """The motor unit ACKed `job`."""
+    def on_motor_reset(self) -> None:
+        """The motor unit switched to v2 form again: it has reset (or a master in 2016 form talked to
+        it), so its obstacle gait is not known any more; the gait asked for goes out again."""
+        self._sent_gait = None
+        self.gait_in_force = None
+        self.gait_dirty = True
+
+    def on_sent(self, job: Job, now_ns: int) -> list:
+        """The motor unit ACKed `job`; [MODE] when the obstacle gait in force changed with it."""
+        if job.kind == "obstacle_gait":
+            engaged = job.frame == messages.obstacle_gait_frame(True)
+            changed = engaged != self.gait_in_force
+            self._sent_gait, self.gait_in_force = job.frame, engaged
+            if job.frame == messages.obstacle_gait_frame(self.gait):
+                self.gait_dirty = False
+            return [MODE, Log("info", f"obstacle gait {'on' if engaged else 'off'} in force")] if changed else []
         if job.kind == "stop":
             if job.frame == self.stop_first:
                 self.stop_first = None
@@ -333,6 +383,7 @@ class Arbiter:
         elif job.kind == "servo_speed":
             if job.frame == messages.speed_frame(self.speed_pending):
                 self.speed_pending = None
+        return []
 
     # ---- helpers -----------------------------------------------------------------------------
     def _stop(self) -> None:

@@ -294,8 +294,10 @@ class EdgeCore:
                     self._poll_failures[job.kind] = 0
                     self._schedule(job.kind, now_ns)
             return outs
+        if res.switched and unit == "motor":
+            self.arbiter.on_motor_reset()
         if job.reply_id is None:  # a command the motor unit ACKed
-            self.arbiter.on_sent(job, now_ns)
+            outs += self._expand(self.arbiter.on_sent(job, now_ns), now_ns)
             if job.kind in ("walk", "keepalive") and messages.starts_strict_rotation(job.frame):
                 self._busy_watch = self.cfg.busy_watch_polls
         else:
@@ -312,8 +314,10 @@ class EdgeCore:
 
     def _on_reply(self, kind: str, v: dict, now_ns: int) -> list:
         self._schedule(kind, now_ns)
-        if kind == "sensor_data":
-            return self._publish("sensor_ranges", messages.sensor_ranges(v), now_ns)
+        if kind == "sensor_data":  # the ground ahead with each frame, on the same stamp
+            return (self._publish("sensor_ranges", messages.sensor_ranges(v), now_ns)
+                    + self._publish("sensor_ground", messages.sensor_ground(v, bool(self.arbiter.gait_in_force)),
+                                    now_ns))
         if kind == "corridor_data":
             return self._publish("sensor_corridor", messages.sensor_corridor(v), now_ns)
         if kind == "servo_status":

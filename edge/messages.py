@@ -7,6 +7,7 @@ from functools import lru_cache
 from hexwire.frame import decode as decode_frame
 from hexwire.frame import encode_message
 from hexwire.frame.fields import values
+from hexwire.ground import OBSTACLE_RAISE_M, ground_ahead
 from hexwire.payload import decode
 
 from .transactions import RawFrame
@@ -41,8 +42,22 @@ def neutral_frame() -> bytes:
     return encode_message("return_to_neutral", {})
 
 
+@lru_cache(maxsize=2)
+def obstacle_gait_frame(engaged: bool) -> bytes:
+    """set_obstacle_gait (ID 0x06 in both forms: the 2016 document's 0x03 is the busy reply's ID,
+    and its type byte with payload 1 would be 0x0F, the ACK): 18 00 off, 1B 01 on."""
+    return encode_message("set_obstacle_gait", {"enabled": int(engaged)})
+
+
 def sensor_ranges(v: dict) -> dict:
     return {k: v[k] for k in ("ir_down", "ir_fl", "ir_bl", "ir_fr", "ir_br", "lidar")}
+
+
+def sensor_ground(v: dict, raised: bool = False) -> dict:
+    """The ground ahead from the frame's down IR (hexwire/ground.py); null when it is out of range.
+    raised: the obstacle gait is in force, the body stands obstacle_body_raise higher."""
+    g = ground_ahead(v["ir_down"], raised_m=OBSTACLE_RAISE_M if raised else 0.0)
+    return {"height_m": None if g is None else g.height_m, "ahead_m": None if g is None else g.ahead_m, "unit": "m"}
 
 
 def sensor_corridor(v: dict) -> dict:

@@ -189,7 +189,8 @@ class ScriptedBus:
         seen = bytearray(mosi)
         if kind == "flip_mosi":
             for i, bit in ((fault.index, fault.bit), *fault.more):
-                seen[i] ^= 1 << bit
+                if -len(seen) <= i < len(seen):  # a byte past a short transfer's end: nothing to hit
+                    seen[i] ^= 1 << bit
         if kind == "noise_before":
             for b in fault.noise:
                 self.loaded = self.slave.byte(b, self._ms())
@@ -210,7 +211,8 @@ class ScriptedBus:
             self.slave.refuse = 0
         if kind == "flip_miso":
             for i, bit in ((fault.index, fault.bit), *fault.more):
-                miso[i] ^= 1 << bit
+                if -len(miso) <= i < len(miso):
+                    miso[i] ^= 1 << bit
         self.transfers += 1
         self.bytes += len(mosi)
         if self.real_time:

@@ -88,6 +88,7 @@ class Result:
     frames: list[RawFrame] = field(default_factory=list)
     end_ns: int = 0
     failures_in_row: int = 0
+    switched: bool = False  # the ACK was v2_ack_switched: the unit was in 2016 form (reset, or a 2016 master)
 
 
 @dataclass
@@ -199,6 +200,7 @@ class Link:
             return True
         if self.v2 and ack == V2_ACK_SWITCHED:
             self.stats.errors["v2_switched"] += 1
+            res.switched = True
             return True
         if ack == (V2_FAIL if self.v2 else FAIL):
             res.cause, res.detail = "fail", f"{self.unit} unit answered FAIL to {job.kind}"

@@ -72,7 +72,7 @@ RIGHTS: dict[str, list] = {
 ROLE_SOURCES = {"operator": ("console", "button", "cli"), "brain": ("brain",)}
 # who may put each of the edge's input keys under the secure config
 PUTTERS = {"cmd_walk": ("operator", "brain"), "cmd_neutral": ("operator",), "cmd_servo_speed": ("operator", "brain"),
-           "mode_set": ("operator",), "cmd_stop": ("operator", "brain")}
+           "cmd_obstacle_gait": ("operator", "brain"), "mode_set": ("operator",), "cmd_stop": ("operator", "brain")}
 
 
 def allowed_sources(name: str) -> frozenset[str]:

@@ -35,7 +35,8 @@ def register(sub) -> None:
     s.add_argument("dir", metavar="DIR")
     s.add_argument("name", metavar="NAME", help="its common name: lowercase letters, digits, '-'; unique in DIR")
     s.add_argument("--role", choices=ROLES, required=True, help="observer: sees hex/<r>/**; operator: also drives, "
-                   "switches mode, Stop, gains, pulls recordings; brain: walk commands and its own outputs; sim: the simulator's "
+                   "switches mode, obstacle gait, Stop, gains, pulls recordings; brain: walk and obstacle gait "
+                   "commands and its own outputs; sim: the simulator's "
                    "truth; recorder: the robot's own recorder, sees hex/<r>/** and serves its files (hexwire record --serve)")
     s.add_argument("--connect", metavar="ENDPOINT", help="the edge's endpoint (default: the robot's first host at "
                    "the listen port)")

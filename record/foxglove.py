@@ -49,7 +49,7 @@ SCENE_EVERY_NS = 5 * 10**9   # the scene again, so a player that seeks finds the
 WALL_HEIGHT_M = 0.20
 WALL_THICKNESS_M = 0.02
 RAY_THICKNESS_M = 0.008
-SENSOR_Z_M = 0.05            # the beams' height above the ground drawn (robot.json gives x, y, yaw)
+SENSOR_Z_M = 0.05            # the level beams' height above the ground drawn (robot.json gives x, y, yaw)
 RANGES = ("ir_fl", "ir_fr", "ir_bl", "ir_br", "ir_down", "lidar")
 RAY_COLOURS = {"ir_fl": (1.0, 0.55, 0.0), "ir_bl": (1.0, 0.8, 0.2), "ir_fr": (0.2, 0.7, 1.0),
                "ir_br": (0.5, 0.85, 1.0), "ir_down": (0.7, 0.3, 1.0), "lidar": (1.0, 0.1, 0.1)}
@@ -80,14 +80,17 @@ class Mount:
     x: float
     y: float
     yaw: float
-    down: bool = False  # the floor sensor looks down, not along yaw
+    z: float = SENSOR_Z_M  # above the floor
+    pitch: float = 0.0     # below horizontal (the down IR looks ahead and down)
 
 
 def mounts(robot_constants: dict | None = None) -> dict[str, Mount]:
-    """Each range field's sensor mounting, from schemas/robot.json."""
-    sensors = (robot_constants or schemas.load("robot.json"))["sensors"]
-    out = {f"ir_{name}": Mount(s["x"], s["y"], s["yaw"], s.get("pointing") == "down")
-           for name, s in sensors["ir"].items()}
+    """Each range field's sensor mounting, from schemas/robot.json; a pitched one (the down IR) at
+    its height above the floor standing (its z above the coxa joints, -legs.grounded_height up)."""
+    constants = robot_constants or schemas.load("robot.json")
+    sensors, standing = constants["sensors"], -constants["legs"]["grounded_height"]
+    out = {f"ir_{name}": Mount(s["x"], s["y"], s["yaw"], standing + s["z"], s["pitch"]) if "pitch" in s
+           else Mount(s["x"], s["y"], s["yaw"]) for name, s in sensors["ir"].items()}
     out["lidar"] = Mount(sensors["lidar"]["x"], sensors["lidar"]["y"], sensors["lidar"]["yaw"])
     return out
 
@@ -101,11 +104,12 @@ def transform(truth: dict, time_ns: int) -> FrameTransform:
 
 def ray(m: Mount, r: float) -> tuple[tuple, tuple]:
     """(start, end) in base_link of a range r measured by the sensor mounted at m."""
-    start = (m.x, m.y, SENSOR_Z_M)
-    if m.down:
-        end = (m.x, m.y, SENSOR_Z_M - float(r))
+    start = (m.x, m.y, m.z)
+    if m.pitch:
+        level = float(r) * math.cos(m.pitch)
+        end = (m.x + level * math.cos(m.yaw), m.y + level * math.sin(m.yaw), m.z - float(r) * math.sin(m.pitch))
     else:
-        end = (m.x + float(r) * math.cos(m.yaw), m.y + float(r) * math.sin(m.yaw), SENSOR_Z_M)
+        end = (m.x + float(r) * math.cos(m.yaw), m.y + float(r) * math.sin(m.yaw), m.z)
     return start, tuple(round(v, 4) for v in end)  # 0.1 mm: smaller zstd chunks, nothing lost to see
 
 

@@ -95,7 +95,7 @@ class Rays:
             m = sensor_mounts[name]
             self._head[name] = LinePrimitive(
                 type=LinePrimitiveLineType.LineStrip, thickness=foxglove.RAY_THICKNESS_M, scale_invariant=False,
-                points=[Point3(x=m.x, y=m.y, z=foxglove.SENSOR_Z_M)]).encode()
+                points=[Point3(x=m.x, y=m.y, z=m.z)]).encode()
             self._tail[name] = LinePrimitive(color=foxglove.colour(foxglove.RAY_COLOURS[name])).encode()
         # SceneEntity: timestamp 1, frame_id 2, id 3, frame_locked 5, lines 11
         self._entity = SceneEntity(frame_id=foxglove.BASE_LINK, id="rays", frame_locked=True).encode()

@@ -76,7 +76,7 @@ def schema_header(spec: dict, robot: dict) -> str:
     for j, v in legs["joint_offsets"].items():
         out.append(f"#define HW_{macro(j)}_OFFSET_RAD {cfloat(v)}")
     for k in ("joint_limit", "grounded_height", "lift_height", "max_reach", "neutral_radius",
-              "neutral_fore_aft_shift", "standup_radius"):
+              "neutral_fore_aft_shift"):
         out.append(f"#define HW_{macro(k)} {cfloat(legs[k])}")
     out.append("/* per leg in gait order: mount x, y, yaw; neutral foot x, y (joint-relative); servo ids coxa, femur, tibia */")
     order = legs["order"]

@@ -1,11 +1,18 @@
 """Low bars under the feet (the maze's `=` cells, hexwire.maze.Bar): what a foot stands on, and
 when a foot meets one. Pure: the body hands in where the feet would go and how high they are.
 
-A foot whose planned path takes it into a bar's footprint below the bar's top, coming from outside
-that footprint, has run into the bar's side: it stays where it met it (held on the floor outside)
-until its plan lifts it above the top or takes it out of the footprint again, and that meeting is
-one contact. A foot that comes into the footprint above the top stands on the bar when it comes
-down: its ground is the bar's height there."""
+A swinging foot (raised above the lowest foot in the robot frame in the last step) whose
+planned path takes it into a bar's footprint below the bar's top, coming from outside that
+footprint, has run into the bar's side: it stays where it met it (held on the floor outside) until
+its plan lifts it above the top or takes it out of the footprint again, and that meeting is one
+contact. A foot that comes into the footprint above the top stands on the bar when it comes
+down: its ground is the bar's height there. A foot standing on the floor is held the same way
+at a bar's edge, but that is no contact: the millimetres the body's fit moves a standing foot by
+(the feet never stay exactly where they stood) are no step. Swinging is judged in the robot frame,
+not by the height above the floor: the body is modelled level, resting on the feet that push it
+highest, so with a foot on a bar the other stance feet hang up to the bar's height above the floor,
+and as that foot lifts off the body sinks onto them; they stand, in the gait, and a real body would
+tilt onto them instead."""
 
 from __future__ import annotations
 
@@ -15,8 +22,10 @@ BarAt = Callable[[float, float], object]  # (x, y) -> the Bar there, or None
 
 
 class BarFeet:
-    def __init__(self, bar_at: BarAt, feet: int = 6):
+    def __init__(self, bar_at: BarAt, feet: int = 6, contact_tol: float = 0.005):
         self.bar_at = bar_at
+        self.contact_tol = contact_tol
+        self.lifted = [False] * feet                     # each foot raised above the stance, last step
         self.held: dict[int, tuple[float, float]] = {}   # foot -> where a bar's side holds it
         self.bottom: list[float | None] = [None] * feet  # each foot's height above the floor, last step
         self.where: list[object] = [None] * feet         # the bar each foot was over, last step
@@ -35,13 +44,15 @@ class BarFeet:
             elif bar is not None and bar is not self.where[i] and self.bottom[i] is not None \
                     and self.bottom[i] < bar.height:
                 self.held[i] = self.last[i] if self.last else planned[i]
-                self.contacts += 1
+                self.contacts += self.lifted[i]
         pos = [self.held.get(i, p) for i, p in enumerate(planned)]
         ground = [0.0 if i in self.held or bar is None else bar.height for i, bar in enumerate(at)]
         body = height_of(ground)
+        stance = min(z)
         for i in range(len(planned)):
             # the planned height above the floor: what decides whether a held foot is over the top
             self.bottom[i] = body + z[i]
+            self.lifted[i] = z[i] > stance + self.contact_tol
             self.where[i] = None if i in self.held else at[i]
         return pos, ground
 

@@ -14,9 +14,9 @@ from pathlib import Path
 from hexwire import schemas
 from hexwire.maze import Maze
 
-from . import kinematics
+from . import standup
 from .avr import elf_dir as avr_elf_dir
-from .geometry import point_segment_distance
+from .geometry import point_segment_distance, segments_touch
 
 FIRMWARES = ("host", "avr")   # host: the firmware's host build (build/host/*.so); avr: the ELFs under simavr
 DEFAULT_FIRMWARE = "host"
@@ -83,30 +83,34 @@ def robot_radius_m() -> float:
 
 def feet_before_start() -> list[tuple[str, str, float, float]]:
     """Where each foot is before the brain can move the robot, robot frame (x forward, y left,
-    metres): at power-on, every servo at the simulator's initial position (sim.ax12.initial_position:
-    the legs stretched out, up to 0.32 m from the body centre), and in the stand-up pose,
-    standup_radius out along each mount yaw from its joint (what the stand-up sweeps the feet to)."""
-    robot = schemas.robot()
-    pos = float(robot["sim"]["ax12"]["initial_position"])
+    metres): at power-on (sim.power_on: the legs folded, the feet 0.18-0.21 m from the body centre)
+    and along its path through the stand-up to the standard stance (sim/standup.py; no foot beyond
+    0.238 m), in that order."""
     out = []
-    for name, leg in zip(robot["legs"]["order"], kinematics.legs()):
-        fx, fy, _ = leg.foot(pos, pos, pos)
-        out.append((name, "at power-on", fx, fy))
-    radius = float(robot["legs"]["standup_radius"])
-    for name in robot["legs"]["order"]:
-        m = robot["legs"]["mounts"][name]
-        out.append((name, "standing up", m["x"] + radius * math.cos(m["yaw"]), m["y"] + radius * math.sin(m["yaw"])))
+    for name, path in zip(schemas.robot()["legs"]["order"], standup.feet_path()):
+        out.append((name, "at power-on", *path[0]))
+        out += [(name, "standing up", x, y) for x, y in path[1:]]
     return out
 
 
 def _feet_clear(maze: Maze, x: float, y: float, heading: float, shown: str) -> None:
-    """OptionError when a foot, at power-on or in the stand-up pose, would touch a wall: a pose the
-    robot cannot stand up in without a collision before the brain starts."""
+    """OptionError when a foot, at power-on or on its way through the stand-up, would touch a wall:
+    a pose the robot cannot stand up in without a collision before the brain starts."""
     foot_r = float(schemas.robot()["sim"]["foot_radius"])
+    reach = standup.farthest_m() + foot_r + FOOT_MARGIN_M
+    near = [w for w in maze.segments if point_segment_distance(x, y, w) <= reach]
+    if not near:
+        return
     c, s = math.cos(heading), math.sin(heading)
     for name, when, fx, fy in feet_before_start():
         wx, wy = x + c * fx - s * fy, y + s * fx + c * fy
-        dist, seg = min((point_segment_distance(wx, wy, w), w) for w in maze.segments)
+        if when == "at power-on":   # the path after it is a point a millimetre: it cannot cross a wall unseen
+            beyond = next((w for w in near if segments_touch((x, y), (wx, wy), w)), None)
+            if beyond is not None:
+                raise OptionError(f"--start-pose {shown}: the {name} foot {when} ({math.hypot(fx, fy):.3f} m from the "
+                                  f"body centre) would be beyond the wall ({beyond[0]:g}, {beyond[1]:g})-({beyond[2]:g}, "
+                                  f"{beyond[3]:g}): the robot cannot stand up there without a collision")
+        dist, seg = min((point_segment_distance(wx, wy, w), w) for w in near)
         if dist <= foot_r + FOOT_MARGIN_M:
             raise OptionError(f"--start-pose {shown}: the {name} foot {when} ({math.hypot(fx, fy):.3f} m from the body "
                               f"centre) would touch the wall ({seg[0]:g}, {seg[1]:g})-({seg[2]:g}, {seg[3]:g}) (its "
@@ -116,8 +120,8 @@ def _feet_clear(maze: Maze, x: float, y: float, heading: float, shown: str) -> N
 
 def check_start_pose(maze: Maze, pose) -> tuple[float, float, float]:
     """The start pose (x, y, heading) if the robot can stand there: inside the maze, not on a wall,
-    no closer than the robot's radius to one, and every foot clear of the walls at power-on and in
-    the stand-up pose (feet_before_start); else OptionError saying which. The heading is wrapped
+    no closer than the robot's radius to one, and every foot clear of the walls at power-on and
+    all through the stand-up (feet_before_start); else OptionError saying which. The heading is wrapped
     into [-pi, pi]."""
     try:
         x, y, heading = (float(v) for v in pose)

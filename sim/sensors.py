@@ -4,7 +4,9 @@ IR: a ray from the sensor's placement (schemas/robot.json "sensors") to the firs
 the typical voltage of the sensor's datasheet curve (robot.json "sim.ir_curves"), seeded noise on
 the voltage, then the ATmega's 10-bit conversion (ADC = V * 1024 / Vref). A Sharp sensor measures
 on its own clock and holds its output between measurements, so each sensor's output changes once
-per measuring period, at a seeded phase. The down-looking GP2D120 sees the floor.
+per measuring period, at a seeded phase. The down-looking GP2D120 (a placement with a `pitch`)
+looks ahead and down from its height `z` above the body's coxa-joint plane: its ray meets the
+floor, a bar or a wall (sim/beam.py).
 
 LIDAR-Lite v3 in PWM mode: it measures continuously; each measurement is a high pulse of 10 us per
 cm of the (noisy, whole-cm) distance, then the line stays low until the next measurement."""
@@ -63,8 +65,9 @@ class IrSensor:
         self.name = name
         self.port = int(placement["port"])
         self.model = placement["model"]
-        self.down = placement.get("pointing") == "down"
         self.x, self.y, self.yaw = float(placement["x"]), float(placement["y"]), float(placement["yaw"])
+        self.pitch = float(placement.get("pitch", 0.0))  # below horizontal; 0: a level beam at the body's height
+        self.z = float(placement.get("z", 0.0))          # above the coxa-joint plane
         self.curve = IrCurve(self.model)
         self.rng = rng
         self.next_ns = int(rng.integers(0, self.curve.period_ns))

@@ -29,12 +29,14 @@ from . import kinematics
 from .avr import HIL_UART, AvrUnit
 from .ax12 import Servo, ServoBus
 from .bars import BarFeet
+from .beam import beam
 from .body import Body
 from .firmware import MotorUnit, SensorUnit
 from .geometry import Walls
 from .options import FIRMWARES, OptionError, check_slip, check_start_pose
 from .scoring import Scorer
 from .sensors import Adc, IrSensor, Lidar
+from .standup import power_on_servos
 
 UNITS = ("motor", "sensor")
 MAX_TRANSFER = 4096
@@ -91,14 +93,13 @@ class Simulator:
         x0, y0, heading0 = pose
         self.body = Body(x0, y0, heading0, contact_tol=float(simcfg["contact_tolerance"]),
                          slip=self.slip, rng=rng_body)
-        self.bar_feet = BarFeet(self.maze.bar_at) if self.maze.bars else None  # the maze's low bars under the feet
+        self.bar_feet = BarFeet(self.maze.bar_at, contact_tol=float(simcfg["contact_tolerance"])) if self.maze.bars else None  # the maze's low bars under the feet
         self.body.step(self._feet(), self.bar_feet)
         self.scorer = Scorer(self.maze, self.walls, x0, y0)
 
         self.adc = Adc()
         self.ir = [IrSensor(name, p, rng_ir) for name, p in sorted(cfg["sensors"]["ir"].items(),
                                                                    key=lambda kv: kv[1]["port"])]
-        self.ir_down_z = float(simcfg["ir_down_mount_z"])
         self.lidar = Lidar(cfg["sensors"]["lidar"], rng_lidar)
         self.spi_max_hz = {u: int(cfg["spi"]["max_hz"][u]) for u in UNITS}
 
@@ -139,13 +140,12 @@ class Simulator:
         for joint, as_id in duplicate.items():
             if joint not in ids or as_id not in ids or joint == as_id:
                 raise SimError(f"faults: duplicate {joint!r} -> {as_id!r}: both must be different robot servo IDs")
-        pos = int(simcfg["ax12"]["initial_position"])
         skew = int(simcfg["ax12"]["duplicate_skew_us"]) * 1000
         self.servos: list[list[Servo]] = []
         flat = []
-        for leg in self.legs:
+        for leg, power_on in zip(self.legs, power_on_servos()):   # the legs folded as a person set it down
             row = []
-            for sid in leg.servo_ids:
+            for sid, pos in zip(leg.servo_ids, power_on):
                 s = Servo(duplicate.get(sid, sid), pos, silent=sid in silent, skew_ns=skew if sid in duplicate else 0)
                 row.append(s)
                 flat.append(s)
@@ -162,8 +162,10 @@ class Simulator:
         return self.walls.ray(wx, wy, b.heading + yaw)
 
     def _ir_distance(self, s: IrSensor) -> float:
-        if s.down:
-            return self.body.height + self.ir_down_z
+        if s.pitch:  # the down IR: ahead and down, from the body's height (its tilt is not modelled)
+            b = self.body
+            wx, wy = b.to_world(s.x, s.y)
+            return beam(wx, wy, b.height + s.z, b.heading + s.yaw, s.pitch, self.walls, self.maze.bars)
         return self._ray(s.x, s.y, s.yaw)
 
     def _physics(self, t: int) -> None:

@@ -43,7 +43,8 @@ class Robotside:
         self.token = (self.session.liveliness().declare_token(schemas.key("alive", robot, role="edge", id="robotside"))
                       if edge_token else None)
         self.got: dict[str, queue.SimpleQueue] = {n: queue.SimpleQueue() for n in
-                                                  ("cmd_walk", "mode_set", "cmd_neutral", "cmd_servo_speed", "cmd_stop")}
+                                                  ("cmd_walk", "mode_set", "cmd_neutral", "cmd_servo_speed", "cmd_stop",
+                                                   "cmd_obstacle_gait")}
         self._subs = [self.session.declare_subscriber(schemas.key(n, robot), self._collect(n)) for n in self.got]
         self.streaming = threading.Event()
         self._closing = threading.Event()

@@ -1,6 +1,6 @@
 """The AVR images as the robot: `hexwire scenario --firmware avr` runs both ELFs under simavr with
-the edge and the brain in the loop, and the robot leaves the corridor and the L-turn with no
-collision, with no
+the edge and the brain in the loop, and the robot leaves the corridor with a bar (crossed in the
+obstacle gait, no foot meeting it) and the L-turn with no collision, with no
 late SPDR load on either unit at 25 kHz, no AX-12 byte lost to the direction pin, and the stack
 well inside the RAM."""
 
@@ -24,14 +24,16 @@ def scenario(maze: str) -> dict:
     return json.loads(proc.stdout)
 
 
-@pytest.fixture(scope="module", params=["corridor.maze", "l-turn.maze"])
+@pytest.fixture(scope="module", params=["corridor-bar.maze", "l-turn.maze"])
 def walk(request) -> dict:
     return scenario(request.param)
 
 
 def test_the_avr_robot_leaves_the_maze_without_a_collision(walk):
     assert walk["firmware"] == "avr"
-    assert walk["exited"] is True and walk["collisions"] == 0, walk
+    assert walk["exited"] is True and walk["collisions"] == 0 and walk["obstacle_contacts"] == 0, walk
+    if walk["maze"] == "corridor-bar":
+        assert walk["obstacle_gait_s"] > 0, walk
 
 
 @pytest.mark.parametrize("unit, f_cpu", [("motor", 16_000_000), ("sensor", 8_000_000)])

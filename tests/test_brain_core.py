@@ -245,10 +245,10 @@ def test_obstacle_while_walking_stops_and_is_walked_around():
     assert sc.decisions() == ["go_forward"]
     out = sc.run(2, lidar=1.85, null=("fl", "bl"), down=0.03)
     stop = [m for n, m in out if n == "brain_decision"]
-    assert [m["decision"] for m in stop] == ["stop"] and stop[0]["reason"].startswith("obstacle under the nose")
+    assert [m["decision"] for m in stop] == ["stop"] and stop[0]["reason"].startswith("ground ahead too high")
     out = sc.run(16, lidar=1.85, null=("fl", "bl"), down=0.03)
     dec = [m for n, m in out if n == "brain_decision"]
-    assert dec[0]["decision"] == "turn_left" and dec[0]["reason"].startswith("obstacle under the nose, taken as a wall")
+    assert dec[0]["decision"] == "turn_left" and dec[0]["reason"].startswith("ground ahead too high to step over, taken")
 
 
 # -- issue 16: Auto from any pose, decisions on the move ------------------------------------------

@@ -99,7 +99,7 @@ def test_leaving_the_maze_needs_two_empty_tiles():
 
 def test_obstacle_counts_as_a_wall_ahead():
     c = decide(TileMap(), (0, 0), N, seen(left=OPEN, ahead=OPEN, lidar=1.1, obstacle=True), 0)
-    assert c.decision == "turn_left" and c.reason.startswith("obstacle under the nose")
+    assert c.decision == "turn_left" and c.reason.startswith("ground ahead too high to step over")
     assert c.tile_map.edge((0, 0), N) is False
 
 

@@ -139,7 +139,7 @@ def test_the_node_writes_its_map_when_the_robot_exits_and_when_it_closes(tmp_pat
     try:
         node._step([("mode", {"stamp_ns": 0, "seq": 0, "auto": True, "stopped": False, "reason": "test"})])
         assert node.state.known_map == known                   # Auto starts from the map it was given
-        corridor = {"ir_down": 0.1, "ir_fl": 0.3, "ir_bl": 0.3, "ir_fr": 0.3, "ir_br": 0.3, "lidar": 3.0}
+        corridor = {"ir_down": 0.28, "ir_fl": 0.3, "ir_bl": 0.3, "ir_fr": 0.3, "ir_br": 0.3, "lidar": 3.0}
         blank = {"ir_down": None, "ir_fl": None, "ir_bl": None, "ir_fr": None, "ir_br": None, "lidar": None}
         decisions = []
         for k in range(1, 1200):                               # squared up in a corridor, then out of the maze

@@ -5,7 +5,8 @@ import math
 import pytest
 
 from hexwire.brain import params
-from hexwire.brain.perception import OPEN, UNKNOWN, WALL, Geometry, perceive
+from hexwire.brain.perception import OPEN, UNKNOWN, WALL, Geometry, perceive, seen_openings
+from hexwire.ground import DOWN_IR, ground_ahead
 
 GEO = Geometry.from_schemas()
 TH = params.load()["thresholds"]
@@ -105,8 +106,32 @@ def test_nothing_seen_outside_the_maze():
     assert not perceive(readings(0.0, 0.0, lidar=None), TH, GEO).sees_nothing
 
 
-def test_obstacle_from_the_down_ir():
-    th = dict(TH, obstacle_down_m=0.08)
-    assert perceive(readings(0, 0, down=0.05), th, GEO).obstacle
-    assert not perceive(readings(0, 0, down=0.12), th, GEO).obstacle
-    assert not perceive(readings(0, 0, down=None), th, GEO).obstacle
+def down_for(height_m, raised_m=0.0):
+    """The down IR's reading when its beam meets something height_m above the floor (standing, or
+    with the body raised_m higher)."""
+    return round((DOWN_IR.height_m + raised_m - height_m) / math.sin(DOWN_IR.pitch_rad), 6)
+
+
+def test_a_bar_ahead_from_the_down_ir():
+    floor = perceive(readings(0, 0, lidar=1.9, down=down_for(0.0)), TH, GEO)
+    assert floor.bar is None and not floor.obstacle
+    bar = perceive(readings(0, 0, lidar=1.9, down=down_for(0.04)), TH, GEO)
+    assert bar.bar.height_m == pytest.approx(0.04, abs=1e-5) and not bar.obstacle
+    assert bar.bar.ahead_m == pytest.approx(ground_ahead(down_for(0.04)).ahead_m)
+    assert seen_openings(bar)[1] is True            # a bar is crossed, not a wall
+    assert perceive(readings(0, 0, lidar=1.9, down=None), TH, GEO).bar is None  # unknown, never a bar
+
+
+def test_ground_too_high_to_step_over_is_a_wall_ahead():
+    high = perceive(readings(0, 0, lidar=1.9, down=down_for(TH["obstacle_max_m"] + 0.01)), TH, GEO)
+    assert high.obstacle and high.bar is None and seen_openings(high)[1] is False
+
+
+def test_a_wall_ahead_under_the_beam_is_no_bar():
+    """The beam meets a wall close ahead as high ground: the LIDAR, seeing that wall, says which."""
+    g = ground_ahead(down_for(0.05))
+    wall_there = g.ahead_m - GEO.lidar_x_m
+    p = perceive(readings(0, 0, lidar=round(wall_there, 3), down=down_for(0.05)), TH, GEO)
+    assert p.bar is None and not p.obstacle
+    p = perceive(readings(0, 0, lidar=round(wall_there + 0.3, 3), down=down_for(0.05)), TH, GEO)
+    assert p.bar is not None

@@ -58,9 +58,9 @@ def test_out_without_a_collision_with_slip_and_off_centre(name, offset, seed):
 
 @pytest.mark.parametrize("name, offset", [("corridor", (0.1, 0.1, 0.4)), ("l-turn", (0.0, -0.1, -0.4))])
 def test_the_off_centre_poses_stand_up_clear_of_the_walls(name, offset):
-    """The off-centre poses above are the brain's to handle: standing up there touches nothing (a
-    foot reaches 0.30 m from the centre, 0.12 m short of a wall at a corridor's centre; 0.12 m
-    towards a wall, the feet are on it before the brain starts)."""
+    """The off-centre poses above are the brain's to handle: standing up there touches nothing (no
+    foot goes further than 0.238 m from the centre, the standard stance's, from the folded legs of
+    power-on; sim/standup.py)."""
     maze = maze_of(name)
     sim = Simulator(maze, seed=0, slip=SLIP, start_pose=pose_off(maze, *offset))
     sim.advance(scenario.BOOT_S)
@@ -68,13 +68,14 @@ def test_the_off_centre_poses_stand_up_clear_of_the_walls(name, offset):
 
 
 def test_a_pose_the_robot_cannot_stand_up_in_is_refused_with_the_reason():
-    """0.12 m towards a wall at a corridor's centre, the middle foot is on it at power-on (0.29 m
-    out): the simulator refuses the pose, saying which foot, instead of counting a collision that
-    no brain can help."""
+    """0.20 m towards a wall at a corridor's centre, the middle foot is on it standing up (0.186 m
+    to the side on its way out to the stance): the simulator refuses the pose, saying which foot,
+    instead of counting a collision that no brain can help. 0.12 m towards it (refused while the
+    stand-up spread the feet to 0.29 m) stands up clear."""
     maze = maze_of("corridor")
-    with pytest.raises(SimError, match=r"the lm foot at power-on .* cannot stand up there without a collision"):
-        scenario.run(maze, seed=0, timeout_s=scenario.BOOT_S + 0.5, slip=SLIP, start_pose=pose_off(maze, 0.0, 0.12, 0.0))
-    clear = scenario.run(maze, seed=0, timeout_s=scenario.BOOT_S + 0.5, slip=SLIP, start_pose=pose_off(maze, 0.0, 0.08, 0.0))
+    with pytest.raises(SimError, match=r"the lm foot standing up .* cannot stand up there without a collision"):
+        scenario.run(maze, seed=0, timeout_s=scenario.BOOT_S + 0.5, slip=SLIP, start_pose=pose_off(maze, 0.0, 0.20, 0.0))
+    clear = scenario.run(maze, seed=0, timeout_s=scenario.BOOT_S + 0.5, slip=SLIP, start_pose=pose_off(maze, 0.0, 0.12, 0.0))
     assert clear.collisions_at_start == 0
 
 

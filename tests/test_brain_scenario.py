@@ -13,6 +13,7 @@ import pytest
 from hexwire.sim.scenario import harness as scenario
 from hexwire.sim.mazegen import generate
 from hexwire.maze import MAZES_DIR, load, parse
+from test_golden import MAZES as GOLDEN
 
 MAZES = MAZES_DIR
 FULL = os.environ.get("HEXWIRE_SCENARIO_FULL") == "1"
@@ -27,14 +28,16 @@ def check(maze, seed, **kw):
     last = r.decisions[-1] if r.decisions else None
     assert s["exited"], f"{s['maze']} seed {seed}: not out after {s['sim_time_s']:.0f} s; last decision {last}"
     assert s["collisions"] == 0, f"{s['maze']} seed {seed}: {s['collisions']} collisions"
+    assert s["obstacle_contacts"] == 0, f"{s['maze']} seed {seed}: {s['obstacle_contacts']} feet ran into a bar"
     assert r.ok
     return r
 
 
 # seed 0 of corridor and l-turn is their golden run (tests/test_golden.py re-records it and requires
-# the exit without a collision), so those take another seed here; training keeps seed 0 (its other
-# seeds take longer)
-SHIPPED = [("corridor", 1), ("l-turn", 1), ("training", 0)]
+# the exit without a collision), so those take another seed here; training and corridor-bar are
+# checked by their golden runs alone (training's other seeds take longer); bars is training with
+# two bars
+SHIPPED = [("corridor", 1), ("l-turn", 1), ("bars", 0)]
 if FULL:
     SHIPPED += [("corridor", 0), ("l-turn", 0), ("training", 1), ("training", 2), ("l-turn", 2), ("corridor", 2)]
 
@@ -47,8 +50,9 @@ def test_shipped_maze_is_left_without_collision(name, seed):
 
 
 def test_every_shipped_maze_is_in_the_set():
+    """Here, or a golden run (tests/test_golden.py re-records those and requires the exit)."""
     shipped = {p.stem for p in MAZES.glob("*.maze")}
-    assert shipped and shipped <= {n for n, _ in SHIPPED}
+    assert shipped and shipped <= {n for n, _ in SHIPPED} | set(GOLDEN)
 
 
 GENERATED = [(3, 3, 0, 4), (4, 4, 0, 1), (5, 5, 0, 2), (6, 6, 0, 1), (6, 6, 0, 3)]

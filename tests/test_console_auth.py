@@ -99,6 +99,7 @@ def test_the_operator_s_token_commands(rig):
 
 @pytest.mark.parametrize("path, body", [("/api/command", WALK), ("/api/command", {"kind": "stop", "engaged": True}),
                                         ("/api/command", {"kind": "mode", "auto": True}),
+                                        ("/api/command", {"kind": "obstacle_gait", "engaged": True}),
                                         ("/api/params", {"change": {"motion": {"walk_x": 0.5}}}),
                                         ("/api/run", {"new_run": True})])
 def test_the_read_only_link_cannot_command(rig, path, body):

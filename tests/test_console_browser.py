@@ -2,7 +2,8 @@
 pipe (no browser download, no driver package). Ranges published on zenoh show on the page; a held
 key and a pad button become repeated cmd_walk messages and a stop on release; Space and the Stop
 button engage the Stop latch (cmd/stop) in any mode and the page shows it from the edge's mode
-message until Release; the Auto button asks for auto mode; a refused command shows its reason."""
+message until Release; the Auto button asks for auto mode; a refused command shows its reason; O
+and its button ask for the obstacle gait (cmd/obstacle_gait) and the page shows the gait in force."""
 
 import base64
 import fcntl
@@ -178,6 +179,15 @@ def test_ranges_show_and_update_live(page):
     assert text(browser, "range-lidar") == "no echo"
     robot.put("sensor_ranges", ranges(3, ir_fl=0.57, lidar=0.02))
     wait_for(lambda: text(browser, "range-lidar") == "0.020 m", timeout=5, what="a LIDAR echo at 2 cm")
+    # the ground ahead with its unit; the down IR out of range is unknown, never 0
+    ground = {"stamp_ns": 4_000_000, "seq": 0, "height_m": 0.047, "ahead_m": 0.252, "unit": "m"}
+    robot.put("sensor_ground", ground)
+    wait_for(lambda: text(browser, "ground") == "0.047 m above the floor", timeout=5, what="the ground ahead")
+    assert text(browser, "ground-ahead") == "0.25 m ahead of the body centre"
+    robot.put("sensor_ground", dict(ground, seq=1, height_m=None, ahead_m=None))
+    wait_for(lambda: text(browser, "ground") == "unknown (down IR out of range)", timeout=5, what="the ground unknown")
+    assert text(browser, "ground-ahead") == ""
+    assert browser.js("hexwireCharts.charts.ground.cols[1].slice(-2)") == [0.047, None]  # charted: a gap, not 0
     assert text(browser, "link") == "connected"
     assert text(browser, "mode-chip") == "MANUAL"
 
@@ -347,3 +357,49 @@ def test_a_refused_command_shows_its_reason_on_the_page(page):
     browser.js("document.getElementById('speed').value = '300'")
     browser.click("#btn-speed")
     assert robot.next("cmd_servo_speed")["speed"] == 300
+
+
+def shot_of(browser, selector: str) -> bytes:
+    """A PNG of one element as the page draws it."""
+    r = browser.js(f"(() => {{ const r = document.querySelector({json.dumps(selector)}).getBoundingClientRect(); "
+                   "return {x: r.x, y: r.y, width: r.width, height: r.height}; })()")
+    data = browser.call("Page.captureScreenshot", session=True, format="png", clip={**r, "scale": 1})["data"]
+    return base64.b64decode(data)
+
+
+def test_o_turns_the_obstacle_gait_on_and_off_and_the_page_shows_the_gait_in_force(page, tmp_path_factory):
+    browser, robot, _ = page
+
+    def gait(seq, auto, on):  # the edge's mode message with the gait in force
+        robot.put("mode", {"stamp_ns": 100 + seq, "seq": seq, "auto": auto, "stopped": False, "reason": "test",
+                           "obstacle_gait": on})
+    mode(robot, 40, False, False, "an edge that does not say the gait")
+    wait_for(lambda: text(browser, "gait-in-force") == "not reported by this edge", timeout=5, what="no gait reported")
+    gait(41, False, False)
+    wait_for(lambda: text(browser, "gait-in-force") == "off", timeout=5, what="the gait off on the page")
+    off_png = shot_of(browser, "#btn-obstacle")
+    robot.drain("cmd_obstacle_gait")
+    browser.key("keyDown", "o")
+    browser.key("keyUp", "o")
+    asked = robot.next("cmd_obstacle_gait")
+    assert schemas.validate("cmd_obstacle_gait", asked) == asked
+    assert (asked["engaged"], asked["source"]) == (True, "console")
+    assert text(browser, "gait-in-force") == "off"          # until the edge says the motor unit has it
+    gait(42, False, True)
+    wait_for(lambda: text(browser, "gait-in-force") == "ON (feet lift high)", timeout=5, what="the gait on on the page")
+    assert browser.js("document.getElementById('btn-obstacle').classList.contains('on')")
+    on_png = shot_of(browser, "#btn-obstacle")
+    assert on_png[:8] == off_png[:8] == b"\x89PNG\r\n\x1a\n" and on_png != off_png, "the button looks the same on and off"
+    browser.screenshot(tmp_path_factory.getbasetemp() / "obstacle-gait.png")
+    browser.click("#btn-obstacle")                          # the button turns it off again
+    assert robot.next("cmd_obstacle_gait")["engaged"] is False
+    gait(43, True, True)                                    # in auto the brain commands it: the page sends nothing
+    wait_for(lambda: browser.js("document.getElementById('btn-obstacle').disabled"), timeout=5,
+             what="the button off in auto")
+    browser.key("keyDown", "o")
+    browser.key("keyUp", "o")
+    time.sleep(0.3)
+    assert robot.drain("cmd_obstacle_gait") == []
+    assert "the brain commands the obstacle gait" in text(browser, "drive-hint")
+    gait(44, False, False)
+    wait_for(lambda: text(browser, "mode-chip") == "MANUAL", timeout=5, what="the page back in manual")

@@ -3,7 +3,7 @@ the console's monotonic clock has nothing to do with the Pi's, and the edge judg
 freshness by its stamp (edge/arbiter.py). The estimate is the largest (stamp - receive time) of the
 edge's samples in a window: never ahead of the edge's clock, behind it by the quickest sample's
 delay; a rebooted Pi (its clock begun again) starts the window over. And over real zenoh: a robot
-side whose clock runs 1000 s ahead of this machine's gets walks stamped in its clock."""
+side whose clock runs 1000 s ahead of this machine's gets walks (and obstacle gaits) stamped in its clock."""
 
 import time
 
@@ -68,7 +68,9 @@ def test_a_console_walk_is_stamped_in_the_clock_of_the_robot_it_drives(rig):
     ahead = 1000 * S   # the robot's clock, as a Pi's monotonic clock is to a laptop's
     status, body = served.post({"kind": "walk", "x": 0.3, "y": 0, "rotation": 0})
     assert status == 400 and "no sample from the robot's edge" in body["error"], body   # before any edge sample
-    assert robot.drain("cmd_walk") == []
+    status, body = served.post({"kind": "obstacle_gait", "engaged": False})  # judged by its age too, either way
+    assert status == 400 and "cmd_obstacle_gait: no sample from the robot's edge" in body["error"], body
+    assert robot.drain("cmd_walk") == [] and robot.drain("cmd_obstacle_gait") == []
     wait_for(lambda: "console" in served.console.hub.alive_view(), what="the console's token")
     time.sleep(0.3)
     for seq in range(10):
@@ -82,3 +84,6 @@ def test_a_console_walk_is_stamped_in_the_clock_of_the_robot_it_drives(rig):
     walk = robot.next("cmd_walk")
     age_ms = (robot_now - walk["stamp_ns"]) / MS
     assert 0 <= age_ms < 100, age_ms   # in the robot's clock, a loopback delay old, never ahead of it
+    assert served.post({"kind": "obstacle_gait", "engaged": True})[0] == 200
+    age_ms = (time.monotonic_ns() + ahead - robot.next("cmd_obstacle_gait")["stamp_ns"]) / MS
+    assert 0 <= age_ms < 100, age_ms

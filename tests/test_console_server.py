@@ -135,7 +135,7 @@ def test_mode_neutral_and_servo_speed(rig):
     ({"kind": "walk", "x": True, "y": 0, "rotation": 0}, "cmd_walk: field 'x': True is not of type 'number'"),
     ({"kind": "walk", "x": 0, "y": 0, "rotation": 0, "speed": 3}, "cmd_walk: field 'speed': is not a field of this message"),
     ({"kind": "walk", "x": 0, "y": 0, "rotation": 0, "source": "brain"}, "field 'source': is set by the console server"),
-    ({"kind": "fly"}, "unknown command kind 'fly': expected one of walk, mode, neutral, servo_speed, stop"),
+    ({"kind": "fly"}, "unknown command kind 'fly': expected one of walk, mode, neutral, servo_speed, stop, obstacle_gait"),
     ({"kind": ["walk"]}, "unknown command kind ['walk']"),
     ({"kind": "servo_speed", "speed": 5000}, "cmd_servo_speed: field 'speed': 5000 is greater than the maximum of 511"),
     ({"kind": "mode", "auto": "yes"}, "mode_set: field 'auto': 'yes' is not of type 'boolean'"),
@@ -148,6 +148,9 @@ def test_mode_neutral_and_servo_speed(rig):
     (b"[1, 2]", "the command must be a JSON object, not list"),
     ({"kind": "stop"}, "cmd_stop: field 'engaged': is required but missing"),
     ({"kind": "stop", "engaged": 1}, "cmd_stop: field 'engaged': 1 is not of type 'boolean'"),
+    ({"kind": "obstacle_gait"}, "cmd_obstacle_gait: field 'engaged': is required but missing"),
+    ({"kind": "obstacle_gait", "engaged": "on"}, "cmd_obstacle_gait: field 'engaged': 'on' is not of type 'boolean'"),
+    ({"kind": "obstacle_gait", "engaged": True, "source": "brain"}, "field 'source': is set by the console server"),
 ])
 def test_a_bad_command_is_refused_with_the_reason_and_not_published(rig, body, says):
     robot, served = rig
@@ -212,6 +215,23 @@ def test_the_stop_command_publishes_the_latch_from_the_console(rig):
     assert (released["engaged"], released["seq"]) == (False, got["seq"] + 1)
 
 
+def test_the_obstacle_gait_is_published_and_refused_where_the_edge_would_drop_it(rig):
+    robot, served = rig
+    status, answer = served.post({"kind": "obstacle_gait", "engaged": True})
+    got = robot.next("cmd_obstacle_gait")
+    assert status == 200 and schemas.validate("cmd_obstacle_gait", got) == got == answer["message"]
+    assert (got["engaged"], got["source"]) == (True, "console")
+    assert abs(got["stamp_ns"] - time.monotonic_ns()) < 1e9  # the rig's edge clock is this host's
+    hub = served.console.hub
+    for mode, says in (({"auto": True, "stopped": False}, "in auto mode the brain commands the obstacle gait"),
+                       ({"auto": False, "stopped": True}, "the Stop is engaged")):
+        hub.latest["mode"] = {"stamp_ns": 1, "seq": 0, "reason": "test", **mode}
+        status, answer = served.post({"kind": "obstacle_gait", "engaged": False})
+        assert status == 409 and says in answer["error"]
+    hub.latest.pop("mode")
+    assert nothing_published(robot)
+
+
 # ---- who may use the console --------------------------------------------------------------------
 
 def nothing_published(robot, settle: float = 0.3) -> bool:
@@ -224,9 +244,10 @@ def nothing_published(robot, settle: float = 0.3) -> bool:
 def test_a_command_from_another_origin_is_refused_and_not_published(rig, origin):
     robot, served = rig
     origin = origin.format(port=served.port)
-    status, answer = served.post({"kind": "walk", "x": 0.5, "y": 0, "rotation": 0}, {"Origin": origin})
-    assert status == 403
-    assert f"Origin '{origin}' is not this console" in answer["error"]
+    for body in ({"kind": "walk", "x": 0.5, "y": 0, "rotation": 0}, {"kind": "obstacle_gait", "engaged": True}):
+        status, answer = served.post(body, {"Origin": origin})
+        assert status == 403
+        assert f"Origin '{origin}' is not this console" in answer["error"]
     assert nothing_published(robot), "a command from a foreign origin reached zenoh"
 
 
@@ -264,6 +285,7 @@ def test_a_cross_site_fetch_is_refused_by_its_fetch_metadata(rig):
     robot, served = rig
     status, answer = served.post({"kind": "neutral"}, {"Sec-Fetch-Site": "cross-site"})
     assert status == 403 and "Sec-Fetch-Site 'cross-site'" in answer["error"]
+    assert served.post({"kind": "obstacle_gait", "engaged": True}, {"Sec-Fetch-Site": "cross-site"})[0] == 403
     assert served.get("/api/state", {"Sec-Fetch-Site": "same-site"})[0] == 403
     assert nothing_published(robot)
     # a link from another site opens the page (a navigation: it cannot be framed, and reads nothing)

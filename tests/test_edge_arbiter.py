@@ -44,7 +44,7 @@ class Robot:
     def flush(self):
         while (job := self.arb.next_command(self.now)) is not None and job.kind != "keepalive":
             self.sent.append(job)
-            self.arb.on_sent(job, self.now)
+            self.outs += self.arb.on_sent(job, self.now)
 
     def walks(self):
         from hexwire.frame import decode
@@ -54,6 +54,12 @@ class Robot:
 
     def logs(self):
         return [o.text for o in self.outs if isinstance(o, Log)]
+
+    def gait(self, engaged, source="console", **kw):
+        return self.put("cmd_obstacle_gait", engaged=engaged, source=source, **kw)
+
+    def gait_frames(self):
+        return [j.frame for j in self.sent if j.kind == "obstacle_gait"]
 
 
 def test_a_fresh_walk_goes_out_as_it_is():
@@ -175,3 +181,104 @@ def test_the_servo_speed_in_force_belongs_to_the_commander_of_the_mode():
     assert r.arb.mode_body()["servo_speed"] == 300
     assert [j.kind for j in r.sent].count("servo_speed") == 3
     schemas.validate("mode", {"stamp_ns": 0, "seq": 0, **r.arb.mode_body()})
+
+
+# ---- the obstacle gait: cmd_walk's rules, the frame once per change, the gait in force on `mode` ----
+GAIT_OFF, GAIT_ON = bytes.fromhex("18 00"), bytes.fromhex("1B 01")  # schemas/vectors/frames.txt obstacle_gait_*
+
+
+def test_the_edge_starts_by_sending_the_obstacle_gait_off_and_reports_it_once_acked():
+    r = Robot()
+    assert "obstacle_gait" not in r.arb.mode_body()   # not known before the motor unit ACKs one
+    assert r.arb.command_waiting() and r.arb.next_command(0) == Job("obstacle_gait", GAIT_OFF)
+    r.at(0)
+    assert r.gait_frames() == [GAIT_OFF] and r.arb.mode_body()["obstacle_gait"] is False and MODE in r.outs
+    schemas.validate("mode", {"stamp_ns": 0, "seq": 0, **r.arb.mode_body()})
+
+
+def test_in_auto_the_brains_obstacle_gait_is_taken_and_the_consoles_refused():
+    r = Robot().at(0).put("mode_set", auto=True, source="console")
+    r.at(100).gait(True, source="brain", stamp_ms=90)
+    assert r.gait_frames() == [GAIT_OFF, GAIT_ON] and r.arb.mode_body()["obstacle_gait"] is True
+    assert "obstacle gait on asked by the brain" in r.logs()
+    r.gait(False, source="console")
+    assert r.gait_frames() == [GAIT_OFF, GAIT_ON] and r.arb.mode_body()["obstacle_gait"] is True
+    assert r.arb.errors["cmd_obstacle_gait.wrong_mode"] == 1 and r.arb.dropped == 1
+    assert any("in auto mode only the brain commands" in t for t in r.logs())
+
+
+def test_in_manual_the_consoles_obstacle_gait_is_taken_and_the_brains_refused():
+    r = Robot().at(0).gait(True, source="brain")
+    assert r.gait_frames() == [GAIT_OFF] and r.arb.errors["cmd_obstacle_gait.wrong_mode"] == 1
+    r.gait(True)
+    assert r.gait_frames() == [GAIT_OFF, GAIT_ON]
+
+
+def test_the_obstacle_gait_frame_goes_out_once_per_change_and_stays_owed_until_acked():
+    r = Robot().at(0)
+    for t in range(10, 60, 10):
+        r.at(t).gait(True)                                   # the same ask, five times
+    r.at(70).gait(False)
+    assert r.gait_frames() == [GAIT_OFF, GAIT_ON, GAIT_OFF]
+    arb = r.arb
+
+    def ask(engaged):  # no flush: the motor unit gets nothing in between
+        msg = {"stamp_ns": r.now, "seq": 9, "engaged": engaged, "source": "console"}
+        arb.on_message("cmd_obstacle_gait", msg, r.now)
+    ask(True)
+    ask(False)                                               # on and off again before anything went out: nothing owed
+    assert not arb.command_waiting()
+    ask(True)                                                # a motor unit that does not ACK: the frame stays owed
+    for _ in range(3):
+        assert arb.command_waiting() and arb.next_command(r.now) == Job("obstacle_gait", GAIT_ON)
+    assert arb.mode_body()["obstacle_gait"] is False        # what the unit last ACKed, not what was asked
+    assert arb.on_sent(Job("obstacle_gait", GAIT_ON), r.now) == [MODE, Log("info", "obstacle gait on in force")]
+    assert not arb.command_waiting() and arb.mode_body()["obstacle_gait"] is True
+
+
+def test_a_stale_or_future_obstacle_gait_is_refused_like_a_walk():
+    r = Robot().at(1000).gait(True, stamp_ms=1000 - 501)
+    r.gait(True, stamp_ms=1000 + 81)
+    errors = r.arb.errors
+    assert errors["cmd_obstacle_gait.refused.stale"] == 1 and errors["cmd_obstacle_gait.refused.future"] == 1
+    assert r.gait_frames() == [GAIT_OFF] and not r.arb.gait
+    assert any("obstacle gait command from the console 501 ms old, older than the 500 ms" in t for t in r.logs())
+    r.gait(True, stamp_ms=1000 - 499)
+    assert r.gait_frames() == [GAIT_OFF, GAIT_ON]
+
+
+def test_while_the_stop_is_engaged_the_obstacle_gait_is_refused_and_the_stop_leaves_it_as_it_was():
+    r = Robot().at(0).gait(True)
+    r.at(10).put("cmd_stop", engaged=True, source="console")
+    assert r.arb.mode_body()["obstacle_gait"] is True       # the Stop holds back motion, not the gait
+    r.at(20).gait(False)
+    assert r.arb.errors["cmd_obstacle_gait.stopped"] == 1 and r.gait_frames() == [GAIT_OFF, GAIT_ON]
+    r.at(30).put("cmd_stop", engaged=False, source="console").gait(False)
+    assert r.gait_frames() == [GAIT_OFF, GAIT_ON, GAIT_OFF]
+
+
+def test_a_mode_change_leaves_the_obstacle_gait_to_the_new_commander_and_it_moves_nothing():
+    r = Robot().at(0).put("mode_set", auto=True, source="console").gait(True, source="brain")
+    r.at(10).put("mode_set", auto=False, source="console")
+    assert r.arb.mode_body()["obstacle_gait"] is True and r.gait_frames() == [GAIT_OFF, GAIT_ON]
+    assert r.arb.last_walk_ns is None and not r.arb.moving  # no deadman refreshed, no motion
+    r.at(20).gait(False)
+    assert r.gait_frames() == [GAIT_OFF, GAIT_ON, GAIT_OFF]
+
+
+def test_a_motor_unit_seen_to_reset_gets_the_obstacle_gait_again():
+    r = Robot().at(0).gait(True)
+    r.arb.on_motor_reset()                                   # it switched to v2 form again: its gait is off
+    assert "obstacle_gait" not in r.arb.mode_body()
+    r.at(10)
+    assert r.gait_frames() == [GAIT_OFF, GAIT_ON, GAIT_ON] and r.arb.mode_body()["obstacle_gait"] is True
+
+
+def test_under_roles_an_observer_or_a_lying_source_moves_no_obstacle_gait():
+    r = Robot(source_roles=True).at(0)
+    r.gait(True, role="observer")
+    r.gait(True, role="brain")                               # the brain claiming the console's source
+    errors = r.arb.errors
+    assert errors["cmd_obstacle_gait.refused.role"] == 1 and errors["cmd_obstacle_gait.refused.source_role"] == 1
+    r.gait(True, role="operator")
+    assert r.gait_frames() == [GAIT_OFF, GAIT_ON]

@@ -12,6 +12,7 @@ from hexwire.edge.config import EdgeConfig
 from hexwire.edge.core import ButtonPress, Liveliness, Log, Message, Publish
 from hexwire.edge.runner import EdgeRunner
 from hexwire.edge.scripted import FakeMotorUnit, FakeSensorUnit, Fault, scripted_buses
+from hexwire.ground import ground_ahead
 
 MS = 1_000_000
 STOP_MANUAL = bytes.fromhex("7F 7F 7F 00")
@@ -41,7 +42,15 @@ class Edge:
         self.buses = scripted_buses(self.clock, self.cfg.spi_hz, sensor=self.sensor, motor=self.motor)
         self.runner = EdgeRunner(self.buses, self.clock, self.cfg)
         self.out: list = []
-        self.walk_log: list = []  # (time, payload) of each walk frame the motor unit took
+        self.walk_log: list = []  # (time, payload) of each walk frame the motor unit took, when it took it
+        take = self.motor.on_frame
+
+        def on_frame(message_id, payload):
+            taken = take(message_id, payload)
+            if taken and self.motor.received[-1][0] == "walk":
+                self.walk_log.append((self.clock.now_ns(), bytes(payload)))
+            return taken
+        self.motor.on_frame = on_frame
 
     def run(self, seconds, at=()):
         """Run for `seconds`; `at` is [(t_s from now, input)], delivered when the clock passes t."""
@@ -52,9 +61,7 @@ class Edge:
             now = self.clock.now_ns()
             inputs = [fresh(item, now) for t, _, item in todo if t <= now]
             todo = [e for e in todo if e[0] > now]
-            seen = len(self.motor.received)
             self.out += self.runner.step(inputs)
-            self.walk_log += [(self.clock.now_ns(), p) for name, p in self.motor.received[seen:] if name == "walk"]
             wake = min([self.runner.next_wake_ns(), end] + [t for t, _, _ in todo[:1]])
             self.clock.wait_until(wake)
 
@@ -249,6 +256,17 @@ def test_the_default_schedule_polls_as_often_as_the_units_deliver():
     # no strict rotation can be under way: the busy flag at its idle rate
     assert s["poll_hz"]["motor"] == pytest.approx(rates["busy_idle_hz"] + rates["servo_status_hz"] + rates["debug_hz"], abs=1)
     assert len(e.published("sensor_ranges")) == pytest.approx(3.2 * rates["sensor_hz"], abs=2)
+
+
+def test_the_ground_ahead_goes_with_every_sensor_frame_on_its_stamp_and_is_unknown_when_the_down_ir_is_out():
+    e = Edge()
+    e.run(0.5)
+    e.sensor.set((255, 33, 35, 41, 255), 385)  # the down IR out of range
+    e.run(0.5)
+    ranges, ground = e.published("sensor_ranges"), e.published("sensor_ground")
+    assert len(ranges) > 15 and [g["stamp_ns"] for g in ground] == [r["stamp_ns"] for r in ranges]
+    seen = {(r["ir_down"], g["height_m"], g["ahead_m"], g["unit"]) for r, g in zip(ranges, ground)}
+    assert seen == {(0.12, *ground_ahead(0.12), "m"), (None, None, None, "m")}
 
 
 def _status_times(e, since_ns):

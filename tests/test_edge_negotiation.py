@@ -1,6 +1,7 @@
 """The edge against both firmwares in process (the simulator's host builds, on its clock): v2 is
-negotiated with each unit at start and again after a unit resets, the robot walks on v2 frames,
-and the edge in 2016 form still drives the same firmware."""
+negotiated with each unit at start and again after a unit resets (a reset motor unit gets the
+obstacle gait in force again), the robot walks on v2 frames, and the edge in 2016 form still drives
+the same firmware."""
 
 import pytest
 
@@ -61,9 +62,16 @@ def test_v2_is_negotiated_at_start_and_again_after_a_unit_resets():
     assert len(r.published("sensor_ranges")) > ranges + 30  # nothing lost to the reset but a frame
     errors = r.edge.links["sensor"].stats.errors
     assert sum(errors.values()) - errors["v2_switched"] <= 2, errors
+    gait = {"stamp_ns": r.clock.now_ns(), "seq": 0, "engaged": True, "source": "console"}
+    r.out += r.edge.step([Message("cmd_obstacle_gait", gait)])
+    r.run(1.0)
+    def gait_texts():
+        return [m["text"] for m in r.published("motor_debug") if m["text"].startswith("obstacle")]
+    assert gait_texts() == ["obstacle gait on"] and r.published("mode")[-1]["obstacle_gait"] is True
     r.sim.restart("motor")
-    r.run(0.5)
+    r.run(1.0)
     assert r.switched("motor") == 2
+    assert gait_texts() == ["obstacle gait on", "obstacle gait on"]  # the reset unit was given the gait again
 
 
 def test_the_robot_walks_on_v2_frames_and_on_2016_frames():

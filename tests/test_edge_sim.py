@@ -16,6 +16,7 @@ from hexwire import schemas
 from hexwire.edge.config import EdgeConfig
 from hexwire.edge.messages import walk_frame
 from hexwire.frame import to_v2
+from hexwire.ground import ground_ahead
 from hexwire.zsession import open_session
 from hexwire.maze import MAZES_DIR
 
@@ -119,10 +120,23 @@ def test_sensor_ranges_arrive_at_the_promised_rate_and_match_the_maze(robot):
     tile = r["maze"]["tile_m"]
     side = tile / 2 - abs(r["sensors"]["ir"]["fl"]["y"])        # start cell centre to its north/south walls
     ahead = 4 * tile - (tile / 2 + r["sensors"]["lidar"]["x"])  # to the east wall of the first row
+    ground = {m["stamp_ns"]: m for _, m in robot.of("sensor/ground", since=t0 + 0.5, until=t0 + 2.0)}
     for m in got:
         for k in ("ir_fl", "ir_bl", "ir_fr", "ir_br"):
             assert m[k] == pytest.approx(side, abs=0.05), (k, m)
         assert m["lidar"] == pytest.approx(ahead, abs=0.05)
+        g = ground[m["stamp_ns"]]  # the ground ahead with every frame, on its stamp
+        assert (g["height_m"], g["ahead_m"], g["unit"]) == (*ground_ahead(m["ir_down"]), "m"), (m, g)
+    # standing (the stand-up is over 4 s into the simulation; it lowers and raises the body, and
+    # the beam with it): the floor, about 0.3 m ahead, its height within the calibration's spread
+    # of the beam's drop (robot.json sim.ir_curves accuracy_frac) and a centimetre of the whole-cm
+    # reading and its noise
+    stood = robot.wait_for("sim/truth", lambda m: m["stamp_ns"] >= 4.5e9, timeout=20)[0]
+    time.sleep(max(0.0, stood + 0.5 - time.monotonic()))
+    floor = [g for _, g in robot.of("sensor/ground", since=stood, until=stood + 0.5)]
+    drop = r["sensors"]["ir"]["down"]["z"] - r["legs"]["grounded_height"]
+    assert len(floor) >= 5 and all(abs(g["height_m"]) < r["sim"]["ir_curves"]["GP2D120"]["accuracy_frac"] * drop + 0.01
+                                   and 0.28 < g["ahead_m"] < 0.32 for g in floor), floor
 
 
 def test_console_walk_moves_brain_walk_is_dropped_and_the_deadman_stops(robot):
@@ -156,3 +170,22 @@ def test_console_walk_moves_brain_walk_is_dropped_and_the_deadman_stops(robot):
     stats1 = robot.wait_for("edge/stats", since=time.monotonic())[1]
     assert stats1["dropped_commands"] - stats0["dropped_commands"] == 10
     assert stats1["errors"]["cmd_walk.wrong_mode"] >= 10
+
+
+GAIT_FRAMES = {"2016": {True: "1B 01", False: "18 00"}, "v2": {True: "E5 1B 01 8E 6C", False: "E5 18 00 F1 28"}}
+
+
+def test_the_obstacle_gait_reaches_the_motor_unit_once_per_change(robot):
+    """set_obstacle_gait (ID 0x06 in either form, frames.txt obstacle_gait_*), once per change; the
+    motor unit says so in its debug text and the edge reports the gait in force on `mode`."""
+    t0 = time.monotonic()
+    assert robot.wait_for("mode", since=t0 - 3)[1].get("obstacle_gait") is False  # the edge's start sent "off"
+    for engaged in (True, False):
+        since = time.monotonic()
+        for _ in range(3):  # asked three times: one frame
+            robot.put("cmd_obstacle_gait", {"engaged": engaged, "source": "console"})
+        robot.wait_for("motor/debug", lambda m: m["text"] == f"obstacle gait {'on' if engaged else 'off'}", since=since)
+        robot.wait_for("mode", lambda m: m.get("obstacle_gait") is engaged, since=since)
+        time.sleep(0.2)
+        sent = [m["bytes"] for _, m in robot.of("spi/motor/frame", since) if m["message"] == "set_obstacle_gait"]
+        assert sent == [GAIT_FRAMES[robot.protocol][engaged]], sent

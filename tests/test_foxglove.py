@@ -73,8 +73,13 @@ def test_rays_start_at_the_mountings_of_robot_json_and_null_ranges_give_none():
     assert (ex, ey) == pytest.approx((0.07, 0.08 + 0.3))   # fl looks left (+y)
     assert ends["ir_br"][1][:2] == pytest.approx((-0.07, -0.08 - 0.25))  # br looks right
     assert ends["lidar"][1][:2] == pytest.approx((0.10 + 1.5, 0.0))
-    start, end = ends["ir_down"]
-    assert start[:2] == end[:2] and start[2] - end[2] == pytest.approx(0.06)  # the floor sensor looks down
+    start, end = ends["ir_down"]  # the down IR looks ahead and down from its height standing
+    down, standing = sensors["ir"]["down"], -schemas.load("robot.json")["legs"]["grounded_height"]
+    assert start == (down["x"], 0.0, standing + down["z"])
+    ahead, drop = 0.06 * math.cos(down["pitch"]), 0.06 * math.sin(down["pitch"])
+    assert end == pytest.approx((down["x"] + ahead, 0.0, start[2] - drop), abs=1e-4)
+    floor = foxglove.ray_ends(ranges(ir_down=start[2] / math.sin(down["pitch"])), mounts)["ir_down"][1]
+    assert floor[2] == pytest.approx(0.0, abs=1e-4)  # a reading of the floor ends on it
     d = decode(foxglove.rays(ranges(ir_fl=0.3), T0, mounts))
     (entity,) = d.entities
     assert (entity.frame_id, entity.id, entity.frame_locked, len(entity.lines)) == ("base_link", "rays", True, 1)

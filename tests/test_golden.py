@@ -20,7 +20,7 @@ from hexwire.sim.scenario.recorder import sim_log_time_epoch
 
 ROOT = Path(__file__).resolve().parent.parent
 TOOL = str(Path(sys.executable).parent / "hexwire")
-MAZES = ("corridor", "l-turn", "training")  # the Makefile's GOLDEN_MAZES
+MAZES = ("corridor", "l-turn", "training", "corridor-bar")  # the Makefile's GOLDEN_MAZES
 BLESS = ("after an intended change: `make bless` (remakes recordings/*.mcap as `make recordings` does and "
          "replays each with --check), then review the figures and commit recordings/")
 

@@ -37,10 +37,10 @@ from zenoh_helpers import free_port, wait_for
 
 ROBOT = "hex1"
 URL = re.compile(r"http://127\.0\.0\.1:(\d+)/")
-EDGE_TAKES = ("cmd_walk", "cmd_neutral", "cmd_servo_speed", "mode_set", "cmd_stop")
+EDGE_TAKES = ("cmd_walk", "cmd_neutral", "cmd_servo_speed", "cmd_obstacle_gait", "mode_set", "cmd_stop")
 BRAIN_TAKES = ("sensor_ranges", "motor_status", "mode", "params_brain")
-KEYS = EDGE_TAKES + BRAIN_TAKES + ("brain_decision", "brain_regulation", "sensor_corridor", "edge_stats",
-                                   "motor_debug", "sim_truth")
+KEYS = EDGE_TAKES + BRAIN_TAKES + ("brain_decision", "brain_regulation", "sensor_corridor", "sensor_ground",
+                                   "edge_stats", "motor_debug", "sim_truth")
 MB = 1_000_000
 
 VALID = {
@@ -49,9 +49,11 @@ VALID = {
     "cmd_servo_speed": {"stamp_ns": 1, "seq": 0, "speed": 200, "source": "console"},
     "mode_set": {"stamp_ns": 1, "seq": 0, "auto": True, "source": "console"},
     "cmd_stop": {"stamp_ns": 1, "seq": 0, "engaged": True, "source": "console"},
+    "cmd_obstacle_gait": {"stamp_ns": 1, "seq": 0, "engaged": True, "source": "console"},
     "sensor_ranges": {"stamp_ns": 1, "seq": 0, "ir_down": 0.1, "ir_fl": 0.3, "ir_bl": 0.3, "ir_fr": 0.3,
                       "ir_br": 0.3, "lidar": 1.0},
     "mode": {"stamp_ns": 1, "seq": 0, "auto": True, "stopped": False, "reason": "x"},
+    "sensor_ground": {"stamp_ns": 1, "seq": 0, "height_m": 0.05, "ahead_m": 0.25, "unit": "m"},
     "brain_decision": {"stamp_ns": 1, "seq": 0, "decision": "x", "reason": "x", "tile": [0, 0], "facing": "N",
                        "openings": None},
 }

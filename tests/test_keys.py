@@ -94,12 +94,17 @@ def test_the_edge_refuses_by_role_then_by_source():
     assert refusal("cmd_walk", "operator", "brain") == "source_role"
     assert refusal("cmd_walk", "brain", "console") == "source_role"
     assert refusal("cmd_walk", "brain", "brain") is None and refusal("cmd_stop", "operator", "cli") is None
+    assert refusal("cmd_obstacle_gait", "observer", "console") == "role"
+    assert refusal("cmd_obstacle_gait", "brain", "console") == "source_role"
+    assert refusal("cmd_obstacle_gait", "brain", "brain") is None
+    assert refusal("cmd_obstacle_gait", "operator", "console") is None
 
 
 def test_sources_follow_the_roles_allowed_on_each_key():
     assert allowed_sources("cmd_walk") == {"brain", "console", "button", "cli"}
     assert allowed_sources("mode_set") == {"console", "button", "cli"}
     assert allowed_sources("cmd_neutral") == {"console", "button", "cli"}
+    assert allowed_sources("cmd_obstacle_gait") == allowed_sources("cmd_walk")
 
 
 def test_list_prints_no_key_and_json_is_one_document(tmp_path):

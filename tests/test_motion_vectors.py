@@ -62,7 +62,8 @@ def first_mismatch(a: list[tuple[str, str]], b: list[tuple[str, str]]):
 def test_the_file_covers_every_kind_and_its_edges():
     v = vectors()
     kinds = {k for _, k, _ in v}
-    assert kinds == {"rad_to_units", "units_to_rad", "unit_byte", "sqrt", "request", "ik", "gait", "gait_then"}
+    assert kinds == {"rad_to_units", "units_to_rad", "unit_byte", "sqrt", "request", "ik", "gait", "gait_then",
+                     "obstacle_gait"}
     assert len({n for n, _, _ in v}) == len(v), "vector names are unique"
     assert {f"byte_{b}" for b in range(256)} <= {n for n, _, _ in v}
     expected = {n: e for n, _, e in v}
@@ -74,6 +75,8 @@ def test_the_file_covers_every_kind_and_its_edges():
     gaits = [e for n, k, e in v if k.startswith("gait")]
     assert {e.split()[0] for e in gaits} == {"step", "reposition", "blocked"}
     assert any(" next " in e for e in gaits)
+    obstacle = [e for n, k, e in v if k == "obstacle_gait"]
+    assert any(" next " in e for e in obstacle) and all("=" not in e for e in obstacle), "the box step is reachable"
 
 
 def test_the_host_build_gives_the_expected_column(runs):

@@ -29,7 +29,7 @@ session = open_prepared(prepare(sys.argv[1]))
 print("up", time.time_ns(), flush=True)
 for seq in itertools.count(int(sys.argv[2])):
     session.put("hex/hex1/sensor/ranges", schemas.canonical_json({"stamp_ns": time.time_ns(), "seq": seq,
-                "ir_down": 0.1, "ir_fl": 0.3, "ir_bl": 0.3, "ir_fr": 0.3, "ir_br": 0.3, "lidar": 2.0}))
+                "ir_down": 0.28, "ir_fl": 0.3, "ir_bl": 0.3, "ir_fr": 0.3, "ir_br": 0.3, "lidar": 2.0}))
     time.sleep(0.02)
 """
 

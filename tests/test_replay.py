@@ -12,7 +12,7 @@ import pytest
 from hexwire import schemas
 from hexwire.brain import params as brain_params
 from hexwire.brain import replay
-from hexwire.record.recording import RecordingError, load
+from hexwire.record.recording import Record, RecordingError, load
 
 ROOT = Path(__file__).resolve().parent.parent
 GOLDEN = sorted((ROOT / "recordings").glob("*.mcap"))
@@ -197,3 +197,13 @@ def test_the_fast_comparison_finds_what_the_old_one_found(tmp_path):
         assert (new.divergences, new.compared, new.inputs) == (old.divergences, old.compared, old.inputs)
         assert [schemas.canonical_json(m) for *_, m in new.produced] == [schemas.canonical_json(m) for *_, m in old.produced]
     assert new.divergences
+
+
+def test_the_brains_obstacle_gait_is_an_output_compared_and_the_consoles_is_not():
+    def record(name, **body):
+        msg = {"stamp_ns": 1, "seq": 0, **body}
+        return Record(1, schemas.key(name), name, "hex1", schemas.canonical_json(msg), msg)
+    assert "cmd_obstacle_gait" in replay.OUTPUTS
+    assert replay.is_brain_output(record("cmd_obstacle_gait", engaged=True, source="brain"))
+    assert not replay.is_brain_output(record("cmd_obstacle_gait", engaged=True, source="console"))
+    assert not replay.is_brain_output(record("cmd_walk", x=0, y=0, rotation=0, source="console"))

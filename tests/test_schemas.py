@@ -27,6 +27,7 @@ def test_every_schema_file_is_in_the_key_table_and_valid():
 def test_key_table_matches_design():
     keys = {k["name"]: k["key"] for k in KEYS}
     assert schemas.key("sensor_ranges") == "hex/hex1/sensor/ranges"
+    assert schemas.key("sensor_ground") == "hex/hex1/sensor/ground"
     assert schemas.key("spi_frame", "hex-2", unit="motor") == "hex/hex-2/spi/motor/frame"
     assert keys["alive"] == "hex/{robot}/alive/{role}/{id}"
     with pytest.raises(ValueError, match="robot id"):
@@ -38,6 +39,10 @@ GOOD = {
     "sensor_ranges": {"stamp_ns": 0, "seq": 0, "ir_down": None, "ir_fl": 0.33, "ir_bl": 0.35,
                       "ir_fr": 0.41, "ir_br": None, "lidar": 3.85},
     "mode_set": {"stamp_ns": 1, "seq": 2, "auto": True, "source": "button"},
+    "cmd_obstacle_gait": {"stamp_ns": 7, "seq": 3, "engaged": True, "source": "brain"},
+    "mode": {"stamp_ns": 8, "seq": 5, "auto": False, "stopped": False, "reason": "start", "servo_speed": 200,
+             "obstacle_gait": False},
+    "sensor_ground": {"stamp_ns": 3, "seq": 4, "height_m": 0.047, "ahead_m": 0.252, "unit": "m"},
 }
 
 
@@ -54,6 +59,13 @@ def test_good_messages_pass(name):
     ("cmd_walk", {"yaw": 0.1}, "yaw"),
     ("sensor_ranges", {"lidar": "far"}, "lidar"),
     ("mode_set", {"auto": "yes"}, "auto"),
+    ("cmd_obstacle_gait", {"engaged": 1}, "engaged"),
+    ("cmd_obstacle_gait", {"source": "observer"}, "source"),
+    ("cmd_obstacle_gait", {"stamp_ns": -1}, "stamp_ns"),
+    ("cmd_obstacle_gait", {"lift_m": 0.06}, "lift_m"),
+    ("mode", {"obstacle_gait": "on"}, "obstacle_gait"),
+    ("sensor_ground", {"unit": "cm"}, "unit"),
+    ("sensor_ground", {"height_m": "0"}, "height_m"),
 ])
 def test_bad_message_is_refused_naming_the_field(name, change, field):
     msg = dict(GOOD[name], **change)
@@ -68,6 +80,25 @@ def test_missing_field_is_named():
     del msg["rotation"]
     with pytest.raises(MessageError, match="'rotation': is required"):
         validate("cmd_walk", msg)
+
+
+def test_a_mode_without_the_obstacle_gait_still_passes():  # recordings made before it was published
+    old = {k: v for k, v in GOOD["mode"].items() if k not in ("obstacle_gait", "servo_speed")}
+    assert validate("mode", old) is old
+
+
+def test_an_obstacle_gait_payload_takes_the_fast_path_and_a_malformed_one_says_why():
+    good = b'{"engaged":false,"seq":0,"source":"console","stamp_ns":12}'
+    assert payload.decode("cmd_obstacle_gait", good) == {"engaged": False, "seq": 0, "source": "console", "stamp_ns": 12}
+    assert payload.decode("cmd_obstacle_gait", good.replace(b",", b", ")) == payload.decode("cmd_obstacle_gait", good)
+    for data, code, says in ((b'{"engaged":true,"engaged":false,"seq":0,"source":"console","stamp_ns":1}',
+                              "duplicate_field", "field 'engaged' appears twice"),
+                             (b'{"engaged":"true","seq":0,"source":"console","stamp_ns":1}', "schema", "'engaged'"),
+                             (b'{"engaged":true,"seq":0,"source":"console"}', "schema", "'stamp_ns': is required"),
+                             (b'{"engaged":true,"seq":0,"source":"console","stamp_ns":1e400}', "non_finite", "1e400")):
+        with pytest.raises(MessageError, match=says) as info:
+            payload.decode("cmd_obstacle_gait", data)
+        assert info.value.code == code
 
 
 def test_payload_that_is_not_json_is_refused():

@@ -104,6 +104,7 @@ def test_observer_sees_the_ranges_and_its_commands_reach_the_edge_move_nothing_a
     for k in range(15):
         obs.put("mode_set", {"auto": True, "source": "console"}, k)
         obs.put("cmd_walk", {"x": 1.0, "y": 0.0, "rotation": 0.0, "source": "console"}, k)
+        obs.put("cmd_obstacle_gait", {"engaged": True, "source": "console"}, k)
         time.sleep(0.1)
     time.sleep(0.5)
     later = obs.of("sim/truth", since=time.monotonic() - 0.3)
@@ -113,6 +114,7 @@ def test_observer_sees_the_ranges_and_its_commands_reach_the_edge_move_nothing_a
     # the router marked them with the observer's priority: the edge refused and counted each
     assert errors.get("cmd_walk.refused.role", 0) - before.get("cmd_walk.refused.role", 0) == 15, errors
     assert errors.get("mode_set.refused.role", 0) - before.get("mode_set.refused.role", 0) == 15, errors
+    assert errors.get("cmd_obstacle_gait.refused.role", 0) - before.get("cmd_obstacle_gait.refused.role", 0) == 15, errors
     assert errors.get("acl.connected.observer", 0) >= 1 and errors.get("acl.connected.operator", 0) >= 1
     # every other client's subscriber sees the mark too (the console shows no refused walk:
     # ops-console/console/hub.py); the observer's own session delivers its own put unmarked

@@ -3,10 +3,14 @@ into a bar's side below its top is held there and counts one contact; one that c
 stands on the bar; a walk down a corridor with a bar, with no gait that lifts the feet over it,
 makes contacts, which sim/truth and the summary count; a maze without bars is as before."""
 
-from hexwire.maze import parse
+import json
+import subprocess
+
+from hexwire.maze import MAZES_DIR, parse
 from hexwire.sim.bars import BarFeet
 from hexwire.sim.scenario import harness
 from hexwire.sim.simulator import Simulator
+from secure_helpers import HEXWIRE
 
 CORRIDOR_BAR = """# obstacle_h: 0.04
 +--+--+--+--+
@@ -29,7 +33,9 @@ def test_a_low_foot_into_the_side_is_held_once_and_a_foot_over_the_top_stands_on
     z = [-0.13, -0.13]  # both on the floor
     feet.place([outside, outside], z, body)
     feet.remember([outside, outside])
-    z = [-0.13, -0.10]  # foot 1 swings 3 cm up: below the 4 cm bar
+    z = [-0.13, -0.10]  # foot 1 rises 3 cm in place, then swings: below the 4 cm bar
+    feet.place([outside, outside], z, body)
+    feet.remember([outside, outside])
     pos, ground = feet.place([outside, inside], z, body)
     assert feet.contacts == 1 and pos[1] == outside and ground == [0.0, 0.0]
     feet.remember(pos)
@@ -45,11 +51,45 @@ def test_a_low_foot_into_the_side_is_held_once_and_a_foot_over_the_top_stands_on
     assert pos[1] == inside and ground[1] == bar.height and feet.contacts == 1
 
 
-def test_walking_through_a_bar_without_lifting_the_feet_over_it_makes_contacts_and_truth_counts_them(tmp_path):
-    path = tmp_path / "corridor-bar.maze"
-    path.write_text(CORRIDOR_BAR)
-    r = harness.run(path, seed=0, timeout_s=120)
-    assert r.summary["obstacle_contacts"] > 0, r.summary
+def test_a_standing_foot_at_a_bars_edge_is_held_but_is_no_contact():
+    m = bar_maze()
+    bar = m.bars[0]
+    feet = BarFeet(m.bar_at, feet=1)
+    body = lambda g: max(gi - zi for gi, zi in zip(g, z))  # noqa: E731
+    outside, inside = (bar.x0 - 0.001, 0.4), (bar.x0 + 0.002, 0.4)
+    z = [-0.13]
+    feet.place([outside], z, body)
+    feet.remember([outside])
+    pos, ground = feet.place([inside], z, body)  # the body's fit moved it 3 mm, on the floor
+    assert feet.contacts == 0 and pos[0] == outside and ground == [0.0]
+
+
+def test_a_stance_foot_the_level_body_hangs_off_the_floor_is_no_contact_when_the_body_sinks_onto_it():
+    """The body rests level on a foot on the bar, so a stance foot beside it hangs at the bar's
+    height; as the bar foot lifts the body sinks onto it and the fit moves it 0.3 mm into the
+    footprint (bars.maze, the obstacle gait's 5th step): it stands, in the robot frame."""
+    m = bar_maze()
+    bar = m.bars[0]
+    feet = BarFeet(m.bar_at, feet=2)
+    body = lambda g: max(gi - zi for gi, zi in zip(g, z))  # noqa: E731
+    on_bar, beside, drifted = (bar.x0 + 0.02, 0.4), (bar.x1 + 0.0002, 0.4), (bar.x1 - 0.0001, 0.4)
+    z = [-0.17, -0.17]  # the obstacle gait's stance: foot 0 on the bar holds the body up
+    feet.place([on_bar, beside], z, body)
+    feet.remember([on_bar, beside])
+    z = [-0.165, -0.17]  # foot 0 lifts: the body sinks, foot 1 is below the bar's top
+    pos, ground = feet.place([on_bar, beside], z, body)
+    assert feet.bottom[1] < bar.height and ground == [bar.height, 0.0]
+    feet.remember(pos)
+    pos, ground = feet.place([on_bar, drifted], z, body)
+    assert feet.contacts == 0 and pos[1] == beside and ground[1] == 0.0
+
+
+def test_walking_through_a_bar_without_lifting_the_feet_over_it_makes_contacts_and_truth_counts_them():
+    """`hexwire scenario --no-obstacle-gait`: the brain walks into the bar as onto a flat floor."""
+    run = subprocess.run(HEXWIRE + ["scenario", str(MAZES_DIR / "corridor-bar.maze"), "--no-obstacle-gait", "--json"],
+                         capture_output=True, text=True, timeout=300)
+    summary = json.loads(run.stdout)
+    assert summary["obstacle_contacts"] > 0 and summary["obstacle_gait_s"] == 0, (summary, run.stderr)
     sim = Simulator(bar_maze())
     assert sim.truth(0)["obstacle_contacts"] == 0 and sim.summary()["obstacle_contacts"] == 0
     plain = harness.run(parse(CORRIDOR_BAR.replace("==", "  ")), seed=0, timeout_s=120)

@@ -154,11 +154,17 @@ def test_a_start_pose_on_a_wall_is_inside_it():
         check_start_pose(maze, (2.4, 1.2, 0.0))
 
 
-def test_a_start_pose_a_radius_from_every_wall_is_taken_and_its_heading_wrapped():
+def test_a_start_pose_is_taken_with_its_heading_wrapped_where_its_body_and_feet_fit():
     maze = load(MAZES / "corridor.maze")
     r = robot_radius_m()
     assert r == pytest.approx(math.hypot(0.12, 0.06))
-    assert check_start_pose(maze, (1.0, 0.8 - r - 1e-9, 0.0)) == (1.0, 0.8 - r - 1e-9, 0.0)
+    with pytest.raises(OptionError, match="foot"):   # the body fits a radius from the wall, the feet do not
+        check_start_pose(maze, (1.0, 0.8 - r - 1e-9, 0.0))
+    # 0.15 m from the wall, the folded middle foot (0.18 m to the side) would be through it at power-on
+    with pytest.raises(OptionError, match=r"the lm foot at power-on \(0.180 m from the body centre\) would be beyond "
+                                          r"the wall \(0, 0.8\)-\(3.2, 0.8\)"):
+        check_start_pose(maze, (1.0, 0.65, 0.0))
+    assert check_start_pose(maze, (1.0, 0.58, 0.0)) == (1.0, 0.58, 0.0)   # the feet 0.2 m to the side at most
     assert check_start_pose(maze, (1.0, 0.4, -4.0)) == (1.0, 0.4, pytest.approx(2 * math.pi - 4.0))
     assert check_start_pose(maze, (3.15, 0.4, 0.0))[0] == 3.15  # in the exit gap's mouth: no wall near
 

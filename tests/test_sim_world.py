@@ -175,7 +175,7 @@ def test_walking_out_of_the_corridor_is_scored():
     assert 2.8 <= s["path_length_m"] < 3.3          # start cell centre to the exit line, and a little
     assert s["optimal_path_m"] == pytest.approx(2.8)
     assert 0.0 < s["rms_center_offset_m"] < 0.05
-    assert 0.05 < s["min_wall_clearance_m"] < 0.3   # at power-on the feet stick out 0.3 m behind the body
+    assert 0.05 < s["min_wall_clearance_m"] < 0.3   # a back foot 0.18 m from the west wall, standing up at the start
 
 
 def test_walls_stop_the_body_and_count_as_collisions():

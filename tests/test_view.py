@@ -68,6 +68,10 @@ def test_corridor_recording_becomes_an_rrd_with_every_series_and_the_maze(tmp_pa
                     if measured(k, r.message[k]) is not None]
         assert rows.get(f"/ranges/{k}", 0) == len(recorded)
         assert [(d["time"], d["Scalars:scalars"][0]) for d in data.get(f"/ranges/{k}", [])] == recorded
+    # the ground ahead's height, the unknown (null) ones gaps
+    ground = [(r.log_time_ns - start, r.message["height_m"]) for r in by_name["sensor_ground"]
+              if r.message["height_m"] is not None]
+    assert [(d["time"], d["Scalars:scalars"][0]) for d in data.get("/ground/height_m", [])] == ground
 
     regulation = by_name["brain_regulation"]
     for loop in ("offset", "heading"):

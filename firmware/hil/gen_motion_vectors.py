@@ -48,6 +48,9 @@ HEADER = """\
 #                                  it goes on with, and a SUB before it answers "-".
 #   gait_then XB YB RB STEP XB2 YB2 RB2 SUB -> as gait, with step STEP toward the second command
 #                                  (a zero one: the tripod furthest from neutral back to neutral)
+#   obstacle_gait XB YB RB STEP SUB [CUT] -> as gait, the sub-steps the obstacle gait's box step
+#                                  (SUB 0..17: rise in place, carry at the obstacle lift, lower in
+#                                  place, every foot's ground obstacle_body_raise lower)
 """
 
 LEGS = ["LF", "RF", "LM", "RM", "LB", "RB"]
@@ -168,8 +171,10 @@ def ik(o: Out) -> None:
     for leg in range(6):
         for h in (-0.13, -0.10, -0.07, -0.04):
             o.add("ik_%s_neutral_h%s" % (LEGS[leg], dec(-h)), "ik", "%s %s %s %s" % (LEGS[leg], dec(nx[leg]), dec(ny[leg]), dec(h)))
+        # the stand-up's first pose (robot.json motor.standup: inset 0.75 of the neutral foot, heights[0]);
+        # its last is the neutral stance at -0.13 above
         o.add("ik_%s_standup" % LEGS[leg], "ik",
-              "%s %s %s -0.04" % (LEGS[leg], dec(0.16 * math.cos(yaws[leg])), dec(0.16 * math.sin(yaws[leg]))))
+              "%s %s %s -0.105" % (LEGS[leg], dec(0.75 * nx[leg]), dec(0.75 * ny[leg])))
     o.section("IK across the reach: per leg, radius out along the mount and across it, heights, directions")
     for leg in range(6):
         for r in (0.055, 0.07, 0.09, 0.11, 0.13, 0.15, 0.17, 0.19, 0.21, 0.23, 0.25):
@@ -230,6 +235,15 @@ def gait(o: Out) -> None:
                           "%d %d %d %d %d %d %d %d" % (xb, yb, rb, step, tx, ty, tr, sub))
     o.add("gait_zero_s0_k5", "gait", "127 127 127 0 5")
     o.add("gait_zero_s3_k13", "gait", "127 127 127 3 13")
+    o.section("obstacle gait: the box step's sub-steps (lift in place, carry at full height, lower in place), and cut short")
+    for name, xb, yb, rb in COMMANDS[:2] + COMMANDS[4:8]:
+        for step in (0, 1):
+            for sub in (0, 3, 4, 8, 13, 14, 17):
+                o.add("obstacle_%s_s%d_k%d" % (name, step, sub), "obstacle_gait", "%d %d %d %d %d" % (xb, yb, rb, step, sub))
+    for name, xb, yb, rb in COMMANDS[:1] + COMMANDS[7:8]:
+        for cut in (1, 3, 8, 13):
+            for sub in (14, 15, 17):
+                o.add("obstacle_%s_s1_cut%d_k%d" % (name, cut, sub), "obstacle_gait", "%d %d %d 1 %d %d" % (xb, yb, rb, sub, cut))
 
 
 def main() -> None:

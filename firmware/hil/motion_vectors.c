@@ -381,8 +381,9 @@ static plan_kind_t plan_next(const leg_regions_t *reg, const vec2_t feet[LEGS], 
 /* gait XB YB RB STEP SUB [CUT]: from the neutral stance, steps 0..STEP toward the command, each
  * done in full (the feet then at its targets), and sub-step SUB of step STEP; with CUT, step STEP
  * is stopped after sub-step CUT (swing_cut) and SUB must be one of those that follow.
- * gait_then XB YB RB STEP XB2 YB2 RB2 SUB: the same, step STEP toward the second command. */
-static uint8_t eval_gait(const vector_t *v, writer_t *w, uint8_t then)
+ * gait_then XB YB RB STEP XB2 YB2 RB2 SUB: the same, step STEP toward the second command.
+ * obstacle_gait: as gait, the sub-steps the obstacle gait's (swing_gait_substep). */
+static uint8_t eval_gait(const vector_t *v, writer_t *w, uint8_t then, swing_gait_t gait)
 {
     static const char *const plan_names[] = {"step", "reposition", "blocked"};
     leg_regions_t reg;
@@ -391,20 +392,20 @@ static uint8_t eval_gait(const vector_t *v, writer_t *w, uint8_t then)
     step_plan_t p;
     body_motion_t req, last_req;
     uint8_t b[3], b2[3], leg, last_raised = 0, id, i;
-    int32_t steps, k, cut = -1;
+    int32_t steps, k, cut = -1, last = (int32_t)swing_gait_substeps(gait) - 1;
     plan_kind_t kind = PLAN_BLOCKED;
     uint16_t goals[HW_AX12_SERVO_COUNT];
     uint8_t have[HW_AX12_SERVO_COUNT];
     ik_result_t why[LEGS];
     if (then) {
         if (v->ntok != 8u || !parse_bytes3(v, 0, b) || !parse_int(v->tok[3], 0, MAX_STEPS - 1, &steps) ||
-            !parse_bytes3(v, 4, b2) || !parse_int(v->tok[7], 0, SWING_SUBSTEPS - 1, &k))
+            !parse_bytes3(v, 4, b2) || !parse_int(v->tok[7], 0, last, &k))
             return 0;
     } else {
         if ((v->ntok != 5u && v->ntok != 6u) || !parse_bytes3(v, 0, b) ||
-            !parse_int(v->tok[3], 0, MAX_STEPS - 1, &steps) || !parse_int(v->tok[4], 0, SWING_SUBSTEPS - 1, &k))
+            !parse_int(v->tok[3], 0, MAX_STEPS - 1, &steps) || !parse_int(v->tok[4], 0, last, &k))
             return 0;
-        if (v->ntok == 6u && !parse_int(v->tok[5], 0, SWING_SUBSTEPS - 1, &cut))
+        if (v->ntok == 6u && !parse_int(v->tok[5], 0, last, &cut))
             return 0;
         memcpy(b2, b, sizeof b2);
     }
@@ -432,7 +433,7 @@ static uint8_t eval_gait(const vector_t *v, writer_t *w, uint8_t then)
     put_text(w, " raised ");
     put_int(w, p.raised);
     if (cut >= 0) {
-        uint8_t next = swing_cut(&p, (uint8_t)cut);
+        uint8_t next = swing_gait_cut(gait, &p, (uint8_t)cut);
         put_text(w, " next ");
         put_int(w, next);
         if (k < (int32_t)next) {
@@ -440,7 +441,7 @@ static uint8_t eval_gait(const vector_t *v, writer_t *w, uint8_t then)
             return 1;
         }
     }
-    (void)swing_substep(&p, (uint8_t)k, sub);
+    (void)swing_gait_substep(gait, &p, (uint8_t)k, sub);
     memset(have, 0, sizeof have);
     for (leg = 0; leg < LEGS; leg++) {
         joint_angles_t a;
@@ -504,9 +505,11 @@ uint8_t mv_eval(const char *line, char *out, uint16_t cap)
     else if (!strcmp(v.kind, "ik"))
         ok = eval_ik(&v, &w);
     else if (!strcmp(v.kind, "gait"))
-        ok = eval_gait(&v, &w, 0);
+        ok = eval_gait(&v, &w, 0, SWING_NORMAL);
     else if (!strcmp(v.kind, "gait_then"))
-        ok = eval_gait(&v, &w, 1);
+        ok = eval_gait(&v, &w, 1, SWING_NORMAL);
+    else if (!strcmp(v.kind, "obstacle_gait"))
+        ok = eval_gait(&v, &w, 0, SWING_OBSTACLE);
     else {
         put_text(&w, "error unknown kind");
         return 1;

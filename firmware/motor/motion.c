@@ -1,7 +1,7 @@
+#include <string.h>
+
 #include "motion.h"
 #include "ax12_units.h"
-
-#define LIFT_SEARCH 6u
 
 static const char *const leg_names[LEGS] = {"LF", "RF", "LM", "RM", "LB", "RB"};
 
@@ -11,7 +11,8 @@ void motion_init(motion_t *m, servos_t *servos, debug_log_t *log)
     m->servos = servos;
     m->log = log;
     m->kind = MOVE_NONE;
-    m->substep = m->sweeping = m->speed_dirty = m->obstacle = 0;
+    m->substep = m->sweeping = m->speed_dirty = m->obstacle = m->spread = 0;
+    m->gait = SWING_NORMAL;
     m->stop = m->cut = 0;
     m->preparing = m->solved = 0;
     m->next_on = 0;
@@ -19,6 +20,7 @@ void motion_init(motion_t *m, servos_t *servos, debug_log_t *log)
     m->ik.ahead_for = 0xFF;
     m->carried = 0.0f;
     m->threshold = HW_THRESHOLD_POSE;
+    m->corner = 0;
     m->substep_from_ms = 0;
     m->timeout_ms = HW_THRESHOLD_SUBSTEP_TIMEOUT_MS;
     m->ik_failures = m->substep_timeouts = 0;
@@ -63,17 +65,12 @@ static void report_ik(debug_log_t *log, uint8_t leg, ik_result_t r)
     debug_log_push(log, text);
 }
 
-/* With the obstacle gait a swinging foot goes as high as its joints allow, up to the obstacle
- * lift: a search between the normal swing height (always reachable) and the obstacle height.
- * Phases of a leg, one IK call each: 0 the foot as planned, 1 the full obstacle height, 2 the
- * search's LIFT_SEARCH halvings, 3 the height found. */
-static void ik_begin(motion_ik_t *k, const foot3_t feet[LEGS], uint8_t lift)
+static void ik_begin(motion_ik_t *k, const foot3_t feet[LEGS])
 {
     uint8_t leg;
     for (leg = 0; leg < LEGS; leg++)
         k->in[leg] = feet[leg];
-    k->lift = lift;
-    k->leg = k->phase = k->job_on = 0;
+    k->leg = k->job_on = 0;
     k->valid = 1;
 }
 
@@ -85,19 +82,16 @@ static uint8_t ik_done(const motion_ik_t *k)
 static void ik_leg_done(motion_ik_t *k, ik_result_t r)
 {
     k->result[k->leg] = (uint8_t)r;
-    if (r == IK_OK) {
+    if (r == IK_OK)
         ax12_leg_goals(k->leg, &k->a, k->goal[k->leg]);
-        k->out[k->leg] = k->t;
-    }
     k->leg++;
-    k->phase = 0;
 }
 
-/* a third of the IK of foot f for the leg under way (f is taken when it starts); 1 when done */
-static uint8_t ik_part(motion_ik_t *k, foot3_t f, ik_result_t *r)
+/* a third of the IK of the foot of the leg under way; 1 when done */
+static uint8_t ik_part(motion_ik_t *k, ik_result_t *r)
 {
     if (!k->job_on) {
-        ik_job_begin(&k->job, k->leg, f);
+        ik_job_begin(&k->job, k->leg, k->in[k->leg]);
         k->job_on = 1;
     }
     if (!ik_job_step(&k->job, r, &k->a))
@@ -116,72 +110,26 @@ static void ik_work(motion_t *m)
 {
     motion_ik_t *k = &m->ik;
     uint8_t leg, j;
-    foot3_t f;
     ik_result_t r;
     /* feet where they are commanded to already: the IK of that foot gave the goals they have */
-    while (k->leg < LEGS && k->phase == 0 && !k->job_on && ((m->solved >> k->leg) & 1u) &&
-           same_foot(k->in[k->leg], m->feet[k->leg]) && !(k->lift && k->in[k->leg].h > HW_GROUNDED_HEIGHT)) {
+    while (k->leg < LEGS && !k->job_on && ((m->solved >> k->leg) & 1u) && same_foot(k->in[k->leg], m->feet[k->leg])) {
         leg = k->leg;
         for (j = 0; j < 3; j++)
             k->goal[leg][j] = m->servos->goal[leg_servo_ids[leg][j] - 1u];
         k->result[leg] = (uint8_t)IK_OK;
-        k->out[leg] = k->in[leg];
         k->leg++;
     }
     if (k->leg >= LEGS)
         return;
-    leg = k->leg;
-    f = k->in[leg];
-    switch (k->phase) {
-    case 0:
-        if (!ik_part(k, f, &r))
-            return;
-        k->t = f;
-        if (r != IK_OK || !k->lift || !(f.h > HW_GROUNDED_HEIGHT)) {
-            ik_leg_done(k, r);
-            return;
-        }
-        k->lo = f.h;
-        k->hi = HW_GROUNDED_HEIGHT + (f.h - HW_GROUNDED_HEIGHT) / HW_GAIT_SWING_LIFT_HEIGHT * HW_GAIT_OBSTACLE_LIFT_HEIGHT;
-        k->phase = 1;
-        return;
-    case 1:
-        k->t.h = k->hi;
-        if (!ik_part(k, k->t, &r))
-            return;
-        if (r == IK_OK) {
-            ik_leg_done(k, IK_OK);
-            return;
-        }
-        k->iter = 0;
-        k->phase = 2;
-        return;
-    case 2:
-        if (!k->job_on)
-            k->t.h = 0.5f * (k->lo + k->hi);
-        if (!ik_part(k, k->t, &r))
-            return;
-        if (r == IK_OK)
-            k->lo = k->t.h;
-        else
-            k->hi = k->t.h;
-        if (++k->iter >= LIFT_SEARCH)
-            k->phase = 3;
-        return;
-    default:
-        k->t.h = k->lo;
-        if (!ik_part(k, k->t, &r))
-            return;
-        ik_leg_done(k, IK_OK);
-        return;
-    }
+    if (ik_part(k, &r))
+        ik_leg_done(k, r);
 }
 
-/* 1 when k was begun for these feet and this lift */
-static uint8_t ik_matches(const motion_ik_t *k, const foot3_t feet[LEGS], uint8_t lift)
+/* 1 when k was begun for these feet */
+static uint8_t ik_matches(const motion_ik_t *k, const foot3_t feet[LEGS])
 {
     uint8_t leg;
-    if (!k->valid || k->lift != lift)
+    if (!k->valid)
         return 0;
     for (leg = 0; leg < LEGS; leg++)
         if (!(k->in[leg].x == feet[leg].x && k->in[leg].y == feet[leg].y && k->in[leg].h == feet[leg].h))
@@ -204,14 +152,19 @@ static void ik_apply(motion_t *m)
         }
         for (j = 0; j < 3; j++)
             m->servos->goal[leg_servo_ids[leg][j] - 1u] = k->goal[leg][j];
-        m->feet[leg] = k->out[leg];
+        m->feet[leg] = k->in[leg];
         m->solved = (uint8_t)(m->solved | (1u << leg));
     }
 }
 
-static uint8_t lift_on(const motion_t *m)
+static swing_gait_t gait_asked(const motion_t *m)
 {
-    return (uint8_t)(m->obstacle && m->kind == MOVE_STEP);
+    return m->obstacle ? SWING_OBSTACLE : SWING_NORMAL;
+}
+
+static uint8_t substeps(const motion_t *m)
+{
+    return m->kind == MOVE_STEP ? swing_gait_substeps((swing_gait_t)m->gait) : 1u;
 }
 
 void motion_expect_next(motion_t *m, const step_plan_t *plan)
@@ -224,17 +177,16 @@ void motion_expect_next(motion_t *m, const step_plan_t *plan)
  * (after the last one, the first of the step expected next) */
 static void solve_ahead(motion_t *m)
 {
-    uint8_t next = (uint8_t)(m->substep + 1u);
-    if (m->kind != MOVE_STEP || m->sweeping == 2 || m->stop || next > SWING_SUBSTEPS ||
-        (next == SWING_SUBSTEPS && (!m->next_on || m->cut)))
+    uint8_t next = (uint8_t)(m->substep + 1u), n = substeps(m);
+    if (m->kind != MOVE_STEP || m->sweeping == 2 || m->stop || next > n || (next == n && (!m->next_on || m->cut)))
         return;
     if (m->ik.ahead_for != next) {
         foot3_t feet[LEGS];
-        if (next < SWING_SUBSTEPS)
-            (void)swing_substep(&m->plan, next, feet);
-        else
-            (void)swing_substep(&m->next, 0, feet);
-        ik_begin(&m->ik, feet, lift_on(m));
+        if (next < n)
+            (void)swing_gait_substep((swing_gait_t)m->gait, &m->plan, next, feet);
+        else /* in the gait the next step will take if it is asked for until then */
+            (void)swing_gait_substep(gait_asked(m), &m->next, 0, feet);
+        ik_begin(&m->ik, feet);
         m->ik.ahead_for = next;
         return; /* the feet are this loop's work */
     }
@@ -251,21 +203,74 @@ static uint16_t phase_threshold(swing_phase_t p)
     }
 }
 
+/* the servos of a tripod's legs (bit i: ID i+1) */
+static uint32_t tripod_servos(uint8_t tripod)
+{
+    uint32_t mask = 0;
+    uint8_t i, j;
+    for (i = 0; i < TRIPOD_LEGS; i++)
+        for (j = 0; j < 3; j++)
+            mask |= 1ul << (leg_servo_ids[tripod_legs[tripod][i]][j] - 1u);
+    return mask;
+}
+
+/* the servos that stand short of the sub-step's end: every servo by the phase's threshold, and
+ * where the obstacle gait's raised feet go vertically or turn (swing_gait_vertical) the raised
+ * tripod's by HW_GAIT_OBSTACLE_CORNER_THRESHOLD */
+static uint32_t servos_short(const motion_t *m)
+{
+    uint32_t out = servos_short_of(m->servos, m->threshold);
+    if (m->corner)
+        out |= servos_short_of(m->servos, HW_GAIT_OBSTACLE_CORNER_THRESHOLD) & m->corner;
+    return out;
+}
+
+/* The obstacle gait's moving speeds: each servo's in proportion to its travel to the new goal
+ * (from where the last sweep found it, else from its last goal), the commanded speed for the one
+ * going furthest, so all arrive together and each foot goes the straight line in joint space
+ * between two sub-steps' goals. At one speed for all, a joint with less to go arrives first and
+ * the foot leaves that line: the femur 60 units and the tibia 74 in a rise of 1.75 cm put the foot
+ * 8 mm off the vertical. */
+static uint8_t sync_on(const motion_t *m)
+{
+    return (uint8_t)(m->kind == MOVE_STEP && m->gait == SWING_OBSTACLE);
+}
+
+static void sync_speeds(servos_t *s, const uint16_t last_goal[SERVOS])
+{
+    uint16_t most = 0, d[SERVOS];
+    uint8_t i;
+    for (i = 0; i < SERVOS; i++) {
+        uint16_t from = (s->swept >> i) & 1u ? s->present[i] : last_goal[i];
+        d[i] = s->goal[i] > from ? (uint16_t)(s->goal[i] - from) : (uint16_t)(from - s->goal[i]);
+        if (d[i] > most)
+            most = d[i];
+    }
+    for (i = 0; i < SERVOS; i++) {
+        uint32_t v = most ? ((uint32_t)s->speed * d[i] + most / 2u) / most : s->speed;
+        s->goal_speed[i] = (uint16_t)(v ? v : 1u); /* 0 would be the AX-12's full speed */
+    }
+}
+
 /* 1 when the sub-step's goals are with the servos' goals (solved ahead, or a leg per call now) */
 static uint8_t prepare_substep(motion_t *m, uint32_t now_ms)
 {
+    uint16_t from[SERVOS];
     if (!m->preparing) {
         foot3_t feet[LEGS];
         uint8_t leg;
+        m->corner = 0;
         if (m->kind == MOVE_STEP) {
-            m->threshold = phase_threshold(swing_substep(&m->plan, m->substep, feet));
+            m->threshold = phase_threshold(swing_gait_substep((swing_gait_t)m->gait, &m->plan, m->substep, feet));
+            if (swing_gait_vertical((swing_gait_t)m->gait, m->substep))
+                m->corner = tripod_servos(m->plan.raised);
         } else {
             m->threshold = HW_THRESHOLD_POSE;
             for (leg = 0; leg < LEGS; leg++)
                 feet[leg] = m->pose[leg];
         }
-        if (!ik_matches(&m->ik, feet, lift_on(m)))
-            ik_begin(&m->ik, feet, lift_on(m));
+        if (!ik_matches(&m->ik, feet))
+            ik_begin(&m->ik, feet);
         m->ik.ahead_for = 0xFF;
         m->preparing = 1;
         if (!ik_done(&m->ik))
@@ -278,10 +283,21 @@ static uint8_t prepare_substep(motion_t *m, uint32_t now_ms)
     }
     m->preparing = 0;
     m->ik.valid = 0;
+    memcpy(from, m->servos->goal, sizeof from);
     ik_apply(m);
+    if (sync_on(m))
+        sync_speeds(m->servos, from);
     m->sweeping = 0;
     m->substep_from_ms = now_ms;
     return 1;
+}
+
+/* a move at the one commanded speed after the obstacle gait's spread ones: the speed first */
+static void after_spread(motion_t *m)
+{
+    if (m->spread)
+        m->speed_dirty = 1;
+    m->spread = 0;
 }
 
 void motion_start_pose(motion_t *m, const foot3_t pose[LEGS])
@@ -290,6 +306,7 @@ void motion_start_pose(motion_t *m, const foot3_t pose[LEGS])
     for (leg = 0; leg < LEGS; leg++)
         m->pose[leg] = pose[leg];
     m->kind = MOVE_POSE;
+    after_spread(m);
     m->substep = 0;
     m->preparing = 0;
     m->timeout_ms = HW_THRESHOLD_POSE_TIMEOUT_MS;
@@ -299,6 +316,9 @@ void motion_start_pose(motion_t *m, const foot3_t pose[LEGS])
 void motion_start_step(motion_t *m, const step_plan_t *plan)
 {
     m->plan = *plan;
+    m->gait = (uint8_t)gait_asked(m);
+    if (m->gait == SWING_NORMAL)
+        after_spread(m);
     m->next_on = 0;
     m->kind = MOVE_STEP;
     m->substep = 0;
@@ -314,8 +334,8 @@ static void cut_after(motion_t *m, uint8_t k)
 {
     m->stop = 0;
     m->cut = 1;
-    m->carried = swing_carried(k);
-    m->substep = swing_cut(&m->plan, k);
+    m->carried = swing_gait_carried((swing_gait_t)m->gait, k);
+    m->substep = swing_gait_cut((swing_gait_t)m->gait, &m->plan, k);
     m->preparing = 0;
     m->ik.ahead_for = 0xFF;
 }
@@ -331,7 +351,7 @@ void motion_stop(motion_t *m)
     }
     if (m->substep > 0) { /* between two sub-steps: at once, after the one done */
         cut_after(m, (uint8_t)(m->substep - 1u));
-        if (m->substep >= SWING_SUBSTEPS)
+        if (m->substep >= substeps(m))
             m->kind = MOVE_NONE;
         return;
     }
@@ -345,14 +365,10 @@ void motion_stop(motion_t *m)
     m->carried = 0.0f;
 }
 
-static uint8_t substeps(const motion_t *m)
-{
-    return m->kind == MOVE_STEP ? SWING_SUBSTEPS : 1u;
-}
-
 uint8_t motion_poll(motion_t *m, uint32_t now_us, uint32_t now_ms)
 {
     servos_t *s = m->servos;
+    uint32_t short_of;
     if (!servos_poll(s, now_us, now_ms)) {
         solve_ahead(m);
         return 0;
@@ -365,8 +381,10 @@ uint8_t motion_poll(motion_t *m, uint32_t now_us, uint32_t now_ms)
     if (m->kind == MOVE_NONE)
         return 1;
     if (m->sweeping == 2) {
-        if (prepare_substep(m, now_ms))
-            (void)servos_start(s, JOB_GOALS);
+        if (prepare_substep(m, now_ms)) {
+            m->spread = (uint8_t)(m->spread | sync_on(m));
+            (void)servos_start(s, sync_on(m) ? JOB_GOALS_SPEEDS : JOB_GOALS);
+        }
         return 0;
     }
     if (!m->sweeping) {
@@ -378,9 +396,10 @@ uint8_t motion_poll(motion_t *m, uint32_t now_us, uint32_t now_ms)
      * goal, so one found within the threshold stays there: the sweeps after the sub-step's first
      * (which reads all 18) read only the servos still short of it, and the sub-step ends within
      * a READ (about 0.25 ms at 1 Mbaud) of its last servo arriving, not of a whole sweep (4.5 ms) */
-    if (!servos_within(s, m->threshold)) {
+    short_of = servos_short(m);
+    if (short_of) {
         if ((uint32_t)(now_ms - m->substep_from_ms) < m->timeout_ms) {
-            (void)servos_start_sweep_of(s, servos_short_of(s, m->threshold));
+            (void)servos_start_sweep_of(s, short_of);
             return 0;
         }
         if (m->substep_timeouts != 0xFFFFu)

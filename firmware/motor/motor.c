@@ -10,6 +10,7 @@
 #include "motion.h"
 #include "servos.h"
 #include "spi_link.h"
+#include "standup.h"
 #include "swing.h"
 
 #define PI_F 3.14159265358979f
@@ -22,7 +23,6 @@ enum { AHEAD_NONE = 0, AHEAD_PLANNING, AHEAD_STEP, AHEAD_NOTHING };
 typedef enum { ST_BOOT, ST_CONFIGURE, ST_SCAN, ST_STANDUP, ST_STANCE, ST_READY, ST_STEP, ST_ROTATE } state_t;
 
 static const char *const state_names[] = {"boot", "configure", "scan", "standup", "stance", "ready", "step", "rotate"};
-static const float standup_heights[HW_STANDUP_HEIGHTS_COUNT] = HW_STANDUP_HEIGHTS;
 
 static struct {
     state_t state, after_stance;
@@ -43,13 +43,10 @@ static struct {
     int8_t step_cmd[3];        /* the walk command of the step under way (x, y, rot) */
     state_t plan_next;
     gait_planner_t planner;
-    vec2_t standup[LEGS];
     uint16_t steps, speed_cmd;
     uint32_t boot_ms, last_walk_ms, last_health_ms, last_publish_ms, now_ms, rotation_end_ms;
     float odo[3];
 } g;
-
-static void standup_init(void);
 
 static void publish(void)
 {
@@ -71,7 +68,6 @@ void motor_init(void)
     debug_log_init(&g.log);
     motion_init(&g.motion, &g.servos, &g.log);
     leg_regions_build(&g.regions);
-    standup_init();
     g.seen_walks = g.seen_neutrals = g.seen_speeds = g.seen_obstacle = g.walked = 0;
     g.pending_neutral = g.deadman_reported = g.blocked_reported = 0;
     g.busy = 0;
@@ -201,27 +197,11 @@ static uint8_t rotation_stop_wanted(uint32_t now_ms)
     return (uint8_t)(x == 0 && y == 0 && rot == 0 && !auto_);
 }
 
-/* the stand-up poses' feet, out along each mount yaw (computed in motor_init, not in a loop) */
-static void standup_init(void)
-{
-    uint8_t leg;
-    for (leg = 0; leg < LEGS; leg++) {
-        float c, s;
-        fm_sincos(leg_mount_yaw(leg), &s, &c);
-        g.standup[leg].x = HW_STANDUP_RADIUS * c;
-        g.standup[leg].y = HW_STANDUP_RADIUS * s;
-    }
-}
-
-static void standup_pose(float h)
+/* the stand-up's next pose (standup.h), from wherever the legs lie for the first */
+static void standup_next(void)
 {
     foot3_t pose[LEGS];
-    uint8_t leg;
-    for (leg = 0; leg < LEGS; leg++) {
-        pose[leg].x = g.standup[leg].x;
-        pose[leg].y = g.standup[leg].y;
-        pose[leg].h = h;
-    }
+    standup_pose(g.standup_index++, pose);
     motion_start_pose(&g.motion, pose);
 }
 
@@ -522,16 +502,16 @@ static void advance(uint32_t now_ms)
     case ST_SCAN:
         if (idle_servos) {
             report_scan();
-            standup_pose(HW_STANDUP_SIT_HEIGHT);
             g.standup_index = 0;
+            standup_next();
             g.state = ST_STANDUP;
         }
         break;
     case ST_STANDUP:
         if (!idle)
             break;
-        if (g.standup_index < HW_STANDUP_HEIGHTS_COUNT) {
-            standup_pose(standup_heights[g.standup_index++]);
+        if (g.standup_index < STANDUP_POSES) {
+            standup_next();
             break;
         }
         /* the stance's reposition steps are gait steps on a standing body: at the walking speed,

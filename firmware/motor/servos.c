@@ -175,7 +175,7 @@ static uint8_t poll_reads(servos_t *s, ax12_bus_result_t r, uint32_t now_us)
 uint8_t servos_poll(servos_t *s, uint32_t now_us, uint32_t now_ms)
 {
     ax12_bus_result_t r;
-    uint8_t i, ids[SERVOS], data[2u * SERVOS], len;
+    uint8_t i, ids[SERVOS], data[4u * SERVOS], len, with_speed;
     if (s->job == JOB_NONE)
         return 1;
     if (!ax12_bus_idle(&s->bus)) {
@@ -205,12 +205,19 @@ uint8_t servos_poll(servos_t *s, uint32_t now_us, uint32_t now_ms)
         (void)start_read(s, (uint8_t)(s->job == JOB_SCAN), now_us);
         return 0;
     case JOB_GOALS:
+    case JOB_GOALS_SPEEDS:
+        with_speed = (uint8_t)(s->job == JOB_GOALS_SPEEDS);
         for (i = 0; i < SERVOS; i++) {
+            uint8_t *d = &data[(with_speed ? 4u : 2u) * i];
             ids[i] = (uint8_t)(i + 1u);
-            data[2u * i] = (uint8_t)(s->goal[i] & 0xFFu);
-            data[2u * i + 1u] = (uint8_t)(s->goal[i] >> 8);
+            d[0] = (uint8_t)(s->goal[i] & 0xFFu);
+            d[1] = (uint8_t)(s->goal[i] >> 8);
+            if (with_speed) {
+                d[2] = (uint8_t)(s->goal_speed[i] & 0xFFu);
+                d[3] = (uint8_t)(s->goal_speed[i] >> 8);
+            }
         }
-        len = ax12_sync_write(s->pkt, sizeof s->pkt, HW_AX12_ADDR_GOAL_POSITION, 2, ids, data, SERVOS);
+        len = ax12_sync_write(s->pkt, sizeof s->pkt, HW_AX12_ADDR_GOAL_POSITION, with_speed ? 4u : 2u, ids, data, SERVOS);
         (void)ax12_bus_send(&s->bus, s->pkt, len, now_us);
         return 0;
     default: /* JOB_SPEED */

@@ -6,6 +6,7 @@
  *   scan       READ of IDs 1..18 (HW_MOTOR_SCAN_TRIES each), listening out the whole window: who
  *              answers, and who answers garbled (the mark of two servos sharing an ID)
  *   goals      one SYNC_WRITE of all 18 goal positions, so every leg starts moving together
+ *   goals and speeds  the same with each servo's moving speed (goal_speed) after its goal, 0x1E..0x21
  *   sweep      READ of present position .. temperature (8 bytes from 0x24) of every ID, 1..18,
  *              none skipped; or of the IDs of a mask only (servos_start_sweep_of: a sub-step's
  *              further sweeps read only the servos the last one found short of their goals)
@@ -22,7 +23,7 @@
 #define SERVOS HW_AX12_SERVO_COUNT
 #define SWEEP_BYTES 8u  /* 0x24 present position .. 0x2B present temperature */
 
-typedef enum { JOB_NONE = 0, JOB_CONFIGURE, JOB_SCAN, JOB_GOALS, JOB_SWEEP, JOB_SPEED } servo_job_t;
+typedef enum { JOB_NONE = 0, JOB_CONFIGURE, JOB_SCAN, JOB_GOALS, JOB_SWEEP, JOB_SPEED, JOB_GOALS_SPEEDS } servo_job_t;
 
 typedef struct {
     ax12_bus_t bus;
@@ -30,6 +31,7 @@ typedef struct {
     uint32_t gap_from_ms;
     uint16_t speed;
     uint16_t goal[SERVOS];
+    uint16_t goal_speed[SERVOS]; /* what JOB_GOALS_SPEEDS writes with the goals */
     uint16_t present[SERVOS];
     uint8_t temperature[SERVOS], voltage[SERVOS];
     uint32_t answering;      /* answered their last READ */

@@ -1,65 +1,121 @@
 #include "swing.h"
 
-#define CARRY_END (HW_GAIT_LIFT_SUBSTEPS + HW_GAIT_CARRY_SUBSTEPS)
-/* The carry also takes the last lift sub-step and the first lower one (when there are two or more
- * of each): the raised feet are off the ground there (rising from the first lift sub-step's
- * height, coming down to the last lower one's), and the joints that lift (femur, tibia) and those
- * that carry (mostly the coxae) move together instead of one after the other. The first lift
- * sub-step and the last lower one stay vertical: the feet leave and meet the ground in place. */
-#define CARRY_FROM (HW_GAIT_LIFT_SUBSTEPS >= 2u ? HW_GAIT_LIFT_SUBSTEPS - 1u : HW_GAIT_LIFT_SUBSTEPS)
-#define CARRY_TO (HW_GAIT_LOWER_SUBSTEPS >= 2u ? CARRY_END : CARRY_END - 1u)  /* the last carrying */
-#define CARRY_SHARES (CARRY_TO - CARRY_FROM + 1u)
+/* A gait's sub-steps: lift, carry, lower; the carry's shares go with sub-steps from .. to. */
+typedef struct {
+    uint8_t lift, lower, carry_end, from, to;
+    float ground, height;
+} profile_t;
+
+/* The normal gait's carry also takes the last lift sub-step and the first lower one (when there
+ * are two or more of each): the raised feet are off the ground there (rising from the first lift
+ * sub-step's height, coming down to the last lower one's), and the joints that lift (femur, tibia)
+ * and those that carry (mostly the coxae) move together instead of one after the other. The first
+ * lift sub-step and the last lower one stay vertical: the feet leave and meet the ground in place.
+ * The obstacle gait's box step carries in the carry sub-steps only, at the full lift: no foot moves
+ * sideways below it. */
+static profile_t profile(swing_gait_t gait)
+{
+    profile_t p;
+    if (gait == SWING_OBSTACLE) {
+        p.lift = HW_GAIT_OBSTACLE_LIFT_SUBSTEPS;
+        p.lower = HW_GAIT_OBSTACLE_LOWER_SUBSTEPS;
+        p.carry_end = (uint8_t)(p.lift + HW_GAIT_CARRY_SUBSTEPS);
+        p.from = p.lift;
+        p.to = (uint8_t)(p.carry_end - 1u);
+        p.ground = HW_GROUNDED_HEIGHT - HW_GAIT_OBSTACLE_BODY_RAISE;
+        p.height = HW_GAIT_OBSTACLE_LIFT_HEIGHT;
+    } else {
+        p.lift = HW_GAIT_LIFT_SUBSTEPS;
+        p.lower = HW_GAIT_LOWER_SUBSTEPS;
+        p.carry_end = (uint8_t)(p.lift + HW_GAIT_CARRY_SUBSTEPS);
+        p.from = (uint8_t)(p.lift >= 2u ? p.lift - 1u : p.lift);
+        p.to = (uint8_t)(p.lower >= 2u ? p.carry_end : p.carry_end - 1u);
+        p.ground = HW_GROUNDED_HEIGHT;
+        p.height = HW_GAIT_SWING_LIFT_HEIGHT;
+    }
+    return p;
+}
 
 static vec2_t lerp(vec2_t a, vec2_t b, float f)
 {
     return vec2_add(a, vec2_scale(vec2_sub(b, a), f));
 }
 
-float swing_carried(uint8_t k)
+uint8_t swing_gait_substeps(swing_gait_t gait)
 {
-    if (k < CARRY_FROM)
+    profile_t p = profile(gait);
+    return (uint8_t)(p.carry_end + p.lower);
+}
+
+float swing_gait_ground(swing_gait_t gait)
+{
+    return profile(gait).ground;
+}
+
+uint8_t swing_gait_vertical(swing_gait_t gait, uint8_t k)
+{
+    profile_t p = profile(gait);
+    return (uint8_t)(gait == SWING_OBSTACLE && !(k >= p.lift && k + 1u < p.carry_end));
+}
+
+float swing_gait_carried(swing_gait_t gait, uint8_t k)
+{
+    profile_t p = profile(gait);
+    if (k < p.from)
         return 0.0f;
-    if (k < CARRY_TO)
-        return (float)(k - CARRY_FROM + 1u) / (float)CARRY_SHARES;
+    if (k < p.to)
+        return (float)(k - p.from + 1u) / (float)(p.to - p.from + 1u);
     return 1.0f;
 }
 
-swing_phase_t swing_substep(const step_plan_t *plan, uint8_t k, foot3_t out[LEGS])
+float swing_carried(uint8_t k)
 {
+    return swing_gait_carried(SWING_NORMAL, k);
+}
+
+swing_phase_t swing_gait_substep(swing_gait_t gait, const step_plan_t *plan, uint8_t k, foot3_t out[LEGS])
+{
+    profile_t p = profile(gait);
     swing_phase_t phase;
-    float carry = swing_carried(k), lift;
+    float carry = swing_gait_carried(gait, k), lift;
     uint8_t leg;
-    if (k < HW_GAIT_LIFT_SUBSTEPS) {
+    if (k < p.lift) {
         phase = PHASE_LIFT;
-        lift = (float)(k + 1u) / (float)HW_GAIT_LIFT_SUBSTEPS;
-    } else if (k < CARRY_END) {
+        lift = (float)(k + 1u) / (float)p.lift;
+    } else if (k < p.carry_end) {
         phase = PHASE_CARRY;
         lift = 1.0f;
     } else {
         phase = PHASE_LOWER;
-        lift = 1.0f - (float)(k - CARRY_END + 1u) / (float)HW_GAIT_LOWER_SUBSTEPS;
+        lift = 1.0f - (float)(k - p.carry_end + 1u) / (float)p.lower;
         if (lift < 0.0f)
             lift = 0.0f;
     }
     for (leg = 0; leg < LEGS; leg++) {
-        vec2_t p = lerp(plan->start[leg], plan->target[leg], carry);
-        out[leg].x = p.x;
-        out[leg].y = p.y;
-        out[leg].h = HW_GROUNDED_HEIGHT + (leg_tripod(leg) == plan->raised ? lift * HW_GAIT_SWING_LIFT_HEIGHT : 0.0f);
+        vec2_t q = lerp(plan->start[leg], plan->target[leg], carry);
+        out[leg].x = q.x;
+        out[leg].y = q.y;
+        out[leg].h = p.ground + (leg_tripod(leg) == plan->raised ? lift * p.height : 0.0f);
     }
     return phase;
 }
 
-uint8_t swing_cut(step_plan_t *plan, uint8_t k)
+swing_phase_t swing_substep(const step_plan_t *plan, uint8_t k, foot3_t out[LEGS])
 {
+    return swing_gait_substep(SWING_NORMAL, plan, k, out);
+}
+
+uint8_t swing_gait_cut(swing_gait_t gait, step_plan_t *plan, uint8_t k)
+{
+    profile_t p = profile(gait);
     foot3_t f[LEGS];
-    float c = swing_carried(k);
-    /* where sub-step k left the raised feet, as a share of the lift: up_num / LIFT */
-    uint16_t up_num = k < HW_GAIT_LIFT_SUBSTEPS ? (uint16_t)(k + 1u) : (uint16_t)HW_GAIT_LIFT_SUBSTEPS;
+    float c = swing_gait_carried(gait, k);
+    /* where sub-step k left the raised feet, as a share of the lift: up_num / lift */
+    uint16_t up_num = k < p.lift ? (uint16_t)(k + 1u) : (uint16_t)p.lift;
     uint8_t leg, j;
-    if (k >= CARRY_END)
+    if (k >= p.carry_end)
         return (uint8_t)(k + 1u);
-    (void)swing_substep(plan, k, f);
+    (void)swing_gait_substep(gait, plan, k, f);
     for (leg = 0; leg < LEGS; leg++) {
         plan->start[leg] = vec2(f[leg].x, f[leg].y);
         plan->target[leg] = plan->start[leg];
@@ -68,9 +124,14 @@ uint8_t swing_cut(step_plan_t *plan, uint8_t k)
     plan->body.y *= c;
     plan->body.rot *= c;
     plan->fraction *= c;
-    /* lower sub-step j leaves them at (LOWER - j - 1) / LOWER: take the first one below up_num / LIFT */
-    for (j = 0; j + 1u < HW_GAIT_LOWER_SUBSTEPS; j++)
-        if ((uint16_t)(HW_GAIT_LOWER_SUBSTEPS - j - 1u) * HW_GAIT_LIFT_SUBSTEPS < up_num * HW_GAIT_LOWER_SUBSTEPS)
+    /* lower sub-step j leaves them at (lower - j - 1) / lower: take the first one below up_num / lift */
+    for (j = 0; j + 1u < p.lower; j++)
+        if ((uint16_t)(p.lower - j - 1u) * p.lift < up_num * p.lower)
             break;
-    return (uint8_t)(CARRY_END + j);
+    return (uint8_t)(p.carry_end + j);
+}
+
+uint8_t swing_cut(step_plan_t *plan, uint8_t k)
+{
+    return swing_gait_cut(SWING_NORMAL, plan, k);
 }

@@ -3,7 +3,7 @@
 # for the simulator (interface: firmware/hal/host/hal_host_motor.h), and the host tests.
 MOTOR_F_CPU    := 16000000UL
 MOTOR_APP      := $(addprefix firmware/motor/,fmath.c leg_geometry.c ik.c ax12_units.c leg_region.c gait.c swing.c \
-                    ax12_packet.c ax12_bus.c servos.c debug_log.c spi_link.c motion.c motor.c)
+                    ax12_packet.c ax12_bus.c servos.c debug_log.c spi_link.c motion.c standup.c motor.c)
 MOTOR_HDR      := $(wildcard firmware/motor/*.h) firmware/hal/hal_uart.h firmware/hal/host/hal_host_motor.h
 MOTOR_HAL      := clock critical spi_slave uart_ax12
 MOTOR_HOST_SRC := $(MOTOR_APP) $(patsubst %,firmware/hal/host/%.c,$(MOTOR_HAL)) $(COMMON_SRC)

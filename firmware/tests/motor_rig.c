@@ -70,6 +70,8 @@ static void instruction(const uint8_t *pk, size_t n)
             uint8_t sid = par[k];
             if (addr == 0x1E && sid >= 1 && sid <= RIG_SERVOS)
                 rig.goal[sid] = (uint16_t)(par[k + 1] | (par[k + 2] << 8));
+            if (addr == 0x1E && len >= 4 && sid >= 1 && sid <= RIG_SERVOS) /* and the moving speed */
+                rig.speed[sid] = (uint16_t)(par[k + 3] | (par[k + 4] << 8));
         }
     } else if (instr == 0x03 && id == 0xFE) {
         uint8_t addr = par[0];

@@ -1,5 +1,6 @@
 /* Test rig for the motor unit's host build: simulated time, the SPI master with the one-byte MISO
- * lag, and a small AX-12 emulator on the servo bus (READ, WRITE, SYNC_WRITE of protocol 1.0). */
+ * lag, and a small AX-12 emulator on the servo bus (READ, WRITE, SYNC_WRITE of protocol 1.0: of
+ * goals, or of goals and moving speeds). */
 #ifndef MOTOR_RIG_H
 #define MOTOR_RIG_H
 

@@ -2,7 +2,8 @@
  * neighbours, body) at any sub-step and every sub-step is reachable; forward commands carry the
  * body forward with the tripods alternating; rotation commands turn it; blocked steps reposition;
  * a step cut short by a stop sets the raised tripod down where it is and the next step starts
- * from there. */
+ * from there; the obstacle gait is a box step (rise in place, carry at the full lift, lower in
+ * place), cut short the same way. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -160,46 +161,50 @@ static void test_random_commands_keep_every_invariant(void **state)
     assert_true(taken > 500);
 }
 
-/* Cut the step p after sub-step k (a stop): from the sub-step it returns to the end, no foot moves
- * horizontally from where sub-step k left it (so the grounded tripod moves the body no further),
- * the raised feet only come down, every sub-step is in the regions and reachable, the last one
- * has all six down; the plan says what was done. Leaves the global feet where the cut left them. */
-static void cut_and_check(step_plan_t *p, uint8_t k)
+/* Cut the step p after sub-step k (a stop) in the gait: from the sub-step it returns to the end,
+ * no foot moves horizontally from where sub-step k left it (so the grounded tripod moves the body
+ * no further), the raised feet only come down, every sub-step is in the regions and reachable,
+ * the last one has all six down; the plan says what was done. Leaves the global feet where the
+ * cut left them. */
+static void cut_and_check_in(swing_gait_t gait, step_plan_t *p, uint8_t k)
 {
     const step_plan_t whole = *p;
+    const uint8_t n = swing_gait_substeps(gait);
+    const uint8_t lower = gait == SWING_OBSTACLE ? HW_GAIT_OBSTACLE_LOWER_SUBSTEPS : HW_GAIT_LOWER_SUBSTEPS;
+    const float ground = swing_gait_ground(gait);
     foot3_t at_k[LEGS], f[LEGS];
-    float c = swing_carried(k), height = HW_GROUNDED_HEIGHT;
+    float c = swing_gait_carried(gait, k), height = ground;
     uint8_t j, leg, resume;
-    (void)swing_substep(p, k, at_k);
-    resume = swing_cut(p, k);
-    if (k >= HW_GAIT_LIFT_SUBSTEPS + HW_GAIT_CARRY_SUBSTEPS) { /* lowering already: nothing changes */
+    (void)swing_gait_substep(gait, p, k, at_k);
+    resume = swing_gait_cut(gait, p, k);
+    if (k >= n - lower) { /* lowering already: nothing changes */
         assert_int_equal(resume, k + 1u);
         assert_memory_equal(p, &whole, sizeof whole);
         for (leg = 0; leg < LEGS; leg++)
             feet[leg] = p->target[leg];
         return;
     }
-    assert_true(resume > k && resume < SWING_SUBSTEPS);
+    assert_true(resume > k && resume < n);
     for (leg = 0; leg < LEGS; leg++)
         if (leg_tripod(leg) == p->raised)
             height = at_k[leg].h;
-    for (j = resume; j < SWING_SUBSTEPS; j++) {
-        float h = HW_GROUNDED_HEIGHT;
-        assert_int_equal(swing_substep(p, j, f), PHASE_LOWER);
+    for (j = resume; j < n; j++) {
+        float h = ground;
+        assert_int_equal(swing_gait_substep(gait, p, j, f), PHASE_LOWER);
         for (leg = 0; leg < LEGS; leg++) {
             joint_angles_t a;
             assert_true(f[leg].x == at_k[leg].x && f[leg].y == at_k[leg].y);
             assert_true(leg_region_contains(&regions, leg, vec2(f[leg].x, f[leg].y), 1e-5f));
             assert_int_equal(ik_leg(leg, f[leg], &a), IK_OK);
             if (leg_tripod(leg) != p->raised)
-                assert_true(f[leg].h == HW_GROUNDED_HEIGHT);
+                assert_true(f[leg].h == ground);
             else
                 h = f[leg].h;
         }
         assert_true(h < height); /* every sub-step left brings the raised feet lower */
         height = h;
     }
-    assert_true(height == HW_GROUNDED_HEIGHT);
+    assert_true(height == ground);
     assert_true(fabsf(p->body.x - c * whole.body.x) < 1e-6f && fabsf(p->body.y - c * whole.body.y) < 1e-6f);
     assert_true(fabsf(p->body.rot - c * whole.body.rot) < 1e-6f && fabsf(p->fraction - c * whole.fraction) < 1e-6f);
     assert_int_equal(p->raised, whole.raised);
@@ -207,6 +212,11 @@ static void cut_and_check(step_plan_t *p, uint8_t k)
         assert_true(p->target[leg].x == at_k[leg].x && p->target[leg].y == at_k[leg].y);
         feet[leg] = p->target[leg];
     }
+}
+
+static void cut_and_check(step_plan_t *p, uint8_t k)
+{
+    cut_and_check_in(SWING_NORMAL, p, k);
 }
 
 static void test_a_step_cut_at_any_substep_sets_the_feet_down_in_place(void **state)
@@ -257,6 +267,107 @@ static void test_random_walks_with_random_stops_keep_every_invariant(void **stat
         }
     }
     assert_true(taken > 200);
+}
+
+/* The obstacle gait's box step, pure: every foot's ground is HW_GAIT_OBSTACLE_BODY_RAISE below the
+ * normal one; the raised tripod rises in place (at its start) to HW_GAIT_OBSTACLE_LIFT_HEIGHT
+ * above it, is carried at that height only, and comes down in place (where the carry ended, on
+ * its target): no raised foot is anywhere else below the full lift. Every sub-step is in the
+ * regions and reachable (the knees need the raised body for the lift); where a raised foot goes
+ * vertically or turns, swing_gait_vertical holds its servos to their goals. */
+static int box_step(int8_t x, int8_t y, int8_t rot)
+{
+    const swing_gait_t o = SWING_OBSTACLE;
+    const float ground = HW_GROUNDED_HEIGHT - HW_GAIT_OBSTACLE_BODY_RAISE;
+    const float top = ground + HW_GAIT_OBSTACLE_LIFT_HEIGHT;
+    const uint8_t n = swing_gait_substeps(o), lift = HW_GAIT_OBSTACLE_LIFT_SUBSTEPS;
+    float last = ground;
+    step_plan_t p;
+    foot3_t end[LEGS];
+    uint8_t k, leg;
+    assert_int_equal(n, HW_GAIT_OBSTACLE_LIFT_SUBSTEPS + HW_GAIT_CARRY_SUBSTEPS + HW_GAIT_OBSTACLE_LOWER_SUBSTEPS);
+    assert_true(swing_gait_ground(o) == ground);
+    if (!gait_plan_step(&regions, feet, gait_request_from_command(x, y, rot), last_raised, &p))
+        gait_plan_reposition(feet, gait_tripod_furthest_from_neutral(feet), &p);
+    (void)swing_gait_substep(o, &p, lift + HW_GAIT_CARRY_SUBSTEPS - 1u, end); /* the carry's end */
+    for (leg = 0; leg < LEGS; leg++)
+        assert_true(vec2_len(vec2_sub(vec2(end[leg].x, end[leg].y), p.target[leg])) < 1e-6f);
+    for (k = 0; k < n; k++) {
+        foot3_t f[LEGS];
+        swing_phase_t phase = swing_gait_substep(o, &p, k, f);
+        float h = ground;
+        assert_int_equal(phase, k < lift ? PHASE_LIFT : (k < lift + HW_GAIT_CARRY_SUBSTEPS ? PHASE_CARRY : PHASE_LOWER));
+        assert_int_equal(swing_gait_vertical(o, k), phase != PHASE_CARRY || k + 1u == lift + HW_GAIT_CARRY_SUBSTEPS);
+        assert_false(swing_gait_vertical(SWING_NORMAL, k % SWING_SUBSTEPS));
+        for (leg = 0; leg < LEGS; leg++) {
+            joint_angles_t a;
+            vec2_t q = vec2(f[leg].x, f[leg].y);
+            assert_true(leg_region_contains(&regions, leg, q, 1e-5f));
+            assert_int_equal(ik_leg(leg, f[leg], &a), IK_OK);
+            if (leg_tripod(leg) != p.raised) {
+                assert_true(f[leg].h == ground);
+                continue;
+            }
+            h = f[leg].h;
+            if (phase == PHASE_LIFT)
+                assert_true(q.x == p.start[leg].x && q.y == p.start[leg].y);
+            else if (phase == PHASE_LOWER)
+                assert_true(q.x == end[leg].x && q.y == end[leg].y);
+            else
+                assert_true(h == top);
+            if (h < top)
+                assert_true((q.x == p.start[leg].x && q.y == p.start[leg].y) || (q.x == end[leg].x && q.y == end[leg].y));
+        }
+        if (phase == PHASE_LIFT)
+            assert_true(h > last && (k + 1u < lift || h == top)); /* rising, to the full lift */
+        else if (phase == PHASE_LOWER)
+            assert_true(h < last);
+        last = h;
+    }
+    assert_true(last == ground); /* the step ends on six feet */
+    assert_true(swing_gait_carried(o, lift - 1u) == 0.0f && swing_gait_carried(o, lift) > 0.0f);
+    assert_true(swing_gait_carried(o, lift + HW_GAIT_CARRY_SUBSTEPS - 2u) < 1.0f);
+    assert_true(swing_gait_carried(o, lift + HW_GAIT_CARRY_SUBSTEPS - 1u) == 1.0f);
+    for (leg = 0; leg < LEGS; leg++)
+        feet[leg] = p.target[leg];
+    last_raised = p.raised;
+    return p.fraction > 0.0f;
+}
+
+static void test_the_obstacle_gait_is_a_box_step_over_the_bar(void **state)
+{
+    uint32_t seed = 4242u;
+    int i, taken = 0;
+    (void)state;
+    /* at least the 5 cm bar and a margin, and what the joints reach over the regions at the
+     * raised ground (test_motor_ik) */
+    assert_true(HW_GAIT_OBSTACLE_LIFT_HEIGHT >= 0.05f + 0.02f - 1e-6f);
+    for (i = 0; i < 300; i++) {
+        int8_t c[3];
+        seed = random_command(seed, c);
+        if (i % 5 == 0)
+            c[1] = c[2] = 0; /* straight ahead, as over a bar */
+        taken += box_step(c[0], c[1], c[2]);
+    }
+    assert_true(taken > 250);
+}
+
+static void test_an_obstacle_step_cut_at_any_substep_comes_down_in_place(void **state)
+{
+    const uint8_t n = swing_gait_substeps(SWING_OBSTACLE);
+    uint8_t k;
+    (void)state;
+    for (k = 0; k < n; k++) {
+        step_plan_t p;
+        setup(NULL);
+        assert_true(box_step(100, 0, 0));
+        assert_true(box_step(100, 0, 0));
+        assert_true(gait_plan_step(&regions, feet, gait_request_from_command(100, 0, 0), last_raised, &p));
+        cut_and_check_in(SWING_OBSTACLE, &p, k);
+        if (swing_gait_carried(SWING_OBSTACLE, k) > 0.0f)
+            last_raised = p.raised;
+        assert_true(box_step(100, 0, 0));
+    }
 }
 
 /* The reference the planner must agree with: each scale found by a bisection of 10 halvings
@@ -444,6 +555,8 @@ int main(void)
         cmocka_unit_test_setup(test_random_commands_keep_every_invariant, setup),
         cmocka_unit_test_setup(test_a_step_cut_at_any_substep_sets_the_feet_down_in_place, setup),
         cmocka_unit_test_setup(test_random_walks_with_random_stops_keep_every_invariant, setup),
+        cmocka_unit_test_setup(test_the_obstacle_gait_is_a_box_step_over_the_bar, setup),
+        cmocka_unit_test_setup(test_an_obstacle_step_cut_at_any_substep_comes_down_in_place, setup),
         cmocka_unit_test_setup(test_the_probed_planner_gives_the_bisections_plans, setup),
         cmocka_unit_test_setup(test_reposition_brings_one_tripod_to_neutral, setup),
         cmocka_unit_test_setup(test_command_bytes_map_to_the_requested_motion, setup),

@@ -1,5 +1,6 @@
 /* IK against forward kinematics, the AX-12 conversion, the neutral stance the 2016 robot stood
- * with, and the leg regions: reachable everywhere at ground and swing height, never under the
+ * with, the stand-up's poses, and the leg regions: reachable everywhere at ground and swing
+ * height, and at every height of the obstacle gait's lift with its raised body, never under the
  * body, never in a neighbour's region. */
 #include <math.h>
 #include <setjmp.h>
@@ -12,6 +13,7 @@
 #include "ax12_units.h"
 #include "ik.h"
 #include "leg_region.h"
+#include "standup.h"
 
 static float dist3(foot3_t a, foot3_t b)
 {
@@ -99,19 +101,34 @@ static void test_neutral_stance_gets_the_goals_the_2016_robot_stood_with(void **
     }
 }
 
-static void test_standup_poses_are_reachable(void **state)
+/* every stand-up pose reachable with 0.1 rad to spare, each foot inside its leg region and no
+ * further from the body centre than its neutral foot, each pose lower than the one before (the body
+ * rises), the last the standard stance */
+static void test_standup_poses_fit_inside_the_standard_stance(void **state)
 {
-    const float heights[] = HW_STANDUP_HEIGHTS;
+    static leg_regions_t r;
+    foot3_t pose[LEGS];
+    float before = 0.0f;
     uint8_t leg, i;
     (void)state;
-    for (leg = 0; leg < LEGS; leg++)
-        for (i = 0; i <= HW_STANDUP_HEIGHTS_COUNT; i++) {
-            float yaw = leg_mount_yaw(leg);
-            foot3_t f = {HW_STANDUP_RADIUS * cosf(yaw), HW_STANDUP_RADIUS * sinf(yaw),
-                         i ? heights[i - 1] : HW_STANDUP_SIT_HEIGHT};
+    leg_regions_build(&r);
+    for (i = 0; i < STANDUP_POSES; i++) {
+        standup_pose(i, pose);
+        for (leg = 0; leg < LEGS; leg++) {
+            vec2_t p = vec2(pose[leg].x, pose[leg].y);
             joint_angles_t a;
-            assert_int_equal(ik_leg(leg, f, &a), IK_OK);
+            assert_int_equal(ik_leg(leg, pose[leg], &a), IK_OK);
+            assert_true(fabsf(a.femur) <= HW_JOINT_LIMIT - 0.1f && fabsf(a.tibia) <= HW_JOINT_LIMIT - 0.1f);
+            assert_true(leg_region_contains(&r, leg, p, 0.0f));
+            assert_true(vec2_len(vec2_add(leg_mount(leg), p)) <= vec2_len(vec2_add(leg_mount(leg), leg_neutral(leg))) + 1e-6f);
+            assert_true(i == 0 || pose[leg].h < before);
         }
+        before = pose[0].h;
+    }
+    for (leg = 0; leg < LEGS; leg++) {
+        assert_true(pose[leg].x == leg_neutral(leg).x && pose[leg].y == leg_neutral(leg).y);
+        assert_true(pose[leg].h == HW_GROUNDED_HEIGHT);
+    }
 }
 
 static const float footprint[][2] = {{0.12f, 0.06f}, {0.0f, 0.10f}, {-0.12f, 0.06f},
@@ -157,6 +174,42 @@ static void test_whole_region_is_reachable_outside_the_body_and_apart(void **sta
     assert_true(inside > 1000);
 }
 
+/* The obstacle gait's lift (a 5 cm bar and a margin): at the normal ground the knee (tibia at
+ * -pi/2) stops every leg short of it at neutral (3.8 cm up for the middle legs, 4.6 cm for the
+ * others, 3.2 cm at the region's inner edge); with the body HW_GAIT_OBSTACLE_BODY_RAISE higher the
+ * whole region reaches it, from the ground to the top. */
+static void test_the_obstacle_lift_is_reachable_over_the_region_with_the_body_raised(void **state)
+{
+    static leg_regions_t r;
+    const float ground = HW_GROUNDED_HEIGHT - HW_GAIT_OBSTACLE_BODY_RAISE;
+    uint8_t leg;
+    float x, y, h;
+    int inside = 0;
+    (void)state;
+    leg_regions_build(&r);
+    for (leg = 0; leg < LEGS; leg++) {
+        vec2_t n = leg_neutral(leg);
+        foot3_t high = {n.x, n.y, HW_GROUNDED_HEIGHT + HW_GAIT_OBSTACLE_LIFT_HEIGHT};
+        joint_angles_t a;
+        assert_int_equal(ik_leg(leg, high, &a), IK_JOINT_LIMIT);
+        for (x = -0.15f; x <= 0.15f; x += 0.004f)
+            for (y = -0.15f; y <= 0.15f; y += 0.004f) {
+                if (!leg_region_contains(&r, leg, vec2(x, y), 0.0f))
+                    continue;
+                inside++;
+                for (h = 0.0f; h < HW_GAIT_OBSTACLE_LIFT_HEIGHT; h += 0.0025f) {
+                    foot3_t f = {x, y, ground + h};
+                    assert_int_equal(ik_leg(leg, f, &a), IK_OK);
+                }
+                {
+                    foot3_t top = {x, y, ground + HW_GAIT_OBSTACLE_LIFT_HEIGHT};
+                    assert_int_equal(ik_leg(leg, top, &a), IK_OK);
+                }
+            }
+    }
+    assert_true(inside > 1000);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -164,8 +217,9 @@ int main(void)
         cmocka_unit_test(test_unreachable_and_nan_targets_are_refused),
         cmocka_unit_test(test_servo_conversion_is_1023_units_over_300_degrees),
         cmocka_unit_test(test_neutral_stance_gets_the_goals_the_2016_robot_stood_with),
-        cmocka_unit_test(test_standup_poses_are_reachable),
+        cmocka_unit_test(test_standup_poses_fit_inside_the_standard_stance),
         cmocka_unit_test(test_whole_region_is_reachable_outside_the_body_and_apart),
+        cmocka_unit_test(test_the_obstacle_lift_is_reachable_over_the_region_with_the_body_raised),
     };
     return cmocka_run_group_tests_name("motor_ik", tests, NULL, NULL);
 }

@@ -16,6 +16,7 @@
 #include "leg_region.h"
 #include "motor.h" /* must agree with hal_host_motor.h, the compiler checks it here */
 #include "motor_rig.h"
+#include "standup.h"
 
 #define PI_F 3.14159265f
 
@@ -39,7 +40,7 @@ static void test_boot_configures_scans_and_stands_at_neutral(void **state)
     assert_int_equal(rig.ccw_limit[1], 0x03);
     for (id = 1; id <= RIG_SERVOS; id++)
         assert_true(rig.reads[id] > 0); /* every ID polled, IDs 1..3 too */
-    assert_true(rig.sync_writes > 10);
+    assert_int_equal(rig.sync_writes, STANDUP_POSES); /* its last pose is the standard stance: no stance step */
     assert_int_equal(rig.bad_packets, 0);
     motor_foot_targets(feet);
     for (i = 0; i < 6; i++)
@@ -411,9 +412,23 @@ static float highest_foot_while_walking(void)
     return top;
 }
 
+static float lowest_foot(void)
+{
+    float feet[18], low = 1.0f;
+    int i;
+    motor_foot_targets(feet);
+    for (i = 0; i < 6; i++)
+        if (feet[3 * i + 2] < low)
+            low = feet[3 * i + 2];
+    return low;
+}
+
+/* the obstacle gait (0x06 on) from the next step on: the body raised, every swing at the full
+ * obstacle lift above the raised ground; off again, the normal swing and ground */
 static void test_obstacle_gait_lifts_the_feet_higher(void **state)
 {
-    const uint8_t on[] = {0x00, 0x1B, 0x01};
+    const uint8_t on[] = {0x00, 0x1B, 0x01}, off[] = {0x00, 0x18, 0x00};
+    const float ground = HW_GROUNDED_HEIGHT - HW_GAIT_OBSTACLE_BODY_RAISE;
     float normal, high;
     (void)state;
     rig_boot();
@@ -423,8 +438,54 @@ static void test_obstacle_gait_lifts_the_feet_higher(void **state)
     rig_spi(on, NULL, sizeof on);
     assert_int_equal(rig_spi_read1(), HW_RAW_ACK);
     high = highest_foot_while_walking();
-    assert_true(high > normal + 0.005f);
-    assert_true(high <= HW_GROUNDED_HEIGHT + HW_GAIT_OBSTACLE_LIFT_HEIGHT + 1e-5f);
+    assert_true(high == ground + HW_GAIT_OBSTACLE_LIFT_HEIGHT);
+    assert_true(lowest_foot() == ground);
+    rig_spi(off, NULL, sizeof off);
+    assert_int_equal(rig_spi_read1(), HW_RAW_ACK);
+    (void)highest_foot_while_walking(); /* the step under way ends in the obstacle gait */
+    assert_true(fabsf(highest_foot_while_walking() - normal) < 1e-5f);
+    assert_true(lowest_foot() == HW_GROUNDED_HEIGHT);
+}
+
+/* In the obstacle gait every servo gets a moving speed in proportion to its travel with each
+ * sub-step's goals (the commanded one for the furthest), so the joints of a rising foot arrive
+ * together and it rises straight; after it, one broadcast brings every servo back to the
+ * commanded speed. With servos that move at the speeds written to them. */
+static void test_obstacle_gait_moves_the_joints_in_step_and_gives_the_speed_back(void **state)
+{
+    const uint8_t on[] = {0x00, 0x1B, 0x01}, off[] = {0x00, 0x18, 0x00};
+    const int v = HW_SERVO_SPEED_DEFAULT;
+    int t, id, spread = 0;
+    (void)state;
+    rig_boot();
+    rig.ax12_speed = 1;
+    assert_true(rig_run_until_state("ready", 6000));
+    rig_spi(on, NULL, sizeof on);
+    assert_int_equal(rig_spi_read1(), HW_RAW_ACK);
+    for (t = 0; t < 3000; t++) {
+        int lo = 1023, hi = 0;
+        if (t % 100 == 0)
+            assert_true(rig_walk(100, 0, 0, 0));
+        rig_run_ms(1);
+        for (id = 1; id <= RIG_SERVOS; id++) {
+            assert_true(rig.speed[id] >= 1 && rig.speed[id] <= v);
+            if (rig.speed[id] < lo) lo = rig.speed[id];
+            if (rig.speed[id] > hi) hi = rig.speed[id];
+        }
+        if (hi == v && lo < hi)
+            spread++;
+    }
+    assert_true(spread > 1000);
+    assert_true(motor_step_count() >= 2);
+    rig_spi(off, NULL, sizeof off);
+    assert_int_equal(rig_spi_read1(), HW_RAW_ACK);
+    for (t = 0; t < 2000; t++) {
+        if (t % 100 == 0)
+            assert_true(rig_walk(100, 0, 0, 0));
+        rig_run_ms(1);
+    }
+    for (id = 1; id <= RIG_SERVOS; id++)
+        assert_int_equal(rig.speed[id], v);
 }
 
 static void test_restart_in_process_resets_everything(void **state)
@@ -454,6 +515,7 @@ int main(void)
         cmocka_unit_test(test_dead_bus_times_out_and_never_hangs),
         cmocka_unit_test(test_garbled_replies_are_counted),
         cmocka_unit_test(test_obstacle_gait_lifts_the_feet_higher),
+        cmocka_unit_test(test_obstacle_gait_moves_the_joints_in_step_and_gives_the_speed_back),
         cmocka_unit_test(test_restart_in_process_resets_everything),
     };
     return cmocka_run_group_tests_name("motor_loop", tests, NULL, NULL);

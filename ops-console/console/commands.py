@@ -7,7 +7,7 @@ from __future__ import annotations
 from hexwire import payload, schemas
 
 COMMANDS = {"walk": "cmd_walk", "mode": "mode_set", "neutral": "cmd_neutral", "servo_speed": "cmd_servo_speed",
-            "stop": "cmd_stop"}
+            "stop": "cmd_stop", "obstacle_gait": "cmd_obstacle_gait"}
 SET_BY_SERVER = ("stamp_ns", "seq", "source")
 MAX_BODY = 16 * 1024           # bytes of a command body; a longer one is refused unread (413)
 
@@ -30,8 +30,9 @@ def parse_request(body: bytes) -> dict:
 
 def build_command(request: dict, seq: int, stamp_ns: int) -> tuple[str, dict]:
     """A page command {"kind": "walk", "x": .., "y": .., "rotation": ..} (or "mode" with "auto",
-    "neutral", "servo_speed" with "speed", "stop" with "engaged") -> (key-table name, validated
-    message). Raises CommandError or schemas.MessageError naming what is wrong."""
+    "neutral", "servo_speed" with "speed", "stop" with "engaged", "obstacle_gait" with "engaged")
+    -> (key-table name, validated message). Raises CommandError or schemas.MessageError naming what
+    is wrong."""
     kind = request.get("kind")
     if not isinstance(kind, str) or kind not in COMMANDS:
         raise CommandError(f"unknown command kind {kind!r}: expected one of {', '.join(COMMANDS)}")

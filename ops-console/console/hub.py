@@ -19,19 +19,20 @@ from hexwire.roles import refusal, role_of_priority
 
 log = logging.getLogger("hexwire.ops")
 
-SUBSCRIBED = ("sensor_ranges", "sensor_corridor", "mode", "cmd_walk", "brain_decision", "brain_regulation",
-              "edge_stats", "motor_status", "motor_debug", "sim_truth")
+SUBSCRIBED = ("sensor_ranges", "sensor_ground", "sensor_corridor", "mode", "cmd_walk", "brain_decision",
+              "brain_regulation", "edge_stats", "motor_status", "motor_debug", "sim_truth")
 # Fast streams reach the page at most every RATE_LIMIT_S (the latest sample wins); the others
 # (decisions, debug text, mode changes, stats) are events and all of them go through.
-RATE_LIMITED = frozenset({"sensor_ranges", "sensor_corridor", "cmd_walk", "brain_regulation", "motor_status", "sim_truth"})
+RATE_LIMITED = frozenset({"sensor_ranges", "sensor_ground", "sensor_corridor", "cmd_walk", "brain_regulation",
+                          "motor_status", "sim_truth"})
 RATE_LIMIT_S = 0.04
 CLIENT_QUEUE = 1000
 INBOX_MAX = 20_000             # samples waiting for the pump; beyond, new ones are dropped and counted
 MAX_EVENT_STREAMS = 16         # open /api/events streams at once; more are answered 503
 # Messages stamped with the robot's (the edge's) clock: the first one the console receives is the
 # origin of the page's run time (with `hexwire run`, the start of the run)
-ROBOT_CLOCK = frozenset({"sensor_ranges", "sensor_corridor", "mode", "edge_stats", "motor_status", "motor_debug",
-                         "brain_decision", "brain_regulation"})
+ROBOT_CLOCK = frozenset({"sensor_ranges", "sensor_ground", "sensor_corridor", "mode", "edge_stats", "motor_status",
+                         "motor_debug", "brain_decision", "brain_regulation"})
 # what the console shows of the edge's inputs: a command the edge refuses by its sender's role
 # (an observer's walk, an operator claiming the brain's source) is counted, never shown in force
 EDGE_INPUTS = frozenset({"cmd_walk"})

@@ -19,7 +19,8 @@ from hexwire import schemas
 
 LOST_AFTER_S = schemas.robot()["edge"]["deadman_ms"] / 1000
 # what the edge publishes: a sample of any of these says the robot side is reachable
-ROBOT_SIDE = frozenset({"sensor_ranges", "sensor_corridor", "mode", "edge_stats", "motor_status", "motor_debug"})
+ROBOT_SIDE = frozenset({"sensor_ranges", "sensor_ground", "sensor_corridor", "mode", "edge_stats", "motor_status",
+                        "motor_debug"})
 RTT_STALE_S = 3.0      # a round trip measured longer ago than this is no longer shown as the link's
 
 

@@ -49,11 +49,13 @@ def _pick(msg: dict, fields) -> dict:
 
 SHOWN = {  # the fields of each message the page shows
     "sensor_ranges": RANGE_FIELDS,
+    "sensor_ground": ("height_m", "ahead_m", "unit"),
     "sim_truth": ("x", "y", "heading", "collisions", "exited"),
     "brain_regulation": ("offset_m", "heading_rad", "offset_terms", "heading_terms", "command"),
     "brain_decision": ("decision", "reason", "tile", "facing"),
     "cmd_walk": ("x", "y", "rotation", "source"),
-    "mode": ("auto", "stopped", "reason"),
+    "cmd_obstacle_gait": ("engaged", "source"),
+    "mode": ("auto", "stopped", "reason", "obstacle_gait"),
 }
 
 
@@ -137,7 +139,7 @@ class Recordings:
         for r in recording.records:
             if r.message is None or r.name not in SHOWN or (robot and r.robot != robot):
                 continue
-            if r.name == "cmd_walk" and not replay.is_brain_output(r):
+            if r.name in replay.SOURCED and not replay.is_brain_output(r):
                 continue
             recorded[r.name].append([t(r.log_time_ns), _pick(r.message, SHOWN[r.name])])
         result = replay.run(recording)

@@ -57,8 +57,8 @@ _JSON_TYPE = re.compile(r"application/json\s*(;.*)?", re.IGNORECASE)
 
 
 class DroppedByEdge(CommandError):
-    """A command the edge would drop in the mode in force (a console servo speed in auto): refused
-    here, so the page never shows it as sent."""
+    """A command the edge would drop in the mode in force (a console servo speed or obstacle gait in
+    auto, an obstacle gait while the Stop is engaged): refused here, so the page never shows it as sent."""
 
 
 class Console:
@@ -107,14 +107,22 @@ class Console:
             self.hub.link.rtt(time.monotonic(), rtt, "the brain (params/brain)", error)
 
     def _check_edge_takes(self, kind) -> None:
-        if kind == "servo_speed" and (self.hub.latest.get("mode") or {}).get("auto") is True:
+        mode = self.hub.latest.get("mode") or {}
+        if kind == "servo_speed" and mode.get("auto") is True:
             raise DroppedByEdge("cmd_servo_speed: in auto mode the brain owns the servo speed and the edge drops a "
                                 "console's: switch to Manual to set it")
+        if kind == "obstacle_gait" and mode.get("stopped") is True:
+            raise DroppedByEdge("cmd_obstacle_gait: the Stop is engaged and the edge holds the gait as it is: "
+                                "release the Stop first")
+        if kind == "obstacle_gait" and mode.get("auto") is True:
+            raise DroppedByEdge("cmd_obstacle_gait: in auto mode the brain commands the obstacle gait and the edge "
+                                "drops a console's: switch to Manual to set it")
 
     def _stamp(self, kind, request: dict) -> int:
         """The edge's clock now as estimated from its samples (edgeclock.py): the edge judges a walk's
-        freshness by it. Before any edge sample, a moving walk cannot be stamped and is refused; the
-        other commands (a Stop above all) go out with this machine's clock."""
+        freshness by it (and an obstacle gait's). Before any edge sample, a moving walk or an obstacle
+        gait cannot be stamped and is refused; the other commands (a Stop above all) go out with this
+        machine's clock."""
         local = time.monotonic_ns()
         edge = self.hub.edge_clock.now(local)
         if edge is not None:
@@ -123,6 +131,10 @@ class Console:
             raise CommandError("cmd_walk: no sample from the robot's edge in the last "
                                f"{self.hub.edge_clock.window_ns / 1e9:g} s, so the walk cannot carry the edge's "
                                "time and the edge would refuse it: is the robot up and reachable?")
+        if kind == "obstacle_gait":  # judged by its age as a walk is, whichever way it goes
+            raise CommandError("cmd_obstacle_gait: no sample from the robot's edge in the last "
+                               f"{self.hub.edge_clock.window_ns / 1e9:g} s, so it cannot carry the edge's time and "
+                               "the edge would refuse it: is the robot up and reachable?")
         return local
 
     def command(self, request: dict) -> tuple[str, dict]:

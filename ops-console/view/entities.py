@@ -37,6 +37,11 @@ def _ranges(m: dict) -> list[Item]:
     return [i for k in RANGES for i in _scalar(f"ranges/{k}", measured(k, m.get(k)))]
 
 
+def _ground(m: dict) -> list[Item]:
+    """The ground ahead (sensor/ground): its height above the floor, m; null (unknown) is a gap."""
+    return _scalar("ground/height_m", m.get("height_m"))
+
+
 def _regulation(m: dict) -> list[Item]:
     items = _scalar("regulation/offset_m", m.get("offset_m")) + _scalar("regulation/heading_rad", m.get("heading_rad"))
     for loop in ("offset", "heading"):
@@ -66,7 +71,16 @@ def _decision(m: dict) -> list[Item]:
 
 
 def _mode(m: dict) -> list[Item]:
-    return [Item("log/mode", "text", ("INFO", f"{'auto' if m['auto'] else 'manual'}: {m['reason']}"))]
+    items = [Item("log/mode", "text", ("INFO", f"{'auto' if m['auto'] else 'manual'}: {m['reason']}"))]
+    if isinstance(m.get("obstacle_gait"), bool):  # the gait in force, 1 on; absent in older recordings
+        items.append(Item("gait/obstacle", "scalar", float(m["obstacle_gait"])))
+    return items
+
+
+def _obstacle_gait(m: dict) -> list[Item]:
+    """An ask for the obstacle gait (the gait in force is the mode's)."""
+    return [Item("log/obstacle_gait", "text", ("INFO", f"obstacle gait {'on' if m['engaged'] else 'off'} asked by the "
+                                                         f"{m['source']}"))]
 
 
 def _motor_debug(m: dict) -> list[Item]:
@@ -93,8 +107,10 @@ def _truth(m: dict) -> list[Item]:
 
 SHOWN = {
     "sensor_ranges": _ranges,
+    "sensor_ground": _ground,
     "brain_regulation": _regulation,
     "cmd_walk": _walk,
+    "cmd_obstacle_gait": _obstacle_gait,
     "brain_decision": _decision,
     "mode": _mode,
     "motor_debug": _motor_debug,

@@ -41,6 +41,8 @@ def register(sub) -> None:
                    help="the brain on the far side of a WiFi link: each message to it and each command from it "
                    "waits MS milliseconds, +- the jitter (uniform, from --seed), in order (e.g. 150+-100, a "
                    "congested WiFi; the link rig's profiles, tests/link_rig/)")
+    s.add_argument("--no-obstacle-gait", action="store_true", help="the brain never engages the obstacle gait "
+                   "(it walks into a bar as onto a flat floor: the summary's obstacle_contacts show the bars are real)")
     s.add_argument("--json", action="store_true", help="print the summary as JSON")
     s.add_argument("--record", metavar="FILE", help="also write every message of the run to this MCAP file, "
                    "log time = simulated time (how the golden recordings in recordings/ are made)")
@@ -60,6 +62,8 @@ def run_scenario(args) -> int:
         return fail(args.command, f"--timeout {args.timeout}: must be a positive number of seconds")
     try:
         p = params.load(args.params)
+        if args.no_obstacle_gait:
+            p = params.forbid_obstacle_gait(p)
         known = mapfile.load(args.map) if args.map else None
         maze = load_maze(args.maze)
         world = world_options(args, maze)

@@ -23,7 +23,7 @@ from hexwire.sim.scenario.link import Link
 from hexwire.sim.simulator import Simulator
 
 BRAIN_INPUTS = ("sensor_ranges", "motor_status", "mode")
-EDGE_TAKES = ("cmd_walk", "cmd_servo_speed")   # the brain's outputs the edge takes
+EDGE_TAKES = ("cmd_walk", "cmd_servo_speed", "cmd_obstacle_gait")   # the brain's outputs the edge takes
 BOOT_S = 2.0          # the motor unit stands up before the start button is pressed
 # Sensor polls per second: the live edge's default schedule (robot.json edge.poll_schedules), so a
 # scenario sees what the live brain sees.
@@ -57,6 +57,25 @@ class Result:
     @property
     def real_time_factor(self) -> float:
         return self.summary["sim_time_s"] / self.wall_s if self.wall_s > 0 else float("inf")
+
+
+class GaitTime:
+    """Simulated time with the obstacle gait in force, from the edge's mode messages."""
+
+    def __init__(self):
+        self.on_since: int | None = None
+        self.done_ns = 0
+
+    def mode(self, now_ns: int, msg: dict) -> None:
+        on = bool(msg.get("obstacle_gait", False))
+        if on and self.on_since is None:
+            self.on_since = now_ns
+        elif not on and self.on_since is not None:
+            self.done_ns += now_ns - self.on_since
+            self.on_since = None
+
+    def total_s(self, now_ns: int) -> float:
+        return (self.done_ns + (now_ns - self.on_since if self.on_since is not None else 0)) / 1e9
 
 
 def _brain_step(brain, name: str, payload: dict, to_edge: list, result: Result, on_message):
@@ -107,6 +126,7 @@ def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.
     # sim/truth for on_message (recordings, viewers) at the rate `hexwire sim` publishes it
     truth_period_ns, truth_seq, truth_due = int(1e9 / float(schemas.robot()["sim"]["truth_hz"])), 0, 0
     progress_due = 0
+    gait = GaitTime()
     tile = sim.maze.cell_at(sim.body.x, sim.body.y)
     if tile is not None:
         result.cells_visited.add(tile)
@@ -131,6 +151,8 @@ def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.
             name = schemas.schema_name_of(match[0]) if match else None
             if on_message is not None and name is not None:
                 on_message(name, item.payload)
+            if name == "mode":
+                gait.mode(now, item.payload)
             if name not in BRAIN_INPUTS:
                 continue
             if link is not None:
@@ -157,6 +179,7 @@ def run(maze, seed: int = 0, params: dict | None = None, timeout_s: float = 900.
             arrives = link.next_ns() if link is not None else None
             clock.wait_until(max(wake if arrives is None else min(wake, arrives), now + 1))
     result.summary = sim.summary()
+    result.summary["obstacle_gait_s"] = round(gait.total_s(clock.now_ns()), 3)
     result.tile_map = brain.tile_map
     if save_map is not None:
         mapfile.save(save_map, brain.tile_map, sim.maze.tile, maze=sim.maze.name)

@@ -1,5 +1,5 @@
 // hexwire ops console: rolling charts (uPlot, vendored in web/ with its licence) of the ranges, the
-// regulation, the bus use and the poll rates. The x axis is run time (s, from each message's
+// ground ahead, the regulation, the bus use and the poll rates. The x axis is run time (s, from each message's
 // stamp_ns); the window is the last WINDOW_S, redrawn at most every REDRAW_MS; BUFFER_S are kept,
 // so Pause freezes the window and the slider scrolls back through them. A null reading is a gap,
 // never a zero. Loaded after console.js (telemetryListeners, runTime, $).
@@ -64,6 +64,7 @@ const chartState = { replay: null, paused: false, pausedAt: null, latest: null, 
 
 function makeCharts() {
   charts.ranges = new Rolling($("chart-ranges"), RANGES.map(([, label]) => label), (m) => RANGES.map(([name]) => rangeOf(name, m[name])));
+  charts.ground = new Rolling($("chart-ground"), ["height (m)"], (m) => [m.height_m]);
   charts.errors = new Rolling($("chart-errors"), ["offset (m)", "heading (rad)"], (m) => [m.offset_m, m.heading_rad]);
   charts.terms = new Rolling($("chart-terms"),
     [...PID_TERMS.map((t) => `offset ${t}`), ...PID_TERMS.map((t) => `heading ${t}`)],
@@ -75,7 +76,7 @@ function makeCharts() {
   charts.poll = new Rolling($("chart-poll"), ["motor", "sensor"], (m) => ["motor", "sensor"].map((u) => m.poll_hz && m.poll_hz[u]));
 }
 
-const FEEDS = { sensor_ranges: ["ranges"], brain_regulation: ["errors", "terms", "commands"], edge_stats: ["bus", "poll"] };
+const FEEDS = { sensor_ranges: ["ranges"], sensor_ground: ["ground"], brain_regulation: ["errors", "terms", "commands"], edge_stats: ["bus", "poll"] };
 telemetryListeners.push((name, msg) => {
   const targets = FEEDS[name];
   if (chartState.replay) return;

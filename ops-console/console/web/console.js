@@ -14,6 +14,8 @@ const PAD_STOP_BUTTON = 1;     // standard mapping: the right face button (B / c
 const SERVER_SILENT_MS = 1000; // the server sends the link's health every 250 ms: a second without any event is a lost server
 const PING_MS = 1000;          // the page's round trip to the console server is measured this often
 const KEYS = { w: { x: 1 }, s: { x: -1 }, a: { y: 1 }, d: { y: -1 }, q: { rotation: 1 }, e: { rotation: -1 } };
+const GAIT_KEY = "o";          // toggles the obstacle gait (cmd/obstacle_gait), as its button does
+const GAIT_TITLE = "obstacle gait on or off (O), as the commander in manual mode: the feet lift high enough to step over a bar";
 const RANGES = [  // name, label, full scale of the bar (m)
   ["ir_down", "IR down", 0.3], ["ir_fl", "IR front-left", 1.5], ["ir_bl", "IR back-left", 1.5],
   ["ir_fr", "IR front-right", 1.5], ["ir_br", "IR back-right", 1.5], ["lidar", "LIDAR", 5.0]];
@@ -76,6 +78,7 @@ function describe(name, m) {
   if (name === "mode_set") return `mode ${m.auto ? "auto" : "manual"} asked`;
   if (name === "cmd_servo_speed") return `servo speed ${m.speed}`;
   if (name === "cmd_stop") return m.engaged ? "Stop engaged" : "Stop released";
+  if (name === "cmd_obstacle_gait") return `obstacle gait ${m.engaged ? "on" : "off"} asked`;
   return name.replace("cmd_", "");
 }
 
@@ -160,10 +163,32 @@ function press(key) {
 }
 function release(key) { if (state.held.delete(key)) drive(); }
 
+// The obstacle gait: the commander of manual mode asks for the opposite of the gait in force that
+// the edge's mode message reports (what the motor unit last ACKed); the edge takes it by cmd/walk's rules.
+function gaitBlocked() {
+  return state.readonly ? READONLY_BLOCKED : state.replay ? REPLAY_BLOCKED
+    : state.stopped ? "The Stop is engaged: the edge holds the obstacle gait as it is. Release it first."
+    : state.auto === true ? "Auto mode: the brain commands the obstacle gait. Switch to Manual to set it." : "";
+}
+function toggleGait() {
+  const blocked = gaitBlocked();
+  if (blocked) { $("drive-hint").textContent = blocked; return; }
+  send({ kind: "obstacle_gait", engaged: !(state.lastMode && state.lastMode.obstacle_gait === true) });
+}
+function renderGait(m) {
+  const known = typeof m.obstacle_gait === "boolean";
+  $("gait-in-force").textContent = !known ? "not reported by this edge" : m.obstacle_gait ? "ON (feet lift high)" : "off";
+  $("btn-obstacle").classList.toggle("on", known && m.obstacle_gait);
+  const blocked = gaitBlocked();
+  $("btn-obstacle").disabled = Boolean(blocked);
+  $("btn-obstacle").title = blocked || GAIT_TITLE;
+}
+
 document.addEventListener("keydown", (ev) => {
   if (ev.target instanceof HTMLInputElement || ev.ctrlKey || ev.metaKey || ev.altKey) return;
   const key = ev.key.toLowerCase();
   if (key === " ") { ev.preventDefault(); if (!ev.repeat) stopLatch(); } else if (key in KEYS) { ev.preventDefault(); press(key); }
+  else if (key === GAIT_KEY) { ev.preventDefault(); if (!ev.repeat) toggleGait(); }
 });
 document.addEventListener("keyup", (ev) => {
   const key = ev.key.toLowerCase();
@@ -229,6 +254,7 @@ $("btn-auto").onclick = () => {
 };
 $("btn-manual").onclick = () => send({ kind: "mode", auto: false });
 $("btn-neutral").onclick = () => send({ kind: "neutral" });
+$("btn-obstacle").onclick = toggleGait;
 $("speed").oninput = () => { state.speedEdited = true; };
 $("btn-speed").onclick = () => {
   const text = $("speed").value.trim();
@@ -257,6 +283,11 @@ const show = {
       $(`bar-${name}`).firstChild.style.width = v === null ? "0" : `${Math.min(100, (100 * v) / full)}%`;
     }
   },
+  sensor_ground(m) {  // the ground ahead (requirement 18): null is the down IR out of range, unknown, never 0
+    const known = typeof m.height_m === "number";
+    $("ground").textContent = known ? `${m.height_m.toFixed(3)} ${m.unit} above the floor` : "unknown (down IR out of range)";
+    $("ground-ahead").textContent = known && typeof m.ahead_m === "number" ? `${m.ahead_m.toFixed(2)} ${m.unit} ahead of the body centre` : "";
+  },
   mode(m) {
     state.lastMode = m;
     state.auto = m.auto;
@@ -269,9 +300,10 @@ const show = {
     $("btn-manual").classList.toggle("on", !m.auto);
     $("mode-reason").textContent = m.reason;
     renderSpeed(m);
+    renderGait(m);
     if ((m.auto || m.stopped) && state.held.size) { state.held.clear(); drive(); }
     $("drive-hint").textContent = state.readonly ? READONLY_BLOCKED : m.stopped ? "The Stop is engaged: the edge ignores every walk. Release it first."
-      : m.auto ? "Auto mode: the brain drives; Space or Stop stops it." : "Hold W/S, A/D, Q/E (or a pad button) to walk; Space stops (latched).";
+      : m.auto ? "Auto mode: the brain drives; Space or Stop stops it." : "Hold W/S, A/D, Q/E (or a pad button) to walk; O turns the obstacle gait on or off; Space stops (latched).";
     renderStop();
     renderNodes();  // without the edge's token the mode is unknown, whatever its last message said
   },
@@ -436,6 +468,8 @@ function renderNodes() {
   const unknown = !server ? "console server unreachable" : !edgeUp ? "edge gone" : lost ? "robot link lost" : "";
   if (unknown && (state.auto !== undefined || !server)) {
     $("mode-chip").textContent = `mode unknown (${unknown})`;
+    $("gait-in-force").textContent = `unknown (${unknown})`;
+    $("btn-obstacle").classList.remove("on");
     $("mode-chip").className = "chip gone";
     const silent = lost ? `no sample from the robot for ${link.newest_age_s.toFixed(1)} s` : "";
     $("mode-reason").textContent = !server ? "the console server does not answer: nothing on this page is live"

@@ -44,7 +44,7 @@ function setMode(replaying) {
     chartState.latest = null;
     state.trail = [];
     $("trail").setAttribute("points", "");
-    $("drive-hint").textContent = "Hold W/S, A/D, Q/E (or a pad button) to walk; Space stops (latched).";
+    $("drive-hint").textContent = "Hold W/S, A/D, Q/E (or a pad button) to walk; O turns the obstacle gait on or off; Space stops (latched).";
     if (state.lastMode) show.mode(state.lastMode);
   }
 }
@@ -100,6 +100,7 @@ async function openRecording(name) {
 function loadCharts(d) {
   for (const c of Object.values(charts)) c.cols = c.cols.map(() => []);
   for (const [t, m] of d.series.sensor_ranges) charts.ranges.add(t, charts.ranges.extract(m));
+  for (const [t, m] of d.series.sensor_ground) charts.ground.add(t, charts.ground.extract(m));
   for (const [t, m] of d.series.brain_regulation) for (const c of ["errors", "terms", "commands"]) charts[c].add(t, charts[c].extract(m));
   // recorded and recomputed side by side: one time axis, each series where it has a sample
   const rows = [];
@@ -131,8 +132,11 @@ function render(t) {
   const d = replay.doc, s = d.series, rc = d.recomputed;
   const ranges = at(s.sensor_ranges, t);
   if (ranges) show.sensor_ranges(ranges);
+  const ground = at(s.sensor_ground, t);
+  if (ground) show.sensor_ground(ground);
   const mode = at(s.mode, t);
-  if (mode) $("mode-reason").textContent = `recorded mode: ${mode.stopped ? "stopped" : mode.auto ? "auto" : "manual"} (${mode.reason})`;
+  if (mode) $("mode-reason").textContent = `recorded mode: ${mode.stopped ? "stopped" : mode.auto ? "auto" : "manual"} (${mode.reason})` +
+    (typeof mode.obstacle_gait === "boolean" ? `, obstacle gait ${mode.obstacle_gait ? "on" : "off"}` : "");
   const k = lastAt(s.sim_truth, t);
   if (k >= 0) {
     const m = s.sim_truth[k][1];

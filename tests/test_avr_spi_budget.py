@@ -191,11 +191,16 @@ def test_the_simulators_wire_answers_as_the_host_build(unit):
     """The same transactions through the simulator in both builds, at 25 kHz back to back: the AVR
     images under simavr with the SPI master at the wire's clock (MISO sampled at each byte's first
     edge, a late load goes out wrong) give byte for byte what the host builds give, once both have
-    booted (the AVR image takes real time to, so the first LIDAR pulses come before it listens)."""
+    booted (the AVR image takes real time to, so the first LIDAR pulses come before it listens) and
+    the robot has stood up (the down IR reads the body's height changing until then)."""
     sims = {fw: Simulator(MAZES / "corridor.maze", firmware=fw) for fw in ("host", "avr")}
     got: dict[str, list[bytes]] = {fw: [] for fw in sims}
     for fw, sim in sims.items():
-        sim.advance(0.2)
+        # the two units sample the ADC at their own times: with the IRs' noise, on the down IR's
+        # shallow stretch of its curve, each would filter other samples; this compares the wires
+        for ir in sim.ir:
+            ir.curve.noise = 0.0
+        sim.advance(3.0)  # past the stand-up: the body, and so the down IR, still
         for _, mosi, _ in transactions():
             sim.advance(QUIET_US * 1e-6)
             got[fw].append(sim.spi_transfer(unit, 25_000, bytes(mosi)))

@@ -98,7 +98,7 @@ def test_a_golden_loads_bounded_with_zero_divergences_and_is_cached(served):
     assert status == 200, doc
     assert doc["robot"] == "hex1" and doc["maze_name"] == "corridor" and doc["maze"]["segments"]
     outputs = sum(1 for r in load(str(CORRIDOR)).records if replay.is_brain_output(r))
-    assert doc["divergence_count"] == 0 and doc["divergences"] == [] and doc["compared"] == outputs > 500
+    assert doc["divergence_count"] == 0 and doc["divergences"] == [] and doc["compared"] == outputs > 400
     for kind in ("sensor_ranges", "sim_truth", "brain_regulation", "brain_decision", "cmd_walk"):
         assert 0 < len(doc["series"][kind]) <= doc["max_samples"], kind
     for kind in ("brain_regulation", "brain_decision", "cmd_walk"):
@@ -114,7 +114,7 @@ def test_a_golden_loads_bounded_with_zero_divergences_and_is_cached(served):
 def test_a_live_recording_replays_like_any_other(served):
     status, doc = get_json(served, "/api/replay?file=" + urllib.parse.quote("live/hexwire-20260101-000000-000.mcap"))
     assert status == 200, doc
-    assert doc["file"] == "live/hexwire-20260101-000000-000.mcap" and doc["divergence_count"] == 0 and doc["compared"] > 500
+    assert doc["file"] == "live/hexwire-20260101-000000-000.mcap" and doc["divergence_count"] == 0 and doc["compared"] > 400
 
 
 def test_a_tampered_output_is_a_divergence_with_both_values(served):

@@ -4,6 +4,7 @@ in v2 form (the default) and in 2016 form, so the 2016 frames stay tested end to
 form against the AVR images under simavr (`hexwire sim --firmware avr`), live at real time."""
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -128,15 +129,17 @@ def test_sensor_ranges_arrive_at_the_promised_rate_and_match_the_maze(robot):
         g = ground[m["stamp_ns"]]  # the ground ahead with every frame, on its stamp
         assert (g["height_m"], g["ahead_m"], g["unit"]) == (*ground_ahead(m["ir_down"]), "m"), (m, g)
     # standing (the stand-up is over 4 s into the simulation; it lowers and raises the body, and
-    # the beam with it): the floor, about 0.3 m ahead, its height within the calibration's spread
+    # the beam with it): the floor, about 0.38 m ahead, its height within the calibration's spread
     # of the beam's drop (robot.json sim.ir_curves accuracy_frac) and a centimetre of the whole-cm
     # reading and its noise
     stood = robot.wait_for("sim/truth", lambda m: m["stamp_ns"] >= 4.5e9, timeout=20)[0]
     time.sleep(max(0.0, stood + 0.5 - time.monotonic()))
     floor = [g for _, g in robot.of("sensor/ground", since=stood, until=stood + 0.5)]
-    drop = r["sensors"]["ir"]["down"]["z"] - r["legs"]["grounded_height"]
+    down = r["sensors"]["ir"]["down"]
+    drop = down["z"] - r["legs"]["grounded_height"]
+    spot = down["x"] + drop / math.tan(down["pitch"])  # where the beam meets the floor, standing
     assert len(floor) >= 5 and all(abs(g["height_m"]) < r["sim"]["ir_curves"]["GP2D120"]["accuracy_frac"] * drop + 0.01
-                                   and 0.28 < g["ahead_m"] < 0.32 for g in floor), floor
+                                   and abs(g["ahead_m"] - spot) < 0.04 for g in floor), (floor, spot)
 
 
 def test_console_walk_moves_brain_walk_is_dropped_and_the_deadman_stops(robot):

@@ -22,19 +22,29 @@ function renderParams() {
     if (f.group !== group) { group = f.group; rowsHtml.push(`<tr><th colspan="3">${escapeHtml(group)}</th></tr>`); }
     const v = paramsState.inForce ? paramsState.inForce[f.group][f.field] : "";
     const min = f.minimum ?? f.exclusive_minimum, max = f.maximum ?? f.exclusive_maximum;
+    const input = f.type === "boolean"
+      ? `<input id="${inputId(f)}" type="checkbox"${v === true ? " checked" : ""}>`
+      : `<input id="${inputId(f)}" type="number" step="${f.type === "integer" ? 1 : "any"}"` +
+        `${min !== null && min !== undefined ? ` min="${min}"` : ""}${max !== null && max !== undefined ? ` max="${max}"` : ""} value="${v}">`;
     rowsHtml.push(`<tr title="${escapeHtml(f.description)}"><td class="name">${escapeHtml(f.field)}</td>` +
-      `<td><input id="${inputId(f)}" type="number" step="${f.type === "integer" ? 1 : "any"}"` +
-      `${min !== null && min !== undefined ? ` min="${min}"` : ""}${max !== null && max !== undefined ? ` max="${max}"` : ""} value="${v}"></td>` +
-      `<td class="muted range">${escapeHtml(bounds(f))}</td></tr>`);
+      `<td>${input}</td><td class="muted range">${escapeHtml(f.type === "boolean" ? "on / off" : bounds(f))}</td></tr>`);
   }
   $("params").innerHTML = rowsHtml.join("");
-  for (const f of paramsState.fields) $(inputId(f)).addEventListener("input", markChanged);
+  for (const f of paramsState.fields) $(inputId(f)).addEventListener(f.type === "boolean" ? "change" : "input", markChanged);
+}
+
+// what the page's input for f holds: a boolean's checkbox, else the number typed (anything else as
+// text: the server says why)
+function inputValue(f) {
+  const el = $(inputId(f));
+  if (f.type === "boolean") return el.checked;
+  const text = el.value.trim();
+  return /^-?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$/.test(text) ? Number(text) : text;
 }
 
 function markChanged() {
   for (const f of paramsState.fields) {
-    const el = $(inputId(f));
-    el.classList.toggle("changed", paramsState.inForce !== null && Number(el.value) !== paramsState.inForce[f.group][f.field]);
+    $(inputId(f)).classList.toggle("changed", paramsState.inForce !== null && inputValue(f) !== paramsState.inForce[f.group][f.field]);
   }
 }
 
@@ -62,9 +72,8 @@ async function loadParams() {
 function change() {
   const out = {};
   for (const f of paramsState.fields) {
-    const text = $(inputId(f)).value.trim();
     const old = paramsState.inForce ? paramsState.inForce[f.group][f.field] : undefined;
-    const v = /^-?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$/.test(text) ? Number(text) : text;  // anything else: the server says why
+    const v = inputValue(f);
     if (v === old) continue;
     (out[f.group] = out[f.group] || {})[f.field] = v;
   }

@@ -115,8 +115,8 @@ class ServedConsole:
         conn.close()
         return out
 
-    def get(self, path: str, headers: dict | None = None) -> tuple[int, str, bytes]:
-        conn = http.client.HTTPConnection("127.0.0.1", self.port, timeout=5)
+    def get(self, path: str, headers: dict | None = None, timeout: float = 5.0) -> tuple[int, str, bytes]:
+        conn = http.client.HTTPConnection("127.0.0.1", self.port, timeout=timeout)
         conn.request("GET", path, headers=headers or {})
         r = conn.getresponse()
         out = (r.status, r.getheader("Content-Type"), r.read())

@@ -18,6 +18,7 @@ from hexwire import payload, schemas
 from hexwire.cli import main
 from hexwire.ops.console import hub as hub_mod
 from hexwire.ops.console import server as server_mod
+from hexwire.ops.console.params import ANALYSE_TIMEOUT_S
 from hexwire.record.recording import load
 
 from console_helpers import MAZES, EventStream, Robotside, ServedConsole, ranges, read_response
@@ -698,7 +699,7 @@ def test_without_a_brain_params_says_so(rig):
 
 def test_tune_gives_the_step_response_of_the_gains_in_force(rig, brain):
     _, served = rig
-    status, _, body = served.get("/api/tune")
+    status, _, body = served.get("/api/tune", timeout=ANALYSE_TIMEOUT_S + 5)  # it runs `hexwire tune analyse`
     answer = json.loads(body)
     assert status == 200, answer
     assert set(answer["figures"]) == {"offset", "heading"} and answer["figures"]["heading"]["stable"] is True

@@ -49,13 +49,22 @@ $("error-close").onclick = () => { $("error").hidden = true; };
 // several threads, so a repeat sent just before a stop could otherwise overtake it and keep the
 // robot walking until the edge's deadman.
 let lastSend = Promise.resolve();
+// A walk waiting behind the command in flight: a newer walk takes its place, so a slow answer never
+// lets an old walk (the stick already released) reach the edge late with a fresh stamp.
+let queuedWalk = null;
 function send(cmd) {
   if (state.readonly) { $("drive-hint").textContent = READONLY_BLOCKED; return Promise.resolve(false); }
   if (state.replay && cmd.kind !== "stop") { $("drive-hint").textContent = REPLAY_BLOCKED; return Promise.resolve(false); }
+  if (cmd.kind === "walk" && queuedWalk) { queuedWalk.cmd = cmd; return queuedWalk.promise; }
   state.inflight++;
-  const next = lastSend.then(() => post(cmd));
-  lastSend = next.catch(() => {});
-  return next;
+  const slot = { cmd };
+  if (cmd.kind === "walk") queuedWalk = slot;
+  slot.promise = lastSend.then(() => {
+    if (queuedWalk === slot) queuedWalk = null;
+    return post(slot.cmd);
+  });
+  lastSend = slot.promise.catch(() => {});
+  return slot.promise;
 }
 
 async function post(cmd) {

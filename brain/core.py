@@ -220,10 +220,10 @@ def _on_mode(s: BrainState, msg: dict, out: _Out) -> BrainState:
     if s.gait_on:
         # handed the robot with the gait on (the console was crossing a bar): keep it on until the
         # robot has walked the span of its feet
-        margin = s.params["motion"]["obstacle_margin_m"]
-        fresh = replace(fresh, crossing=obstacle.Crossing("cross", obstacle.span_m(s.geo, margin), stamp))
+        span = obstacle.span_m(s.geo, s.params["motion"]["obstacle_margin_m"])
+        fresh = replace(fresh, crossing=obstacle.Crossing("cross", span, stamp))
         _decision(out, fresh, stamp, "engage_obstacle_gait", "the obstacle gait is on entering auto: keeping it on "
-                  f"for the next {obstacle.span_m(s.geo, margin):.2f} m", placed=False)
+                  f"for the next {span:.2f} m", placed=False)
     out.add("cmd_servo_speed", stamp, {"speed": s.params["motion"]["servo_speed"], "source": "brain"})
     return replace(fresh, phase="align", since_ns=stamp, align=Align(stage="settle", since_ns=stamp))
 

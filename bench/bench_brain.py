@@ -11,13 +11,17 @@ standing up where it was put, before the brain started), and the totals. Prints 
 fails on a slow machine.
 
     .venv/bin/python bench/bench_brain.py [--set full|small] [--sizes 3 4 5 6 7 8] [--seeds 0 1 2] \\
-        [--loops 0 3] [--jobs 2] [--sensor-hz 50] [--second-run] [--tile-graph]
+        [--loops 0 3] [--params shipped FILE ...] [--jobs 2] [--sensor-hz 50] [--second-run] [--tile-graph]
 
 `--second-run`: after each run, a second one through the simulator from the same start (the same
 pose and slip) with the first run's map (as `hexwire scenario --map`), its tiles ("2nd" column)
 against the shortest path through the tiles the first run walked ("known": all a map of that run
 can show the way through) and against the maze's shortest path (in a maze with loops the first run
 may never have come near the shortcut); totals: the sums and the worst ratios.
+
+`--params FILE ...`: each run once with each parameter set, side by side in one run (a "params"
+column, totals per set): a whole params file, or a fragment of one such as `hexwire tune suggest
+--out` writes, over brain/params.json; `shipped` names brain/params.json itself.
 
 `--tile-graph`: no simulator, the brain's decisions walked on each maze's tile graph with perfect
 sensors (tests/tile_walker.py), against the reference explorer, and a second run with the map of
@@ -38,6 +42,9 @@ import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+from hexwire import schemas
+from hexwire.brain import params as brain_params
+from hexwire.jsonfile import read_json_file
 from hexwire.maze import MAZES_DIR, load, parse
 from hexwire.sim.mazegen import generate
 from hexwire.sim.options import OptionError, check_start_pose
@@ -53,11 +60,13 @@ SETS = {"full": {"sizes": [3, 4, 5, 6, 7, 8], "seeds": [0, 1, 2], "loops": [0, 3
         "small": {"sizes": [3, 5, 8], "seeds": [0, 1], "loops": [0, 3]}}
 SLIP = 0.05
 JITTER_M, JITTER_RAD = 0.12, 0.4
+LEG_CLEARANCE_M = float(schemas.robot()["motor"]["gait"]["leg_clearance"])
 WORLDS = ("ideal", "slip+pose")
 
 
-def mazes(sizes, seeds, loops, shipped=True, bars=(0,), bar_h=None):
-    """(label, maze text or path, run seed); each generated maze with each count of bars (of bar_h m)"""
+def mazes(sizes, seeds, loops, shipped=True, bars=(0,), bar_hs=(None,)):
+    """(label, maze text or path, run seed); each generated maze with each count of bars, each of
+    bar_hs m high (None: the format's); with several heights the label ends in the height"""
     if shipped:
         for p in sorted(MAZES_DIR.glob("*.maze")):
             yield p.stem, str(p), 0
@@ -65,47 +74,77 @@ def mazes(sizes, seeds, loops, shipped=True, bars=(0,), bar_h=None):
         for lp in loops:
             for seed in seeds:
                 for b in bars:
-                    yield f"gen-{n}x{n}" + (f"-l{lp}" if lp else "") + (f"-b{b}" if b else "") + f"-s{seed}", \
-                        generate(n, n, seed=seed, loops=lp, far_start=True, bars=b, obstacle_h=bar_h), seed
+                    for h in (bar_hs if b else bar_hs[:1]):
+                        yield f"gen-{n}x{n}" + (f"-l{lp}" if lp else "") + (f"-b{b}" if b else "") + f"-s{seed}" \
+                            + (f"-h{h:g}" if b and len(bar_hs) > 1 else ""), \
+                            generate(n, n, seed=seed, loops=lp, far_start=True, bars=b, obstacle_h=h), seed
 
 
 def _maze(source: str):
     return load(source) if source.endswith(".maze") and "\n" not in source else parse(source)
 
 
-def jittered_pose(maze, label: str, seed: int) -> tuple[float, float, float]:
-    """The start tile's centre and heading, each moved by a seeded uniform draw within the jitter;
-    drawn again (same generator) while the simulator would refuse the pose: a foot on a wall at
-    power-on or standing up, which no brain can help (sim/options.py check_start_pose)."""
+def jittered_pose(maze, label: str, seed: int) -> tuple[tuple[float, float, float], int]:
+    """The start tile's centre and heading, each moved by a seeded uniform draw within the jitter,
+    and how many draws before it the simulator refused (a foot on a wall at power-on or standing
+    up, which no brain can help: sim/options.py check_start_pose); those are drawn again with the
+    same generator."""
     rng = random.Random(f"bench_brain {label} {seed}")
     x, y = maze.cell_centre(*maze.start)
+    refused = 0
     while True:
         pose = (x + rng.uniform(-JITTER_M, JITTER_M), y + rng.uniform(-JITTER_M, JITTER_M),
                 maze.start_heading + rng.uniform(-JITTER_RAD, JITTER_RAD))
         try:
-            return check_start_pose(maze, pose)
+            return check_start_pose(maze, pose), refused
         except OptionError:
+            refused += 1
+
+
+SHIPPED = "shipped"
+
+
+def param_sets(names: list[str] | None) -> dict[str, dict | None]:
+    """label -> parameters (None: brain/params.json, as scenario.run takes it) of --params: a whole
+    file or a fragment over brain/params.json; ParamError names the file and what is wrong."""
+    out = {}
+    for name in names or [SHIPPED]:
+        if name == SHIPPED:
+            out[SHIPPED] = None
             continue
+        doc = read_json_file(name, "params file", brain_params.ParamError)
+        try:
+            p = brain_params.validate(doc) if isinstance(doc, dict) and set(brain_params.GROUPS) <= set(doc) \
+                else brain_params.merge(brain_params.load(), doc)
+        except brain_params.ParamError as exc:
+            raise brain_params.ParamError(f"--params {name}: {exc}") from None
+        out[Path(name).stem] = p
+    return out
 
 
 def one_run(job) -> dict:
-    label, source, seed, world, sensor_hz, second_run = job
+    label, source, seed, world, sensor_hz, second_run, (set_name, params) = job
     maze = _maze(source)
-    kw = {} if world == "ideal" else {"slip": SLIP, "start_pose": jittered_pose(maze, label, seed)}
+    kw, refused = {}, 0
+    if world != "ideal":
+        pose, refused = jittered_pose(maze, label, seed)
+        kw = {"slip": SLIP, "start_pose": pose}
     timeout = 60.0 + 30.0 * maze.rows * maze.cols
-    r = scenario.run(maze, seed=seed, timeout_s=timeout, sensor_hz=sensor_hz, **kw)
+    r = scenario.run(maze, seed=seed, params=params, timeout_s=timeout, sensor_hz=sensor_hz, **kw)
     second = None
     if second_run and r.ok:
-        again = scenario.run(maze, seed=seed, timeout_s=timeout, sensor_hz=sensor_hz, tile_map=r.tile_map, **kw)
+        again = scenario.run(maze, seed=seed, params=params, timeout_s=timeout, sensor_hz=sensor_hz,
+                             tile_map=r.tile_map, **kw)
         second = {"maze": label, "tiles": again.tiles_walked, "ok": again.ok, "shortest": maze.shortest_path_cells(),
                   "known": maze.shortest_path_cells(within=r.cells_visited)}
     best, worst = best_and_worst(maze, maze.start, side_of(maze.start_heading))
     default = explore(maze, maze.start, side_of(maze.start_heading))
     s = r.summary
-    return {"maze": label, "world": world, "seed": seed, "exited": bool(s["exited"]), "t": s["sim_time_s"],
+    return {"maze": label, "world": world, "params": set_name, "seed": seed, "exited": bool(s["exited"]), "t": s["sim_time_s"],
             "tiles": r.tiles_walked, "ref": default.tiles, "ref_best": best.tiles, "ref_worst": worst.tiles,
             "shortest": maze.shortest_path_cells(), "rms": s["rms_center_offset_m"], "coll": s["collisions"],
             "coll0": r.collisions_at_start, "contacts": s["obstacle_contacts"], "gait_s": s["obstacle_gait_s"],
+            "legs": s["min_leg_clearance_m"], "legs_pair": s["min_leg_clearance_pair"], "refused": refused,
             "rtf": r.real_time_factor, "last": r.decisions[-1]["reason"] if r.decisions else "", "second": second}
 
 
@@ -113,17 +152,17 @@ def fmt(v, spec):
     return "-" if v is None else format(v, spec)
 
 
-HEAD = (f"{'maze':<16} {'world':<9} {'seed':>4} {'out':>4} {'t_exit s':>8} {'tiles':>5} {'ref':>4} {'ref b/w':>7} "
-        f"{'short':>5} {'s/tile':>6} {'rms m':>6} {'coll':>4} {'at 0':>4} {'bar':>4} {'gait s':>6} {'RTF':>5} "
+HEAD = (f"{'maze':<16} {'world':<9} {'params':<10} {'seed':>4} {'out':>4} {'t_exit s':>8} {'tiles':>5} {'ref':>4} {'ref b/w':>7} "
+        f"{'short':>5} {'s/tile':>6} {'rms m':>6} {'coll':>4} {'at 0':>4} {'bar':>4} {'gait s':>6} {'legs m':>6} {'RTF':>5} "
         f"{'2nd':>4} {'known':>5}")
 
 
 def row(r: dict) -> str:
     per_tile = r["t"] / r["tiles"] if r["exited"] and r["tiles"] else None
-    return (f"{r['maze']:<16} {r['world']:<9} {r['seed']:>4} {('yes' if r['exited'] else 'NO'):>4} "
+    return (f"{r['maze']:<16} {r['world']:<9} {r['params']:<10} {r['seed']:>4} {('yes' if r['exited'] else 'NO'):>4} "
             f"{fmt(r['t'] if r['exited'] else None, '8.1f')} {r['tiles']:>5} {r['ref']:>4} "
             f"{str(r['ref_best']) + '/' + str(r['ref_worst']):>7} {r['shortest']:>5} {fmt(per_tile, '6.2f')} "
-            f"{r['rms']:>6.3f} {r['coll']:>4} {r['coll0']:>4} {r['contacts']:>4} {r['gait_s']:>6.1f} {r['rtf']:>5.1f} {_second(r['second']):>4} {'-' if r['second'] is None else r['second']['known']:>5}"
+            f"{r['rms']:>6.3f} {r['coll']:>4} {r['coll0']:>4} {r['contacts']:>4} {r['gait_s']:>6.1f} {fmt(r['legs'], '6.3f')} {r['rtf']:>5.1f} {_second(r['second']):>4} {'-' if r['second'] is None else r['second']['known']:>5}"
             + ("" if r["exited"] else f"  last: {r['last']}"))
 
 
@@ -135,9 +174,9 @@ def _second(second: dict | None) -> str:
 
 def totals(results: list[dict]) -> None:
     print()
-    print("totals per world (tile totals over the runs that left the maze):")
-    for world in WORLDS:
-        rs = [r for r in results if r["world"] == world]
+    print("totals per world and parameter set (tile totals over the runs that left the maze):")
+    for world, set_name in [(w, p) for w in WORLDS for p in dict.fromkeys(r["params"] for r in results)]:
+        rs = [r for r in results if r["world"] == world and r["params"] == set_name]
         if not rs:
             continue
         out = [r for r in rs if r["exited"]]
@@ -147,11 +186,19 @@ def totals(results: list[dict]) -> None:
         best = sum(r["ref_best"] for r in out)
         worst = sum(r["ref_worst"] for r in out)
         t = sum(r["t"] for r in out)
-        print(f"  {world}: {len(out)}/{len(rs)} out, {len(clean)}/{len(rs)} out without a collision, "
+        print(f"  {world}, {set_name}: {len(out)}/{len(rs)} out, {len(clean)}/{len(rs)} out without a collision, "
               f"{sum(r['coll'] for r in rs)} collisions in all, {sum(r['coll0'] for r in rs)} of them standing up "
               f"(before the brain started), in {sum(1 for r in rs if r['coll0'])} runs; "
               f"{sum(r['contacts'] for r in rs)} feet into a bar in {sum(1 for r in rs if r['contacts'])} runs, "
               f"{sum(r['gait_s'] for r in rs):.0f} s in the obstacle gait")
+        if world != "ideal":
+            print(f"    start poses the simulator refused (drawn again): {sum(r['refused'] for r in rs)} in "
+                  f"{sum(1 for r in rs if r['refused'])} of {len(rs)} runs")
+        legs = [r for r in rs if r["legs"] is not None]
+        if legs:
+            closest = min(legs, key=lambda r: r["legs"])
+            print(f"    least clearance between neighbouring legs {closest['legs']:.3f} m ({closest['legs_pair']}, "
+                  f"{closest['maze']}); the clearance chosen {LEG_CLEARANCE_M:.3f} m")
         if out:
             print(f"    tiles walked {tiles} vs the reference explorer's {default} (its default order, "
                   f"ahead left right back): {tiles / default:.2f}x; {best} (best order) / {worst} (worst order): "
@@ -212,8 +259,11 @@ def main(argv=None) -> int:
     ap.add_argument("--no-shipped", action="store_true", help="leave out the shipped mazes (mazes/)")
     ap.add_argument("--bars", type=int, nargs="+", default=[0], metavar="B",
                     help="each generated maze with each of these counts of bars (default 0: none)")
-    ap.add_argument("--bar-h", type=float, metavar="H", help="the bars' height in metres (default: the format's)")
+    ap.add_argument("--bar-h", type=float, nargs="+", default=[None], metavar="H",
+                    help="the bars' height in metres, each maze with bars once per height (default: the format's)")
     ap.add_argument("--worlds", nargs="+", choices=WORLDS, default=list(WORLDS))
+    ap.add_argument("--params", nargs="+", metavar="FILE", help="each run with each of these parameter sets "
+                    f"(a params file or a fragment over brain/params.json; '{SHIPPED}': brain/params.json)")
     ap.add_argument("--jobs", type=int, default=1, metavar="N", help="runs side by side (processes; default 1)")
     ap.add_argument("--sensor-hz", type=float, default=scenario.SENSOR_HZ, metavar="HZ",
                     help="edge sensor poll rate (0: as fast as the bus allows)")
@@ -229,14 +279,19 @@ def main(argv=None) -> int:
         tile_graph(list(mazes(sizes, seeds, loops, not args.no_shipped)))
         return 0
 
-    jobs = [(label, source, seed, world, args.sensor_hz, args.second_run)
+    try:
+        sets = param_sets(args.params)
+    except brain_params.ParamError as exc:
+        ap.error(str(exc))
+    jobs = [(label, source, seed, world, args.sensor_hz, args.second_run, pair)
             for label, source, seed in mazes(sizes, seeds, loops, not args.no_shipped, args.bars, args.bar_h)
-            for world in args.worlds]
+            for world in args.worlds for pair in sets.items()]
     print(f"slip+pose: slip {SLIP}, start pose within +-{JITTER_M} m and +-{JITTER_RAD} rad of the start tile's "
           f"centre and heading; ref: the reference explorer's tiles with its default tie-break order (ahead, left, "
           f"right, back), ref b/w: with its best/worst order (chosen per maze, knowing the maze); "
           f"short: the shortest path's tiles; at 0: collisions standing up, before the brain started; bar: feet "
-          f"that ran into a bar (obstacle contacts); gait s: simulated seconds in the obstacle gait")
+          f"that ran into a bar (obstacle contacts); gait s: simulated seconds in the obstacle gait; legs m: the least distance between neighbouring legs' "
+          f"femur and tibia centre lines (sim/leg_clearance.py)")
     print(HEAD)
     print("-" * len(HEAD))
     results = []

@@ -288,7 +288,7 @@ def _bar_seen(s: BrainState, bar, now: int, out: _Out) -> BrainState:
     crossing = obstacle.seen(s.crossing, bar, s.geo, margin, now)
     if s.crossing is None:
         _decision(out, s, now, "engage_obstacle_gait", f"a bar {bar.height_m:.2f} m high {bar.ahead_m:.2f} m ahead: "
-                  "slowing, squaring up, obstacle gait on")
+                  "stopping, squaring up, obstacle gait on")
     return replace(s, crossing=crossing) if crossing is not s.crossing else s
 
 
@@ -503,7 +503,7 @@ def _advance(s: BrainState, seen: Perception, now, dt, out):
     a = replace(a, last_lidar_m=lidar)
     crossing = s.crossing
     if crossing is not None:
-        crossing = obstacle.walked(crossing, moved)
+        crossing = obstacle.stopped(obstacle.walked(crossing, moved), now, motion["settle_s"])
         if crossing.stage == "square" and obstacle.ready(s.gait_on, seen.heading_rad, motion["obstacle_square_rad"]):
             crossing = obstacle.Crossing("cross", crossing.to_go_m, now)
         s = replace(s, crossing=crossing)
@@ -530,6 +530,9 @@ def _advance(s: BrainState, seen: Perception, now, dt, out):
     if remaining <= motion["vote_window_m"] and s.planned is None:
         s, a = _vote_on_the_move(replace(s, advance=a), seen, now, remaining, out)
 
+    if s.crossing is not None and s.crossing.stage == "stop":
+        # an exact zero (no regulator's y or rotation): the motor unit cuts the step under way
+        return replace(s, advance=replace(a, pace=0.0) if a.pace else a), STOP, NO_TERMS
     g_off, g_head = s.params["offset_pid"], s.params["heading_pid"]
     pid_off, t_off = pid_step(g_off, s.pid_offset, seen.offset_m, dt)
     pid_head, t_head = pid_step(g_head, s.pid_heading, seen.heading_rad, dt)

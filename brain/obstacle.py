@@ -1,9 +1,12 @@
 """Obstacle mode: a low bar across the corridor ahead, seen by the down IR (perception's `bar`),
 crossed in the obstacle gait. Pure, like the rest of the core.
 
-Seen while walking, the robot stops, squares up to the corridor with the gait asked for, and walks
-on slowly once the edge reports the gait in force (its `mode` message) and the heading is within
-`obstacle_square_rad`. The gait stays on until the robot has walked far enough for its back feet
+Seen while walking, the robot stops dead (an exact zero walk, so the motor unit cuts the step under
+way at its next sub-step boundary and sets the raised feet down in place: the bar shows late, its
+face some 0.29 m ahead, and a normal step planned before it showed would carry a front foot 0.32 m
+past where its body started, into the face), holds the stop for `settle_s`, squares up to the
+corridor with the gait asked for, and walks on slowly once the edge reports the gait in force (its
+`mode` message) and the heading is within `obstacle_square_rad`. The gait stays on until the robot has walked far enough for its back feet
 to be `obstacle_margin_m` past the bar's far side (measured as the walk measures: the LIDAR, else
 the pace), and the bar no longer shows ahead; a turn meanwhile re-arms the whole span of the feet,
 since the bar may then lie anywhere under the robot. The command is sent when the wanted gait and
@@ -24,7 +27,7 @@ FLOOR_MAX_M = 0.03  # the learnt floor stays within this of the nominal (a calib
 
 @dataclass(frozen=True)
 class Crossing:
-    stage: str        # "square": stopped, squaring up, the gait asked for -> "cross": walking over slowly
+    stage: str        # "stop": an exact stop -> "square": squaring up, the gait asked for -> "cross": walking over slowly
     to_go_m: float    # forward travel left before the gait may be released
     since_ns: int
 
@@ -43,7 +46,7 @@ def seen(crossing: Crossing | None, bar: Ground, geo: Geometry, margin_m: float,
     """A bar seen: a new crossing, or the one under way re-armed to cover it."""
     need = needed_m(bar, geo, margin_m)
     if crossing is None:
-        return Crossing("square", need, now_ns)
+        return Crossing("stop", need, now_ns)
     if need <= crossing.to_go_m:
         return crossing
     return Crossing(crossing.stage, need, crossing.since_ns)
@@ -65,6 +68,13 @@ def floor(floor_m: float, height_m: float, rise_m: float) -> float:
         return floor_m
     new = floor_m + FLOOR_GAIN * (height_m - floor_m)
     return max(-FLOOR_MAX_M, min(FLOOR_MAX_M, new))
+
+
+def stopped(crossing: Crossing, now_ns: int, settle_s: float) -> Crossing:
+    """The stop held settle_s: the step under way cut and its feet down, the robot may square up."""
+    if crossing.stage == "stop" and now_ns - crossing.since_ns >= settle_s * 1e9:
+        return Crossing("square", crossing.to_go_m, now_ns)
+    return crossing
 
 
 def ready(gait_on: bool, heading_rad: float | None, square_rad: float) -> bool:

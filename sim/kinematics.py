@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from hexwire import schemas
 
 # (coxa, femur, tibia) units per radian "up" (counter-clockwise for the coxa), as a factor of
@@ -53,6 +55,22 @@ class LegModel:
         z = self.l2 * math.sin(a) + self.l3 * math.sin(a + b)
         u, v = r * math.cos(g), r * math.sin(g)
         return (self.mx + u * self._cy - v * self._sy, self.my + u * self._sy + v * self._cy, z)
+
+    def joints(self, coxa, femur, tibia) -> np.ndarray:
+        """Servo positions -> the leg's chain in the robot frame: coxa joint, femur joint, knee, foot
+        (three segments: coxa, femur, tibia), shape (..., 4, 3); the positions may be arrays of
+        instants."""
+        g, a, b = self.joint_angles(np.asarray(coxa, float), np.asarray(femur, float), np.asarray(tibia, float))
+        c, s = np.cos(self.yaw + g), np.sin(self.yaw + g)
+        r1 = self.l1 + 0.0 * g
+        r2 = r1 + self.l2 * np.cos(a)
+        r3 = r2 + self.l3 * np.cos(a + b)
+        z2 = self.l2 * np.sin(a)
+        z3 = z2 + self.l3 * np.sin(a + b)
+        zero = 0.0 * g
+        radius = np.stack([zero, r1, r2, r3], axis=-1)
+        height = np.stack([zero, zero, z2, z3], axis=-1)
+        return np.stack([self.mx + radius * c[..., None], self.my + radius * s[..., None], height], axis=-1)
 
     def servo_positions(self, x: float, y: float, z: float) -> tuple[float, float, float]:
         """Inverse of foot() for a reachable target: robot-frame foot -> servo positions (tests use

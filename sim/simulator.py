@@ -33,6 +33,7 @@ from .beam import beam
 from .body import Body
 from .firmware import MotorUnit, SensorUnit
 from .geometry import Walls
+from .leg_clearance import LegClearance
 from .options import FIRMWARES, OptionError, check_slip, check_start_pose
 from .scoring import Scorer
 from .sensors import Adc, IrSensor, Lidar
@@ -96,6 +97,7 @@ class Simulator:
         self.bar_feet = BarFeet(self.maze.bar_at, contact_tol=float(simcfg["contact_tolerance"])) if self.maze.bars else None  # the maze's low bars under the feet
         self.body.step(self._feet(), self.bar_feet)
         self.scorer = Scorer(self.maze, self.walls, x0, y0)
+        self.leg_clearance = LegClearance(self.legs)
 
         self.adc = Adc()
         self.ir = [IrSensor(name, p, rng_ir) for name, p in sorted(cfg["sensors"]["ir"].items(),
@@ -180,6 +182,7 @@ class Simulator:
             b.hold(before)
             final = None
         sc.update(b.x, b.y, b.heading, b.feet_world, self.physics_ns * 1e-9, attempted, final)
+        self.leg_clearance.add([(row[0].pos, row[1].pos, row[2].pos) for row in self.servos])
         self._next_phys = t + self.physics_ns
 
     def _lidar_edge(self, t: int) -> None:
@@ -396,6 +399,8 @@ class Simulator:
             "collisions": sc.collisions,
             "obstacle_contacts": self.obstacle_contacts,
             "min_wall_clearance_m": sc.min_clearance if math.isfinite(sc.min_clearance) else None,
+            "min_leg_clearance_m": self.leg_clearance.least if math.isfinite(self.leg_clearance.least) else None,
+            "min_leg_clearance_pair": self.leg_clearance.least_pair,
             "path_length_m": sc.path_length,
             "rms_center_offset_m": sc.rms_centre_offset,
             "optimal_path_m": self.maze.optimal_path_m(),

@@ -1,6 +1,7 @@
 """The AVR images as the robot: `hexwire scenario --firmware avr` runs both ELFs under simavr with
 the edge and the brain in the loop, and the robot leaves the corridor with a bar (crossed in the
-obstacle gait, no foot meeting it) and the L-turn with no collision, with no
+obstacle gait, no foot meeting it) and the L-turn with no collision and no two legs closer than
+motor.gait.leg_clearance, with no
 late SPDR load on either unit at 25 kHz, no AX-12 byte lost to the direction pin, and the stack
 well inside the RAM."""
 
@@ -12,6 +13,7 @@ import sys
 
 import pytest
 
+from hexwire import schemas
 from sim_helpers import MAZES
 
 RAM_BYTES = 16 * 1024
@@ -32,6 +34,7 @@ def walk(request) -> dict:
 def test_the_avr_robot_leaves_the_maze_without_a_collision(walk):
     assert walk["firmware"] == "avr"
     assert walk["exited"] is True and walk["collisions"] == 0 and walk["obstacle_contacts"] == 0, walk
+    assert walk["min_leg_clearance_m"] >= schemas.robot()["motor"]["gait"]["leg_clearance"], walk
     if walk["maze"] == "corridor-bar":
         assert walk["obstacle_gait_s"] > 0, walk
 

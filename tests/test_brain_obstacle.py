@@ -59,6 +59,25 @@ def test_a_bar_is_crossed_in_the_obstacle_gait_and_the_gait_released_after_it():
     assert sc.state.crossing is None and _gaits(sc.run(25, lidar=lidar - 0.1, null=("fl", "bl"), down=FLOOR)) == []
 
 
+def test_a_bar_seen_stops_the_walk_dead_before_the_robot_squares_up():
+    """The regulator's y and rotation in a walk with x 0 would let the motor unit's step under way
+    go on into the bar's face (only a zero walk cuts it): the walk is an exact zero for settle_s,
+    then the regulator squares up with x 0."""
+    sc = Script()
+    sc.run(15, lidar=2.7, psi=0.05, offset=0.03, down=FLOOR)
+    assert sc.decisions() == ["go_forward"]
+    walking = sc.walks(sc.run(2, lidar=2.68, psi=0.05, offset=0.03, down=FLOOR))
+    assert all(w[0] == 1.0 and w[1] != 0.0 and w[2] != 0.0 for w in walking)
+    settle = sc.state.params["motion"]["settle_s"]
+    out = sc.frame(lidar=2.66, psi=0.05, offset=0.03, down=down_for(0.04))
+    assert sc.decisions(out) == ["engage_obstacle_gait"] and sc.walks(out) == [(0.0, 0.0, 0.0)]
+    frames = round(settle / 0.05)
+    stopped = sc.walks(sc.run(frames - 1, lidar=2.66, psi=0.05, offset=0.03, down=down_for(0.04)))
+    assert set(stopped) == {(0.0, 0.0, 0.0)}
+    squaring = sc.walks(sc.run(3, lidar=2.66, psi=0.05, offset=0.03, down=down_for(0.04)))
+    assert {w[0] for w in squaring} == {0.0} and all(w[1] != 0.0 and w[2] != 0.0 for w in squaring)
+
+
 def _bar(h):
     return ground_ahead(down_for(h))
 

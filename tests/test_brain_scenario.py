@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from hexwire import schemas
 from hexwire.sim.scenario import harness as scenario
 from hexwire.sim.mazegen import generate
 from hexwire.maze import MAZES_DIR, load, parse
@@ -17,6 +18,7 @@ from test_golden import MAZES as GOLDEN
 
 MAZES = MAZES_DIR
 FULL = os.environ.get("HEXWIRE_SCENARIO_FULL") == "1"
+LEG_CLEARANCE_M = float(schemas.robot()["motor"]["gait"]["leg_clearance"])
 
 pytestmark = pytest.mark.skipif(not (Path(__file__).resolve().parents[1] / "build" / "host" / "libmotor.so").is_file(),
                                 reason="firmware host libraries not built (make host-libs)")
@@ -29,6 +31,8 @@ def check(maze, seed, **kw):
     assert s["exited"], f"{s['maze']} seed {seed}: not out after {s['sim_time_s']:.0f} s; last decision {last}"
     assert s["collisions"] == 0, f"{s['maze']} seed {seed}: {s['collisions']} collisions"
     assert s["obstacle_contacts"] == 0, f"{s['maze']} seed {seed}: {s['obstacle_contacts']} feet ran into a bar"
+    assert s["min_leg_clearance_m"] >= LEG_CLEARANCE_M, \
+        f"{s['maze']} seed {seed}: the legs {s['min_leg_clearance_pair']} came {s['min_leg_clearance_m']:.3f} m close"
     assert r.ok
     return r
 

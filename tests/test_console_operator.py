@@ -1,7 +1,9 @@
 """The operator station of issue 15 in Debian's chromium (driven as in test_console_browser.py):
 the parameters page against a real `hexwire brain` process (the parameters in force, a change
 applied, one refused by the console's schema check and one by the brain itself, each with its
-reason, and the step response from `hexwire tune analyse`); a simulated gamepad (navigator.getGamepads
+reason, and the step response from `hexwire tune analyse` with the warning naming each limit of
+`hexwire tune suggest` the gains in force miss, after a change on the page and after one made
+elsewhere, as `hexwire tune suggest --apply` makes it); a simulated gamepad (navigator.getGamepads
 overridden in the page) driving through the same server path as the keys, its deadzone, release
 and disconnect stopping, B engaging the latch; the charts taking every reading at >= 10 Hz with
 null readings as gaps while the page keeps its frame rate; and the node chips going grey with
@@ -19,6 +21,9 @@ import threading
 import time
 
 import pytest
+
+from hexwire.brain import params as brain_params
+from hexwire.ops.tune.cli import apply as tune_apply
 
 from console_helpers import MAZES, Robotside, ServedConsole, ranges
 from live_console import live_console
@@ -96,6 +101,24 @@ def station(tmp_path_factory):
             robot.close()
 
 
+HOT_HEADING_KP = 1.5   # on the goldens' model the heading loop overshoots far past 10 % with it (stable: at 2 it is not)
+
+
+def warning_lines(browser) -> list[str]:
+    """The lines of the page's tune warning naming a loop (none while it is hidden)."""
+    return browser.js("(() => { const w = document.getElementById('tune-warning'); return w.hidden ? [] : "
+                      "[...w.querySelectorAll('div[id^=tune-warning-]')].map((d) => d.textContent); })()")
+
+
+def expected_warning(served) -> list[str]:
+    """What the page must warn about: the loops whose figures miss a limit, as /api/tune (tune) says."""
+    status, _, body = served.get("/api/tune", timeout=70)
+    figures = json.loads(body)["figures"]
+    assert status == 200, body
+    return [f"{loop} loop: " + "; ".join(figures[loop]["misses"].values())
+            for loop in ("offset", "heading") if figures[loop]["misses"]]
+
+
 def param(browser, group: str, field: str):
     return browser.js(f"document.getElementById('param-{group}-{field}')?.value ?? null")
 
@@ -107,12 +130,16 @@ def set_param(browser, group: str, field: str, value: str) -> None:
 
 def test_the_parameters_page_applies_a_change_and_shows_both_kinds_of_refusal(station):
     browser, _, served, _, shots = station
-    wait_for(lambda: param(browser, "offset_pid", "kp") == "2", timeout=10, what="the parameters in force on the page")
+    shipped_kp = f"{brain_params.load()['offset_pid']['kp']:g}"
+    wait_for(lambda: param(browser, "offset_pid", "kp") == shipped_kp, timeout=10, what="the parameters in force on the page")
     assert text(browser, "params-status") == "the parameters in force"
     # the schema's ranges beside each field
     assert browser.js("document.getElementById('param-offset_pid-out_limit').closest('tr').querySelector('.range').textContent") == "0 < x ≤ 1"
     assert browser.js("document.getElementById('param-motion-max_observe_frames').max") == "100"
     wait_for(lambda: text(browser, "tune-offset-stable") == "yes", timeout=60, what="the step response of the gains in force")
+    # the warning says what tune says the gains in force miss of `hexwire tune suggest`'s limits (none: no warning)
+    assert warning_lines(browser) == expected_warning(served)
+    assert text(browser, "tune-target").startswith("limits (hexwire tune suggest's): overshoot ≤ 10 %")
 
     set_param(browser, "offset_pid", "kp", "1.5")
     click(browser, "#btn-params-apply")
@@ -123,6 +150,21 @@ def test_the_parameters_page_applies_a_change_and_shows_both_kinds_of_refusal(st
     assert status == "ok" and in_force["offset_pid"]["kp"] == 1.5, in_force
     wait_for(lambda: "kp 1.5 " in (browser.js("document.getElementById('tune').textContent") or ""), timeout=60,
              what="the step response of the new gains")
+    assert warning_lines(browser) == expected_warning(served)
+
+    # gains changed live elsewhere (`hexwire tune suggest --apply`'s query): the page learns it from the
+    # console's prober, reloads the fields and warns about the hot heading loop, its figures in red
+    ok, answer = tune_apply({"stamp_ns": 1, "seq": 0, "heading_pid": {"kp": HOT_HEADING_KP}}, "hex1", None)
+    assert ok, answer
+    # (the shipped gains may miss a limit too: the page's warning is the hot gains' once it has them)
+    wait_for(lambda: param(browser, "heading_pid", "kp") == str(HOT_HEADING_KP)
+             and warning_lines(browser) == expected_warning(served), timeout=60,
+             what=f"the warning about heading kp {HOT_HEADING_KP} (the page shows {warning_lines(browser)})")
+    heading = [line for line in warning_lines(browser) if line.startswith("heading loop: ")][0]
+    assert "overshoot" in heading and "> 10 %" in heading, heading
+    assert browser.js("document.getElementById('tune-heading-overshoot_pct').className") == "missed"
+    assert param(browser, "heading_pid", "kp") == str(HOT_HEADING_KP)
+    assert text(browser, "params-status") == "the gains in force changed elsewhere: reloaded"
 
     set_param(browser, "offset_pid", "kp", "-1")  # beyond the schema's range: the console refuses, nothing is sent
     click(browser, "#btn-params-apply")

@@ -19,6 +19,8 @@ from hexwire.cli import main
 from hexwire.ops.console import hub as hub_mod
 from hexwire.ops.console import server as server_mod
 from hexwire.ops.console.params import ANALYSE_TIMEOUT_S
+from hexwire.ops.tune.cli import apply as tune_apply
+from hexwire.ops.tune.loop import Target
 from hexwire.record.recording import load
 
 from console_helpers import MAZES, EventStream, Robotside, ServedConsole, ranges, read_response
@@ -704,6 +706,21 @@ def test_tune_gives_the_step_response_of_the_gains_in_force(rig, brain):
     assert status == 200, answer
     assert set(answer["figures"]) == {"offset", "heading"} and answer["figures"]["heading"]["stable"] is True
     assert answer["gains"]["offset_pid"] == brain.state.params["offset_pid"]
+    # the limits of `hexwire tune suggest` (tune/loop.py Target) and what each loop misses of them, said by tune
+    assert answer["target"] == Target().as_dict()
+    assert all(isinstance(answer["figures"][loop]["misses"], dict) for loop in ("offset", "heading"))
+
+
+def test_gains_changed_elsewhere_reach_the_pages_as_an_event(rig, brain):
+    """The console's prober asks params/brain every second: a change by another client (here
+    `hexwire tune suggest --apply`'s query) is told to the pages, which analyse the new gains."""
+    _, served = rig
+    with EventStream(served.port) as stream:
+        ok, _ = tune_apply({"stamp_ns": 1, "seq": 0, "heading_pid": {"kp": 1.7}}, "hex1", None)
+        assert ok
+        event = stream.wait_for(lambda e: e["type"] == "gains" and e["gains"]["heading_pid"]["kp"] == 1.7,
+                                timeout=5, what="the gains event")
+    assert event["gains"] == {g: brain.state.params[g] for g in ("offset_pid", "heading_pid")}
 
 
 def test_a_failing_analysis_is_an_error_with_its_reason(rig, brain, monkeypatch):

@@ -1,7 +1,8 @@
 """Low bars in the simulated world (sim/bars.py, the maze's `=` cells): a foot whose plan takes it
-into a bar's side below its top is held there and counts one contact; one that comes over the top
-stands on the bar; a walk down a corridor with a bar, with no gait that lifts the feet over it,
-makes contacts, which sim/truth and the summary count; a maze without bars is as before."""
+into a bar's side below its top is held there and counts one contact (once the plan goes further
+in than the servos' placement noise); one that comes over the top stands on the bar; a walk down a
+corridor with a bar, with no gait that lifts the feet over it, makes contacts, which sim/truth and
+the summary count; a maze without bars is as before."""
 
 import json
 import subprocess
@@ -62,6 +63,27 @@ def test_a_standing_foot_at_a_bars_edge_is_held_but_is_no_contact():
     feet.remember([outside])
     pos, ground = feet.place([inside], z, body)  # the body's fit moved it 3 mm, on the floor
     assert feet.contacts == 0 and pos[0] == outside and ground == [0.0]
+
+
+def test_a_foot_set_down_on_a_bars_edge_line_is_no_contact_until_the_side_stops_its_plan():
+    """The servos place a foot to about a millimetre: set down in place on the edge line, its plan
+    wanders across it below the top (held each time, the bar never stops it: no contact); a plan
+    that goes on more than sim.bar_contact_depth into the side is one contact."""
+    m = bar_maze()
+    bar = m.bars[0]
+    feet = BarFeet(m.bar_at, feet=2)
+    body = lambda g: max(gi - zi for gi, zi in zip(g, z))  # noqa: E731
+    stand, out, inside = (bar.x1 + 0.05, 0.4), (bar.x1 + 0.0004, 0.4), (bar.x1 - 0.0008, 0.4)
+    for z, plan in (([-0.13, -0.07], out), ([-0.13, -0.10], out), ([-0.13, -0.11], inside),
+                    ([-0.13, -0.115], out), ([-0.13, -0.12], inside)):  # foot 1 comes down from 6 cm
+        pos, _ = feet.place([stand, plan], z, body)
+        feet.remember(pos)
+    assert feet.contacts == 0 and 1 in feet.held and pos[1] == out
+    pos, _ = feet.place([stand, (bar.x1 - feet.contact_depth - 0.001, 0.4)], z, body)
+    assert feet.contacts == 1 and pos[1] == out
+    feet.remember(pos)
+    feet.place([stand, (bar.x1 - 0.01, 0.4)], z, body)
+    assert feet.contacts == 1  # the same meeting
 
 
 def test_a_stance_foot_the_level_body_hangs_off_the_floor_is_no_contact_when_the_body_sinks_onto_it():

@@ -98,13 +98,26 @@ def test_model_refuses_a_recording_without_enough_samples(tmp_path, capsys):
     assert "at least 50" in capsys.readouterr().err
 
 
-def test_model_cli_on_the_golden_corridor(tmp_path, capsys):
-    out = tmp_path / "corridor-model.json"
-    assert main(["tune", "model", str(ROOT / "recordings/corridor.mcap"), "--out", str(out)]) == 0
+def test_model_cli_on_the_goldens_together(tmp_path, capsys):
+    out = tmp_path / "goldens-model.json"
+    goldens = sorted(str(p) for p in (ROOT / "recordings").glob("*.mcap"))
+    assert len(goldens) >= 4
+    assert main(["tune", "model", *goldens, "--out", str(out)]) == 0
     text = capsys.readouterr().out
     assert f"sample time {1000 / scenario.SENSOR_HZ:.1f} ms" in text and "R^2" in text and "RMS residual" in text
     m = tune_model.load(str(out))
-    assert m.y_gain > 0 and m.rotation_gain > 0 and m.samples > 200  # the corridor walked: 14 s at 25 Hz
+    assert m.y_gain > 0 and m.rotation_gain > 0 and m.samples > 1000  # four goldens walked at 25 Hz
+    assert m.source == ", ".join(goldens)
+
+
+def test_recordings_fitted_together_keep_their_runs_apart():
+    # the same file twice: the same windows twice, so the same least-squares gains as once; runs
+    # joined across the files would add windows spanning the join
+    path = str(ROOT / "recordings/l-turn.mcap")
+    once, twice = tune_model.fit_recording(path), tune_model.fit_recordings([path, path])
+    assert twice.samples == 2 * once.samples
+    assert twice.y_gain == pytest.approx(once.y_gain, rel=1e-9)
+    assert twice.rotation_gain == pytest.approx(once.rotation_gain, rel=1e-9)
 
 
 def test_analyse_passes_the_default_gains(model, model_file, capsys):
@@ -125,7 +138,38 @@ def test_analyse_flags_an_unstable_gain_set(model, model_file, tmp_path, capsys)
     path = tmp_path / "hot.json"
     path.write_text(json.dumps(p))
     assert main(["tune", "analyse", "--model", model_file, "--params", str(path)]) == 1
-    assert "unstable" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "unstable" in out and "heading loop: MISSES unstable (closed-loop pole at radius" in out
+    # --json: the figures with the limits each loop misses, and the target they are judged by
+    assert main(["tune", "analyse", "--model", model_file, "--params", str(path), "--json"]) == 1
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["target"] == {"max_overshoot_pct": 10.0, "min_phase_margin_deg": 30.0, "min_gain_margin": 2.0}
+    assert list(doc["heading"]["misses"]) == ["stable"] and doc["heading"]["stable"] is False
+    assert doc["offset"]["misses"] == tune_loop.Target().misses(figures["offset"])
+
+
+def figures(**kw) -> tune_loop.LoopFigures:
+    good = dict(stable=True, rise_time_s=0.2, overshoot_pct=4.0, settling_time_s=1.0, steady_state_error=0.0,
+                gain_margin=3.0, phase_margin_deg=50.0, max_pole_radius=0.9)
+    return tune_loop.LoopFigures(**{**good, **kw})
+
+
+@pytest.mark.parametrize("kw, misses", [
+    ({}, {}),
+    ({"gain_margin": float("inf"), "phase_margin_deg": float("inf")}, {}),   # no crossing: no margin to miss
+    ({"overshoot_pct": 10.0, "phase_margin_deg": 30.0, "gain_margin": 2.0}, {}),  # on the limits is within them
+    ({"overshoot_pct": 53.4, "gain_margin": 1.4}, {"overshoot_pct": "overshoot 53.4 % > 10 %",
+                                                   "gain_margin": "gain margin 1.40 (2.9 dB) < 2 (6.0 dB)"}),
+    ({"phase_margin_deg": 25.04}, {"phase_margin_deg": "phase margin 25.0 deg < 30 deg"}),
+    ({"settling_time_s": None}, {"settling_time_s": "does not settle within 20 s"}),
+    ({"overshoot_pct": float("nan")}, {"overshoot_pct": "overshoot nan % > 10 %"}),
+    ({"stable": False, "overshoot_pct": None, "max_pole_radius": 1.02},
+     {"stable": "unstable (closed-loop pole at radius 1.020 >= 1)"}),
+])
+def test_the_target_names_each_limit_missed_with_the_figure_and_the_limit(kw, misses):
+    target = tune_loop.Target()
+    assert target.misses(figures(**kw)) == misses
+    assert target.meets(figures(**kw)) is (not misses)
 
 
 def test_suggest_is_deterministic_and_improves_settling(model):
@@ -230,3 +274,18 @@ def test_analyse_plot_into_a_file_is_refused(model_file, tmp_path, capsys):
     blocker.write_text("x")
     assert main(["tune", "analyse", "--model", model_file, "--plot", str(blocker / "sub")]) == 2
     assert "--plot" in capsys.readouterr().err
+
+
+def test_margins_fall_back_to_the_polynomial_method_when_the_spline_refuses(model, monkeypatch):
+    # python-control's 'best' margins fit a spline to the frequency response, and scipy refuses
+    # some ("Invalid inputs"): the analysis gives the polynomial method's margins, not a crash
+    real = tune_loop.control.stability_margins
+
+    def refusing(L, method="best", **kw):
+        if method == "best":
+            raise ValueError("Invalid inputs.")
+        return real(L, method=method, **kw)
+
+    monkeypatch.setattr(tune_loop.control, "stability_margins", refusing)
+    figures = tune_loop.analyse(brain_params.load(), model)
+    assert all(f.gain_margin is not None and f.phase_margin_deg is not None for f in figures.values())

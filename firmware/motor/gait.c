@@ -45,8 +45,8 @@ static float progress(body_motion_t m)
 }
 
 /* Targets for motion m with tripod `raised` swinging, of the grounded legs (part 0) or the raised
- * ones (part 1), and how far inside its region each is (leg_region_margins); 1 when all of them
- * are allowed. The same arithmetic as vec2_rotate_cs and friends, written out (no calls); with no
+ * ones (part 1), and how far inside its own pieces each foot's path is (leg_region_own); 1 when
+ * all of them are allowed. The same arithmetic as vec2_rotate_cs and friends, written out (no calls); with no
  * rotation the rotation by cos 1, sin 0 (fm_sincos(0): +0 and 1) is left out, which gives the
  * same values (a zero's sign aside, which nothing downstream looks at). */
 static uint8_t targets_part(const leg_regions_t *reg, const vec2_t feet[LEGS], uint8_t raised,
@@ -89,10 +89,23 @@ static uint8_t targets_part(const leg_regions_t *reg, const vec2_t feet[LEGS], u
         }
         out[leg].x = qx - mount.x;
         out[leg].y = qy - mount.y;
-        if (!leg_region_margins(reg, leg, out[leg], margin[leg]))
+        if (!leg_region_own(reg, leg, feet[leg], out[leg], margin[leg]))
             ok = 0;
     }
     return ok;
+}
+
+/* parts 2 and 3: the neighbours' pieces at the step's end, half of the pairs in each. The end
+ * alone: a pair's feet go straight and never pass each other within a step (neighbours are in
+ * opposite tripods, each foot on its own side of the other's line), so their lines are closest
+ * at an end, and the start was the end of the step before (test_motor_gait checks every sub-step
+ * of random walks; on the chip a middle as well made each step's planning 50 ms longer). */
+#define PAIRS_HALF ((HW_GAIT_NEIGHBOUR_COUNT + 1u) / 2u)
+#define PROBE_PARTS 4u
+static uint8_t pairs_part(const leg_regions_t *reg, const vec2_t target[LEGS], uint8_t part,
+                          float margin[LEGS][REGION_MARGINS])
+{
+    return leg_regions_pairs(reg, target, margin, (uint8_t)(part == 2u ? 0u : PAIRS_HALF), PAIRS_HALF);
 }
 
 static body_motion_t scaled(body_motion_t m, float k)
@@ -228,17 +241,24 @@ static void halve_margins(float m[LEGS][REGION_MARGINS])
 }
 
 /* the probe of motion p->pm with tripod t raised: the grounded legs in one call, the raised ones
- * in the next; 1 when done, its verdict in p->pok, the feet in p->pq and the margins in p->pmg */
+ * in the next, the neighbour pairs in two more (half of them in each, so that no call is much
+ * longer than the others on the chip); 1 when done, its verdict in p->pok, the feet in
+ * p->pq and the margins in p->pmg */
 static uint8_t probe(gait_planner_t *p, uint8_t t)
 {
+    uint8_t ok;
     if (!p->probing) {
         p->probing = 1;
         p->ppart = 0;
         p->pok = 1;
     }
-    if (!targets_part(p->reg, p->feet, t, p->pm, p->ppart, p->pq, p->pmg))
+    if (p->ppart < 2u)
+        ok = targets_part(p->reg, p->feet, t, p->pm, p->ppart, p->pq, p->pmg);
+    else
+        ok = pairs_part(p->reg, p->pq, p->ppart, p->pmg);
+    if (!ok)
         p->pok = 0;
-    if (++p->ppart < 2u)
+    if (++p->ppart < PROBE_PARTS)
         return 0;
     p->probing = 0;
     return 1;

@@ -2,9 +2,10 @@
  * one step out. Each step lifts one tripod ({LF, RM, LB} or {RF, LM, RB}) and swings it to
  * where it lands half a step ahead of neutral, while the grounded tripod pushes the body by the
  * step's motion. Both tripods are planned and the one whose grounded legs carry the body further
- * is taken (near-ties alternate). The motion is scaled down until every foot's target is inside
- * its leg region (leg_region.h): first the translation alone, then translation and rotation
- * together, so a rotation is not scaled away with a blocked translation (2016's rule). */
+ * is taken (near-ties alternate). The motion is scaled down until every foot's path is inside
+ * its leg region (leg_region.h: its own pieces, and its neighbours' legs at the step's end):
+ * first the translation alone, then translation and rotation together, so a rotation is
+ * not scaled away with a blocked translation (2016's rule). */
 #ifndef GAIT_H
 #define GAIT_H
 
@@ -36,9 +37,10 @@ uint8_t gait_plan_step(const leg_regions_t *reg, const vec2_t feet[LEGS], body_m
                        uint8_t last_raised, step_plan_t *out);
 
 /* The same plan a probe at a time, for a main loop that must not block: each gait_planner_poll
- * places one tripod's feet for one candidate motion and tests them against their regions (a
- * probe is the grounded tripod in one call, the raised one in the next: each about 1 ms on the
- * ATmega1284P at 16 MHz), and a step takes about 12 probes on average (at most about 35). Each
+ * does a quarter of a probe of one candidate motion: it places one tripod's feet and tests their
+ * paths against their own pieces of the regions (the grounded tripod in one call, the raised one
+ * in the next), or tests half of the neighbour pairs at the step's end (each of the last two),
+ * and a step takes about 12 probes on average (at most about 35). Each
  * scale is searched on the grid of 1/1024 as a bisection would find it (the largest k whose
  * motion is allowed, with k + 1/1024 not), but the probes are placed where the regions' margins,
  * interpolated per piece, put the edge (Illinois rule; after six probes every other one bisects,

@@ -34,6 +34,16 @@ static int setup(void **state)
     return 0;
 }
 
+/* every foot inside its own pieces and every neighbour pair's lines apart at this instant */
+static void assert_apart(const foot3_t f[LEGS])
+{
+    vec2_t at[LEGS];
+    uint8_t leg;
+    for (leg = 0; leg < LEGS; leg++)
+        at[leg] = vec2(f[leg].x, f[leg].y);
+    assert_true(leg_regions_hold(&regions, at, 1e-5f));
+}
+
 /* plans and "executes" one step, checking every sub-step; returns 1 if a step was taken */
 static int step(int8_t x, int8_t y, int8_t rot)
 {
@@ -46,6 +56,7 @@ static int step(int8_t x, int8_t y, int8_t rot)
     for (k = 0; k < SWING_SUBSTEPS; k++) {
         foot3_t f[LEGS];
         (void)swing_substep(&p, k, f);
+        assert_apart(f);
         for (leg = 0; leg < LEGS; leg++) {
             joint_angles_t a;
             assert_true(leg_region_contains(&regions, leg, vec2(f[leg].x, f[leg].y), 1e-5f));
@@ -191,6 +202,7 @@ static void cut_and_check_in(swing_gait_t gait, step_plan_t *p, uint8_t k)
     for (j = resume; j < n; j++) {
         float h = ground;
         assert_int_equal(swing_gait_substep(gait, p, j, f), PHASE_LOWER);
+        assert_apart(f);
         for (leg = 0; leg < LEGS; leg++) {
             joint_angles_t a;
             assert_true(f[leg].x == at_k[leg].x && f[leg].y == at_k[leg].y);
@@ -299,6 +311,7 @@ static int box_step(int8_t x, int8_t y, int8_t rot)
         assert_int_equal(phase, k < lift ? PHASE_LIFT : (k < lift + HW_GAIT_CARRY_SUBSTEPS ? PHASE_CARRY : PHASE_LOWER));
         assert_int_equal(swing_gait_vertical(o, k), phase != PHASE_CARRY || k + 1u == lift + HW_GAIT_CARRY_SUBSTEPS);
         assert_false(swing_gait_vertical(SWING_NORMAL, k % SWING_SUBSTEPS));
+        assert_apart(f);
         for (leg = 0; leg < LEGS; leg++) {
             joint_angles_t a;
             vec2_t q = vec2(f[leg].x, f[leg].y);
@@ -372,10 +385,11 @@ static void test_an_obstacle_step_cut_at_any_substep_comes_down_in_place(void **
 
 /* The reference the planner must agree with: each scale found by a bisection of 10 halvings
  * (the largest k = j / 1024 whose motion is allowed with k + 1/1024 not), the feet placed with
- * vec2_rotate_cs and tested with leg_region_contains, as the planner did before it probed. */
+ * vec2_rotate_cs and tested with leg_region_own on each foot's path and leg_regions_pairs at the
+ * end, as the planner did before it probed. */
 static uint8_t ref_targets(const vec2_t at[LEGS], uint8_t raised, body_motion_t m, vec2_t out[LEGS])
 {
-    float c, s, ch, sh;
+    float c, s, ch, sh, margin[LEGS][REGION_MARGINS];
     uint8_t leg, ok = 1;
     fm_sincos(m.rot, &s, &c);
     fm_sincos(0.5f * m.rot, &sh, &ch);
@@ -386,9 +400,11 @@ static uint8_t ref_targets(const vec2_t at[LEGS], uint8_t raised, body_motion_t 
         else
             q = vec2_rotate_cs(vec2_sub(vec2_add(at[leg], mount), vec2(m.x, m.y)), c, -s);
         out[leg] = vec2_sub(q, mount);
-        if (!leg_region_contains(&regions, leg, out[leg], 0.0f))
+        if (!leg_region_own(&regions, leg, at[leg], out[leg], margin[leg]))
             ok = 0;
     }
+    if (!leg_regions_pairs(&regions, out, margin, 0, HW_GAIT_NEIGHBOUR_COUNT))
+        ok = 0;
     return ok;
 }
 
@@ -460,8 +476,8 @@ static uint8_t ref_plan(const vec2_t at[LEGS], body_motion_t req, uint8_t last, 
 }
 
 /* over random walks with random stops (feet anywhere a walk leaves them), the planner's probes
- * give the bisection's plans to the bit, a tripod of a probe per gait_planner_poll, in a bounded
- * number of polls (the bisection took 48 probes, 96 tripods) */
+ * give the bisection's plans to the bit, a quarter of a probe per gait_planner_poll, in a bounded
+ * number of polls (the bisection took 48 probes) */
 static void test_the_probed_planner_gives_the_bisections_plans(void **state)
 {
     static gait_planner_t pl;
@@ -510,7 +526,7 @@ static void test_the_probed_planner_gives_the_bisections_plans(void **state)
         }
     }
     assert_true(planned > 300);
-    assert_true(most <= 2u * 2u * 2u * 26u);
+    assert_true(most <= 4u * 2u * 2u * 26u); /* four polls a probe (gait.h), two tripods, two searches */
     print_message("planner: %d commands, %.1f polls a plan on average, %u at most\n", i,
                   (double)polls / (double)i, (unsigned)most);
 }

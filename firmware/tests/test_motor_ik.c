@@ -145,10 +145,10 @@ static int under_body(vec2_t p)
     return 1;
 }
 
-static void test_whole_region_is_reachable_outside_the_body_and_apart(void **state)
+static void test_whole_region_is_reachable_outside_the_body(void **state)
 {
     static leg_regions_t r;
-    uint8_t leg, other;
+    uint8_t leg;
     float x, y;
     int inside = 0;
     (void)state;
@@ -166,12 +166,101 @@ static void test_whole_region_is_reachable_outside_the_body_and_apart(void **sta
                 assert_int_equal(ik_leg(leg, ground, &a), IK_OK);
                 assert_int_equal(ik_leg(leg, swing, &a), IK_OK); /* the knee never saturates */
                 assert_false(under_body(body));
-                for (other = 0; other < LEGS; other++)
-                    if (other != leg)
-                        assert_false(leg_region_contains(&r, other, vec2_sub(body, leg_mount(other)), 0.0f));
             }
     }
     assert_true(inside > 1000);
+}
+
+/* the least distance between the segments a0-a1 and b0-b1: 400 points along each, each to the
+ * other segment by projection */
+static float point_to_segment(vec2_t p, vec2_t b0, vec2_t b1)
+{
+    vec2_t d = vec2_sub(b1, b0);
+    float t = vec2_dot(vec2_sub(p, b0), d) / vec2_dot(d, d);
+    t = t < 0.0f ? 0.0f : (t > 1.0f ? 1.0f : t);
+    return vec2_len(vec2_sub(p, vec2_add(b0, vec2_scale(d, t))));
+}
+
+static float sampled_distance(vec2_t a0, vec2_t a1, vec2_t b0, vec2_t b1)
+{
+    float best = 1e9f;
+    int i;
+    for (i = 0; i <= 400; i++) {
+        float k = (float)i / 400.0f;
+        float da = point_to_segment(vec2_add(a0, vec2_scale(vec2_sub(a1, a0), k)), b0, b1);
+        float db = point_to_segment(vec2_add(b0, vec2_scale(vec2_sub(b1, b0), k)), a0, a1);
+        if (da < best)
+            best = da;
+        if (db < best)
+            best = db;
+    }
+    return best;
+}
+
+/* the neighbour pieces: at the standard stance every pair is apart; a pair's margin is the
+ * distance between the two legs' lines (joint to foot) less HW_GAIT_LEG_CLEARANCE, as sampling
+ * them finds it (where it matters, within 2 cm of the clearance), for lf swept over its region against lm placed over the side of its region that
+ * faces lf; lines that cross have the whole clearance against them */
+static void test_neighbouring_legs_lines_are_kept_apart(void **state)
+{
+    static leg_regions_t r;
+    const vec2_t ja = leg_mount(0), jb = leg_mount(2);
+    vec2_t feet[LEGS], crossing;
+    uint8_t leg;
+    float x, y, angle, radius;
+    int close = 0, apart = 0;
+    (void)state;
+    leg_regions_build(&r);
+    for (leg = 0; leg < LEGS; leg++)
+        feet[leg] = leg_neutral(leg);
+    assert_true(leg_regions_hold(&r, feet, 0.0f));
+    for (angle = leg_mount_yaw(2) - HW_GAIT_COXA_HALF_ANGLE; angle < leg_mount_yaw(2); angle += 0.2f)
+        for (radius = HW_GAIT_INNER_RADIUS; radius <= HW_MAX_REACH; radius += 0.025f) {
+            vec2_t q = vec2(radius * cosf(angle), radius * sinf(angle));
+            assert_true(leg_region_contains(&r, 2, q, 1e-6f));
+            feet[2] = q;
+            for (x = -0.15f; x <= 0.15f; x += 0.01f)
+                for (y = -0.15f; y <= 0.15f; y += 0.01f) {
+                    vec2_t p = vec2(x, y);
+                    float m, want;
+                    if (!leg_region_contains(&r, 0, p, 0.0f))
+                        continue;
+                    m = leg_pair_margin(0, p, 2, q);
+                    want = sampled_distance(ja, vec2_add(ja, p), jb, vec2_add(jb, q)) - HW_GAIT_LEG_CLEARANCE;
+                    /* exact within 2 cm of the clearance (beyond it a joint may be the closest: then
+                     * the margin is the feet's, more, and positive all the same) */
+                    assert_int_equal(m >= 0.0f, want >= 0.0f);
+                    if (want < 0.02f)
+                        assert_true(fabsf(m - want) < 0.002f);
+                    else
+                        assert_true(m >= want - 0.002f);
+                    if (m < 0.0f)
+                        close++;
+                    else
+                        apart++;
+                    feet[0] = p;
+                    assert_int_equal(leg_regions_hold(&r, feet, 0.0f),
+                                     m >= 0.0f && leg_pair_margin(0, p, 1, leg_neutral(1)) >= 0.0f);
+                }
+        }
+    assert_true(close > 10 && apart > 10); /* the sweep reaches the neighbour's leg */
+    /* leg_pair_margin measures from the feet only: no leg's line, its foot anywhere in its own
+     * pieces, comes within the clearance of a neighbour's joint */
+    for (leg = 0; leg < LEGS; leg++)
+        for (x = -0.15f; x <= 0.15f; x += 0.005f)
+            for (y = -0.15f; y <= 0.15f; y += 0.005f) {
+                uint8_t i;
+                if (!leg_region_contains(&r, leg, vec2(x, y), 0.0f))
+                    continue;
+                for (i = 0; i < r.leg[leg].neighbours; i++) {
+                    vec2_t j = leg_mount(leg), other = leg_mount(r.leg[leg].neighbour[i]);
+                    assert_true(point_to_segment(other, j, vec2_add(j, vec2(x, y))) > HW_GAIT_LEG_CLEARANCE + 0.02f);
+                }
+            }
+    /* lf's foot put across lm's line (outside lf's own pieces: only its line matters here) */
+    crossing = vec2_sub(vec2_add(jb, vec2_scale(leg_neutral(2), 0.5f)), ja);
+    crossing = vec2_add(crossing, vec2_scale(vec2_sub(crossing, vec2(0.0f, 0.0f)), 0.3f));
+    assert_true(leg_pair_margin(0, crossing, 2, leg_neutral(2)) == -HW_GAIT_LEG_CLEARANCE);
 }
 
 /* The obstacle gait's lift (a 5 cm bar and a margin): at the normal ground the knee (tibia at
@@ -218,7 +307,8 @@ int main(void)
         cmocka_unit_test(test_servo_conversion_is_1023_units_over_300_degrees),
         cmocka_unit_test(test_neutral_stance_gets_the_goals_the_2016_robot_stood_with),
         cmocka_unit_test(test_standup_poses_fit_inside_the_standard_stance),
-        cmocka_unit_test(test_whole_region_is_reachable_outside_the_body_and_apart),
+        cmocka_unit_test(test_whole_region_is_reachable_outside_the_body),
+        cmocka_unit_test(test_neighbouring_legs_lines_are_kept_apart),
         cmocka_unit_test(test_the_obstacle_lift_is_reachable_over_the_region_with_the_body_raised),
     };
     return cmocka_run_group_tests_name("motor_ik", tests, NULL, NULL);

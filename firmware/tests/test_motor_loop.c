@@ -191,6 +191,7 @@ static void walk_into_the_carry(uint32_t delay_ms)
 static void check_stop_mid_carry(uint32_t delay_ms)
 {
     leg_regions_t reg;
+    vec2_t at[6];
     float at_stop[18], feet[18];
     uint32_t t;
     uint16_t steps;
@@ -210,8 +211,9 @@ static void check_stop_mid_carry(uint32_t delay_ms)
     for (leg = 0; leg < 6; leg++) {
         assert_true(feet[3 * leg + 2] == HW_GROUNDED_HEIGHT);  /* six feet down */
         assert_true(feet[3 * leg] == at_stop[3 * leg] && feet[3 * leg + 1] == at_stop[3 * leg + 1]);
-        assert_true(leg_region_contains(&reg, (uint8_t)leg, vec2(feet[3 * leg], feet[3 * leg + 1]), 1e-5f));
+        at[leg] = vec2(feet[3 * leg], feet[3 * leg + 1]);
     }
+    assert_true(leg_regions_hold(&reg, at, 1e-5f));
     for (t = 0; t < 18; t++) /* and the servos got there */
         assert_true(abs((int)rig.goal[t + 1] - (int)rig.position[t + 1]) <= 1);
 }

@@ -1,6 +1,7 @@
 """The parameters page's server side: the fields of the brain's parameter schema with their ranges
 (for the page's editor), a page's change checked against that schema before it is sent to the
-brain's queryable hex/<r>/params/brain, and the gains' step response from `hexwire tune analyse`.
+brain's queryable hex/<r>/params/brain, and the gains' step response from `hexwire tune analyse`
+with the limits of `hexwire tune suggest` each loop misses (tune/loop.py Target: defined there only).
 
 The analysis runs `hexwire tune analyse --json` as a subprocess, not in this process: tune is a
 layer above the console (tests/test_import_direction.py), it brings python-control and reads a
@@ -24,6 +25,8 @@ from hexwire.brain.params import GROUPS, SCHEMA
 log = logging.getLogger("hexwire.ops")
 
 ANALYSE_TIMEOUT_S = 60.0
+ANALYSIS_KEYS = ("offset", "heading", "target")   # of `hexwire tune analyse --json`
+PID_GROUPS = ("offset_pid", "heading_pid")        # the gains the analysis is of
 SET_BY_SERVER = ("stamp_ns", "seq")
 
 
@@ -65,6 +68,11 @@ def build_change(request: dict, seq: int, stamp_ns: int) -> dict:
         raise ParamsError(str(exc)) from None
 
 
+def gains_of(params: dict) -> dict:
+    """The PID groups of a params_brain payload: what the analysis depends on."""
+    return {g: params[g] for g in PID_GROUPS}
+
+
 class ParamsAnalysis:
     """`hexwire tune analyse --json --params FILE` with the parameters in force; cached per gains."""
 
@@ -75,8 +83,9 @@ class ParamsAnalysis:
         self._lock = threading.Lock()   # one analysis at a time: it takes seconds of a core
 
     def figures(self, params: dict) -> tuple[bool, dict | str]:
-        """(True, {"offset": {...}, "heading": {...}}) or (False, why there are none)."""
-        gains = json.dumps({g: params[g] for g in ("offset_pid", "heading_pid")}, sort_keys=True)
+        """(True, {"offset": {..., "misses": {...}}, "heading": {...}, "target": {...}}) or (False,
+        why there are none). "misses": figure -> the limit of the target the loop misses, said by tune."""
+        gains = json.dumps(gains_of(params), sort_keys=True)
         with self._lock:
             if gains in self._cache:
                 return True, self._cache[gains]
@@ -102,8 +111,8 @@ class ParamsAnalysis:
             figures = json.loads(done.stdout) if done.returncode in (0, 1) else None
         except ValueError:
             figures = None
-        if not isinstance(figures, dict) or not {"offset", "heading"} <= set(figures):
+        if not isinstance(figures, dict) or not set(ANALYSIS_KEYS) <= set(figures):
             tail = (done.stderr or done.stdout).strip().splitlines()[-1:] or ["no output"]
             log.warning("hexwire tune analyse failed (exit %d): %s", done.returncode, tail[0])
             return False, f"hexwire tune analyse failed (exit {done.returncode}): {tail[0][:300]}"
-        return True, {k: figures[k] for k in ("offset", "heading")}
+        return True, {k: figures[k] for k in ANALYSIS_KEYS}

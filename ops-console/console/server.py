@@ -33,7 +33,7 @@ from hexwire import payload, schemas
 from hexwire.ops.console import auth
 from hexwire.ops.console.commands import COMMANDS, MAX_BODY, CommandError, build_command, parse_request
 from hexwire.ops.console.hub import SUBSCRIBED, EventHub
-from hexwire.ops.console.params import ParamsAnalysis, ParamsError, build_change, params_fields
+from hexwire.ops.console.params import ParamsAnalysis, ParamsError, build_change, gains_of, params_fields
 from hexwire.ops.console.replay_view import Recordings, ReplayError
 from hexwire.ops.console.runcontrol import RunControlError, ask
 from hexwire.zsession import timed_out
@@ -84,6 +84,7 @@ class Console:
         self._seq = dict.fromkeys(COMMANDS.values(), 0)
         self._params_seq = 0
         self.analysis = ParamsAnalysis()
+        self.gains_in_force: dict | None = None   # as the last answer on params/brain had them (the prober)
         self.last_walk: dict | None = None
         self._stop = threading.Event()
         self._pump = threading.Thread(target=self.hub.pump, args=(self._stop,), name="console-pump", daemon=True)
@@ -93,7 +94,9 @@ class Console:
 
     def _probe_rtt(self) -> None:
         """The round trip of a get on params/brain, the one queryable of the robot side: a liveliness
-        get is answered from the console's own table (0.01 ms on loopback) and says nothing of the link."""
+        get is answered from the console's own table (0.01 ms on loopback) and says nothing of the link.
+        Its answer is the parameters in force: when their gains change (another console, `hexwire
+        tune suggest --apply`, a restarted brain) the pages are told, and analyse them again."""
         key = schemas.key("params_brain", self.robot)
         while not self._stop.wait(RTT_EVERY_S):
             start = time.monotonic()
@@ -101,10 +104,21 @@ class Console:
             try:
                 for reply in self.session.get(key, timeout=RTT_TIMEOUT_S):
                     rtt, error = time.monotonic() - start, ""
+                    if reply.ok is not None:
+                        self._saw_params(reply.ok.payload.to_bytes())
                     break
             except Exception as exc:  # noqa: BLE001 - a closed session at shutdown, zenoh's own errors
                 error = f"the get on {key} failed: {exc}"
             self.hub.link.rtt(time.monotonic(), rtt, "the brain (params/brain)", error)
+
+    def _saw_params(self, data: bytes) -> None:
+        try:  # whatever answered is read like any payload, against the schema
+            gains = gains_of(payload.decode("params_brain", data))
+        except schemas.MessageError as exc:
+            return self.hub.refuse("params_brain", exc.code, str(exc))
+        if gains != self.gains_in_force:
+            self.gains_in_force = gains
+            self.hub.broadcast({"type": "gains", "gains": gains})
 
     def _check_edge_takes(self, kind) -> None:
         mode = self.hub.latest.get("mode") or {}
@@ -544,7 +558,8 @@ class _Handler(BaseHTTPRequestHandler):
         ok, figures = self.server.console.analysis.figures(got)
         if not ok:
             return self._json(HTTPStatus.BAD_GATEWAY, {"error": figures})
-        self._json(HTTPStatus.OK, {"figures": figures, "gains": {g: got[g] for g in ("offset_pid", "heading_pid")}})
+        self._json(HTTPStatus.OK, {"figures": {loop: figures[loop] for loop in ("offset", "heading")},
+                                   "target": figures["target"], "gains": gains_of(got)})
 
     def _post_params(self, body: bytes) -> None:
         try:

@@ -6,6 +6,7 @@ import argparse
 import contextlib
 import copy
 import json
+import math
 import os
 import sys
 import time
@@ -25,8 +26,10 @@ from hexwire.zsession import open_session, timed_out
 COMMAND = "tune"
 
 
-def default_recording() -> str:
-    return str(schemas.schemas_dir().parent / "recordings" / "corridor.mcap")
+def default_recordings() -> list[str]:
+    """The golden recordings (recordings/*.mcap): fitted together, a straight corridor's little
+    excitation is not the whole model."""
+    return [str(p) for p in sorted((schemas.schemas_dir().parent / "recordings").glob("*.mcap"))]
 
 
 def _fmt(v, unit: str = "", digits: int = 3) -> str:
@@ -59,6 +62,18 @@ def print_figures(title: str, figures: dict[str, tune_loop.LoopFigures]) -> None
             print(f"           closed-loop pole at radius {f.max_pole_radius:.4f} (>= 1): unstable")
 
 
+def print_misses(figures: dict[str, tune_loop.LoopFigures], target: tune_loop.Target) -> None:
+    print(f"against the limits of `hexwire tune suggest` ({describe(target)}):")
+    for loop, f in figures.items():
+        missed = target.misses(f)
+        print(f"  {loop} loop: " + ("meets them" if not missed else "MISSES " + "; ".join(missed.values())))
+
+
+def describe(target: tune_loop.Target) -> str:
+    return (f"overshoot <= {target.max_overshoot_pct:g} %, phase margin >= {target.min_phase_margin_deg:g} deg, "
+            f"gain margin >= {target.min_gain_margin:g}")
+
+
 def _params(args):
     try:
         return brain_params.load(args.params)
@@ -66,9 +81,11 @@ def _params(args):
         raise ModelError(f"--params: {exc}") from None
 
 
-def _fit(path: str, **kw) -> tune_model.Model:
-    with progress.bar(f"reading {os.path.basename(path)}", " msg") as b:
-        return tune_model.fit_recording(path, progress.tracker(b), **kw)
+def _fit(paths: list[str], **kw) -> tune_model.Model:
+    if not paths:
+        raise ModelError("no recordings to fit the model to (recordings/*.mcap is empty: give --from-recording FILE)")
+    with progress.bar(f"reading {', '.join(os.path.basename(p) for p in paths)}", " msg") as b:
+        return tune_model.fit_recordings(paths, progress.tracker(b), **kw)
 
 
 def _model(args) -> tune_model.Model:
@@ -76,7 +93,7 @@ def _model(args) -> tune_model.Model:
         raise ModelError("give --model or --from-recording, not both")
     if args.model:
         return tune_model.load(args.model)
-    return _fit(args.from_recording or default_recording())
+    return _fit(args.from_recording or default_recordings())
 
 
 def run_model(args) -> int:
@@ -98,11 +115,17 @@ def run_analyse(args) -> int:
         params, model = _params(args), _model(args)
     except ModelError as exc:
         return fail(COMMAND, str(exc))
+    if args.plot:  # a folder that cannot be made is said before the search for the suggested gains (seconds)
+        try:
+            os.makedirs(args.plot, exist_ok=True)
+        except OSError as exc:
+            return fail(COMMAND, f"--plot {args.plot}: {exc.strerror or exc}")
     figures = tune_loop.analyse(params, model)
     # with --json standard output holds the one JSON document; the table goes to stderr
     with contextlib.redirect_stdout(sys.stderr) if args.json else contextlib.nullcontext():
         print_model(model)
         print_figures(f"closed loops with the gains of {args.params or 'brain/params.json'}:", figures)
+        print_misses(figures, tune_loop.Target())
     if args.plot:
         target = tune_loop.Target()
         suggested = {loop: tune_loop.suggest_loop(params[tune_loop.PID_GROUP[loop]], model, loop, target)[0]
@@ -115,7 +138,7 @@ def run_analyse(args) -> int:
             print(f"plots of the current and the suggested gains (`hexwire tune suggest`'s default target): "
                   f"{', '.join(str(p) for p in written)}")
     if args.json:
-        print(json.dumps({k: f.as_dict() for k, f in figures.items()}, indent=2))
+        print(json.dumps(tune_loop.report(figures, tune_loop.Target()), indent=2))
     return 0 if all(f.stable for f in figures.values()) else 1
 
 
@@ -189,8 +212,7 @@ def run_suggest(args) -> int:
         print(f"{loop}: {tried} candidates; " + ("best meeting the target" if found[loop] else
                                                   "none meets the target, keeping the current gains"))
     print_figures("current gains:", current)
-    print_figures(f"suggested (overshoot <= {args.max_overshoot:g} %, phase margin >= {args.min_phase_margin:g} deg, "
-                  f"gain margin >= {args.min_gain_margin:g}, fastest settling):", figures)
+    print_figures(f"suggested ({describe(target)}, fastest settling):", figures)
     change = tune_loop.fragment(params, suggested)
     text = json.dumps(change, indent=2)
     print(text)
@@ -213,8 +235,8 @@ def run_suggest(args) -> int:
 def _model_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--params", metavar="FILE", help="brain parameters (default brain/params.json)")
     p.add_argument("--model", metavar="FILE", help="a model file from `hexwire tune model FILE --out MODEL`")
-    p.add_argument("--from-recording", metavar="FILE",
-                   help="fit the model from this recording (default recordings/corridor.mcap)")
+    p.add_argument("--from-recording", metavar="FILE", nargs="+",
+                   help="fit the model to these recordings together (default: the goldens, recordings/*.mcap)")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -224,14 +246,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     m = tsub.add_parser("model", help="fit the corridor model to a recording's brain/regulation messages",
         description="Fits offset and heading rates with command delays to a recording's walking brain/regulation samples; prints the model and its fit, or writes it with --out.")
-    m.add_argument("file", help="an MCAP recording")
+    m.add_argument("file", nargs="+", help="MCAP recordings, fitted together")
     m.add_argument("--horizon", metavar="S", type=float, default=tune_model.DEFAULT_HORIZON_S, help="regression horizon, s")
     m.add_argument("--max-delay", metavar="S", type=float, default=tune_model.DEFAULT_MAX_DELAY_S, help="longest command delay tried, s")
     m.add_argument("--out", metavar="FILE", help="write the model as JSON to this file")
     m.set_defaults(run=run_model)
 
     a = tsub.add_parser("analyse", help="step response and margins of both loops; exit 1 if one is unstable",
-        description="Closes both corridor loops with the brain's gains on the model: rise, overshoot, settling, steady-state error, gain and phase margins; exit 1 if a loop is unstable. --json prints only the figures, as one JSON document.")
+        description="Closes both corridor loops with the brain's gains on the model: rise, overshoot, settling, steady-state error, gain and phase margins, and the limits of `suggest` each loop misses; exit 1 if a loop is unstable. --json prints only the figures (with each loop's misses and the target), as one JSON document.")
     _model_args(a)
     a.add_argument("--json", action="store_true", help="also print the figures as JSON")
     a.add_argument("--plot", metavar="DIR", help="write step_<loop>.png and bode_<loop>.png of both loops, for the "
@@ -241,9 +263,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     s = tsub.add_parser("suggest", help="search PID gains on the model and print them as a params fragment",
         description="Searches PID gains on the model for the fastest loops within the overshoot and margin limits; prints them as a brain params fragment (--out writes it, --apply puts it to the running brain).")
     _model_args(s)
-    s.add_argument("--max-overshoot", metavar="PERCENT", type=float, default=10.0, help="percent (default 10)")
-    s.add_argument("--min-phase-margin", metavar="DEG", type=float, default=30.0, help="degrees (default 30)")
-    s.add_argument("--min-gain-margin", metavar="FACTOR", type=float, default=2.0, help="factor (default 2, 6 dB)")
+    target = tune_loop.Target()   # the one definition of the limits: the console warns against the same
+    s.add_argument("--max-overshoot", metavar="PERCENT", type=float, default=target.max_overshoot_pct,
+                   help=f"percent (default {target.max_overshoot_pct:g})")
+    s.add_argument("--min-phase-margin", metavar="DEG", type=float, default=target.min_phase_margin_deg,
+                   help=f"degrees (default {target.min_phase_margin_deg:g})")
+    s.add_argument("--min-gain-margin", metavar="FACTOR", type=float, default=target.min_gain_margin,
+                   help=f"factor (default {target.min_gain_margin:g}, {20 * math.log10(target.min_gain_margin):.0f} dB)")
     s.add_argument("--out", metavar="FILE", help="write the params fragment to this file")
     s.add_argument("--apply", action="store_true", help="put the gains live on hex/<robot>/params/brain")
     s.add_argument("--robot", metavar="ID", default="hex1", help="robot id for --apply (default hex1)")

@@ -69,7 +69,14 @@ def _margins(L, method: str) -> tuple[float, float]:
     with warnings.catch_warnings():
         # 'best' says when it falls back to 'frd'; that is its job, not news for the operator
         warnings.simplefilter("ignore")
-        gm, pm, *_ = control.stability_margins(L, method=method)
+        try:
+            gm, pm, *_ = control.stability_margins(L, method=method)
+        except ValueError:
+            # 'best' refines the polynomial answer on a spline of the frequency response, and
+            # scipy's spline fit refuses some responses ("Invalid inputs"): the polynomial one
+            if method == "poly":
+                raise
+            gm, pm, *_ = control.stability_margins(L, method="poly")
     return float(gm), float(pm)
 
 
@@ -102,16 +109,53 @@ def analyse(params: dict, model: Model) -> dict[str, LoopFigures]:
 
 @dataclass(frozen=True)
 class Target:
+    """The limits a loop's figures must meet: what `hexwire tune suggest` searches for by default,
+    and what the console's parameter page warns about for the gains in force."""
     max_overshoot_pct: float = 10.0
     min_phase_margin_deg: float = 30.0
     min_gain_margin: float = 2.0
 
+    def misses(self, f: LoopFigures) -> dict[str, str]:
+        """Each limit the figures miss: the figure's name (a LoopFigures field) -> the miss said with
+        the figure and the limit ("overshoot 53.4 % > 10 %"); empty when they meet all. A margin
+        that does not exist (the phase never crosses -180 deg, the gain never 1) is not a miss; a
+        search's figures without margins (analyse_loop's max_overshoot_pct) miss on the overshoot."""
+        if not f.stable:
+            return {"stable": f"unstable (closed-loop pole at radius {f.max_pole_radius:.3f} >= 1)"}
+        out = {}
+        if f.overshoot_pct is None or not f.overshoot_pct <= self.max_overshoot_pct:
+            out["overshoot_pct"] = f"overshoot {_num(f.overshoot_pct, 1)} % > {self.max_overshoot_pct:g} %"
+        if f.settling_time_s is None or not f.settling_time_s < HORIZON_S:
+            out["settling_time_s"] = f"does not settle within {HORIZON_S:g} s"
+        if f.phase_margin_deg is not None and math.isfinite(f.phase_margin_deg) \
+                and f.phase_margin_deg < self.min_phase_margin_deg:
+            out["phase_margin_deg"] = f"phase margin {f.phase_margin_deg:.1f} deg < {self.min_phase_margin_deg:g} deg"
+        if f.gain_margin is not None and math.isfinite(f.gain_margin) and f.gain_margin < self.min_gain_margin:
+            out["gain_margin"] = (f"gain margin {f.gain_margin:.2f} ({_db(f.gain_margin)}) < {self.min_gain_margin:g} "
+                                  f"({_db(self.min_gain_margin)})")
+        return out
+
     def meets(self, f: LoopFigures) -> bool:
-        return (f.stable and f.overshoot_pct is not None and f.overshoot_pct <= self.max_overshoot_pct
-                and f.settling_time_s is not None and f.settling_time_s < HORIZON_S
-                and (f.phase_margin_deg is None or not math.isfinite(f.phase_margin_deg)
-                     or f.phase_margin_deg >= self.min_phase_margin_deg)
-                and (f.gain_margin is None or not math.isfinite(f.gain_margin) or f.gain_margin >= self.min_gain_margin))
+        return not self.misses(f)
+
+    def as_dict(self) -> dict:
+        return {"max_overshoot_pct": self.max_overshoot_pct, "min_phase_margin_deg": self.min_phase_margin_deg,
+                "min_gain_margin": self.min_gain_margin}
+
+
+def _num(v: float | None, digits: int) -> str:
+    return "-" if v is None else f"{v:.{digits}f}"
+
+
+def _db(factor: float) -> str:
+    return f"{20 * math.log10(factor):.1f} dB" if factor > 0 else "-inf dB"
+
+
+def report(figures: dict[str, LoopFigures], target: Target) -> dict:
+    """`hexwire tune analyse --json`: each loop's figures with the limits of the target it misses
+    ("misses", empty when it meets them all), and the target."""
+    return {**{loop: {**f.as_dict(), "misses": target.misses(f)} for loop, f in figures.items()},
+            "target": target.as_dict()}
 
 
 KP_FACTORS = (0.25, 0.35, 0.5, 0.7, 1.0, 1.4, 2.0, 2.8, 4.0)

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -94,7 +94,9 @@ def _runs(samples: list[Sample]) -> tuple[float, list[list[Sample]]]:
     positive = dts[dts > 0]
     if positive.size == 0:
         return 0.0, []
-    T = float(np.median(positive))
+    # to the microsecond: the stamps' float noise must not tip round(horizon / T) at a half (0.5 s
+    # over 0.04 s is 12.5 exactly)
+    T = round(float(np.median(positive)), 6)
     runs, current = [], [samples[0]]
     for prev, s in zip(samples, samples[1:]):
         if 0 < s.t_s - prev.t_s <= GAP_FACTOR * T:
@@ -164,11 +166,26 @@ def fit(samples: list[Sample], source: str = "samples", horizon_s: float = DEFAU
 
 def fit_recording(path: str, progress=None, **kw) -> Model:
     """progress: as hexwire.record.recording.load's, for reading the file"""
-    try:
-        recording = load_recording(path, progress)
-    except RecordingError as exc:
-        raise ModelError(str(exc)) from None
-    return fit(samples_from_recording(recording), source=path, **kw)
+    return fit_recordings([path], progress, **kw)
+
+
+def fit_recordings(paths: list[str], progress=None, **kw) -> Model:
+    """One fit over the walking runs of several recordings (each file's runs kept apart: their
+    clocks may overlap). A single straight corridor may hold too little excitation for a fit (the
+    regulator keeps the robot centred); the goldens together hold turns, a crossing and a maze.
+    progress: as hexwire.record.recording.load's, for reading each file."""
+    samples: list[Sample] = []
+    for path in paths:
+        try:
+            recording = load_recording(path, progress)
+        except RecordingError as exc:
+            raise ModelError(str(exc)) from None
+        got = samples_from_recording(recording)
+        if samples and got:  # start this file's runs well after the last one's end
+            shift = samples[-1].t_s - got[0].t_s + 3600.0
+            got = [replace(g, t_s=g.t_s + shift) for g in got]
+        samples += got
+    return fit(samples, source=", ".join(paths), **kw)
 
 
 def save(model: Model, path: str) -> None:

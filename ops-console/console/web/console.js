@@ -430,6 +430,7 @@ function onEvent(ev) {
   state.server.lastEvent = Date.now();
   if (e.type === "link") { state.link = e; renderNodes(); return; }
   if (e.type === "new_run") { if (typeof newRun === "function") newRun(); return; }
+  if (e.type === "gains") { if (typeof gainsInForce === "function") gainsInForce(e.gains); return; }
   if (e.type === "alive") {
     state.alive = e.alive;
     state.gone = {};

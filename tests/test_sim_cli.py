@@ -15,6 +15,7 @@ from hexwire import payload, schemas
 from sim_helpers import MAZES, SocketClient, need_host_libs
 
 SUMMARY_KEYS = {"maze", "seed", "exited", "sim_time_s", "collisions", "obstacle_contacts", "min_wall_clearance_m",
+                "min_leg_clearance_m", "min_leg_clearance_pair",
                 "path_length_m", "rms_center_offset_m", "optimal_path_m", "firmware", "slip", "start_pose"}
 
 
